@@ -1,0 +1,57 @@
+# The two commands that set everything up on a fresh machine:
+#   make test       create .venv if missing, install the project, run the default test suite
+#   make reproduce  create .venv if missing, install the project, rebuild the outputs
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+GMSH_LIBS := libglu1-mesa libgl1 libxcursor1 libxft2 libxinerama1 libgomp1
+export OPENBLAS_NUM_THREADS ?= 1
+export OMP_NUM_THREADS ?= 1
+export MPLBACKEND ?= Agg
+
+.PHONY: test test-all reproduce bench lint format syslibs clean
+
+syslibs:
+	@missing=""; for lib in libGLU.so.1 libGL.so.1 libXcursor.so.1 libXft.so.2 libXinerama.so.1 libgomp.so.1; do \
+	  ldconfig -p | grep -q "$$lib" || missing="$$missing $$lib"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "gmsh needs system libraries that are missing:$$missing"; \
+	  if [ "$$(id -u)" = "0" ] && command -v apt-get >/dev/null; then \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(GMSH_LIBS); \
+	  else \
+	    echo "Run as root:  apt-get update && apt-get install -y $(GMSH_LIBS)"; exit 1; \
+	  fi; \
+	fi
+
+$(STAMP): pyproject.toml
+	@$(MAKE) --no-print-directory syslibs
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev]'
+	@touch $(STAMP)
+
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+test-all: $(STAMP)
+	$(PY) -m pytest -q -m ""
+
+reproduce: $(STAMP)
+	$(PY) -m flowfem.demo --out outputs/demo
+
+bench: $(STAMP)
+	$(PY) benchmarks/bench_stokes.py
+	$(PY) benchmarks/bench_field.py
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+format: $(STAMP)
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) outputs .pytest_cache

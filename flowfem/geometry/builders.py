@@ -1,0 +1,252 @@
+"""Parametrised layouts used by the case studies: a straight channel, a U-sieve trap
+(paper Fig. 3) and a staggered post array (paper Fig. 4). All lengths in metres."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import GeometryError, ParameterError, check_int, check_positive, check_range
+from .layout import Layout, Obstacle, Port, RefineZone
+from .shapes import Circle, Ellipse, Polygon, Rectangle, Union
+
+UM = 1e-6
+
+
+def straight_channel(length: float, width: float, height: float, *, name: str = "channel"):
+    """A rectangular duct along +x: ``[0, length] x [0, width] x [0, height]``.
+
+    Inlet ``inlet`` at x = 0, outlet ``outlet`` at x = length.
+    """
+    L = check_positive("length", length, unit="m")
+    W = check_positive("width", width, unit="m")
+    H = check_positive("height", height, unit="m")
+    return Layout(
+        outline=Rectangle(0.0, 0.0, L, W),
+        height=H,
+        inlets=(Port("inlet", (0.0, 0.0), (0.0, W)),),
+        outlets=(Port("outlet", (L, 0.0), (L, W)),),
+        min_gap=min(W, H),
+        name=name,
+        params={"length": L, "width": W, "height": H},
+    )
+
+
+def sieve_trap(
+    *,
+    chamber_radius: float = 80 * UM,
+    height: float = 20 * UM,
+    channel_width: float = 20 * UM,
+    channel_length: float = 40 * UM,
+    sieve_width: float = 30 * UM,
+    sieve_depth: float = 15 * UM,
+    wall_thickness: float = 3 * UM,
+    aperture_width: float = 0.8 * UM,
+    aperture_offset: float = 0.0,
+    sieve_center: tuple[float, float] = (0.0, 0.0),
+    name: str = "sieve_trap",
+):
+    """A circular chamber with an inlet channel on top and an outlet below (flow along -y),
+    holding a U-shaped sieve that opens upstream and has one aperture in its bottom bar.
+
+    Parameters
+    ----------
+    chamber_radius, height : float
+        Chamber radius and device height (m); the paper's trap is 80 um x 20 um.
+    channel_width, channel_length : float
+        Width and length (beyond the chamber's rim) of the inlet and outlet channels (m).
+    sieve_width, sieve_depth, wall_thickness : float
+        Outer width of the U (along x), length of its arms (along +y, upstream) and the
+        thickness of its walls (m).
+    aperture_width : float
+        Width of the single gap in the bottom bar (m). Narrower than a cell's minor diameter
+        (1 um for E. coli) so that a cell can be held.
+    aperture_offset : float
+        Position of the aperture's centre along the bar, relative to the sieve's centre (m).
+    sieve_center : (float, float)
+        Centre of the bottom bar (m).
+
+    Boundary groups: ``inlet``, ``outlet``, ``wall``, ``sieve``, ``floor``, ``ceiling``.
+    """
+    R = check_positive("chamber_radius", chamber_radius, unit="m")
+    H = check_positive("height", height, unit="m")
+    w = check_positive("channel_width", channel_width, unit="m")
+    Lc = check_positive("channel_length", channel_length, unit="m")
+    Ws = check_positive("sieve_width", sieve_width, unit="m")
+    D = check_positive("sieve_depth", sieve_depth, unit="m")
+    t = check_positive("wall_thickness", wall_thickness, unit="m")
+    g = check_positive("aperture_width", aperture_width, unit="m")
+    check_range("channel_width", w, 0.0, 2 * R, lo_open=True, hi_open=True, unit="m")
+    if D <= t:
+        raise ParameterError("sieve_depth", D, f"> wall_thickness = {t:g} m")
+    inner = Ws - 2 * t
+    if inner <= g:
+        raise ParameterError(
+            "aperture_width", g, f"< sieve_width - 2*wall_thickness = {inner:g} m"
+        )
+    xa_max = inner / 2 - g / 2
+    check_range("aperture_offset", aperture_offset, -xa_max, xa_max, unit="m")
+    xc, yc = float(sieve_center[0]), float(sieve_center[1])
+    xl, xr = xc - Ws / 2, xc + Ws / 2
+    yb, yt = yc - t / 2, yc - t / 2 + D
+    corners = np.array([[xl, yb], [xr, yb], [xl, yt], [xr, yt]])
+    clearance = R - np.linalg.norm(corners, axis=1).max()
+    if clearance <= 0:
+        raise GeometryError(
+            "sieve_center / sieve_width / sieve_depth",
+            (xc, yc, Ws, D),
+            f"a sieve inside the chamber of radius {R:g} m",
+        )
+    xa = xc + aperture_offset
+    left = Polygon(
+        ((xl, yb), (xa - g / 2, yb), (xa - g / 2, yb + t), (xl + t, yb + t), (xl + t, yt), (xl, yt))
+    )
+    right = Polygon(
+        ((xa + g / 2, yb), (xr, yb), (xr, yt), (xr - t, yt), (xr - t, yb + t), (xa + g / 2, yb + t))
+    )
+    ytop = R + Lc
+    outline = Union(
+        (Circle(0.0, 0.0, R), Rectangle(-w / 2, 0.0, w / 2, ytop), Rectangle(-w / 2, -ytop, w / 2, 0.0))
+    )
+    min_gap = min(g, clearance, w, H)
+    return Layout(
+        outline=outline,
+        height=H,
+        inlets=(Port("inlet", (-w / 2, ytop), (w / 2, ytop)),),
+        outlets=(Port("outlet", (-w / 2, -ytop), (w / 2, -ytop)),),
+        obstacles=(Obstacle(left, "sieve"), Obstacle(right, "sieve")),
+        min_gap=min_gap,
+        obstacle_size=min(t / 2, H / 4),
+        refine=(RefineZone(xa, yc, radius=max(t, 2 * g), size=g / 4),),
+        name=name,
+        params=dict(
+            chamber_radius=R, height=H, channel_width=w, channel_length=Lc, sieve_width=Ws,
+            sieve_depth=D, wall_thickness=t, aperture_width=g, aperture_offset=aperture_offset,
+            sieve_center=(xc, yc),
+        ),
+    )
+
+
+def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
+    d = np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2)
+    return float(d.min())
+
+
+def _post_outline(rx: float, ry: float, angle: float, n: int = 256) -> np.ndarray:
+    s = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    c, si = math.cos(angle), math.sin(angle)
+    x, y = rx * np.cos(s), ry * np.sin(s)
+    return np.column_stack([c * x - si * y, si * x + c * y])
+
+
+def post_array(
+    *,
+    post_diameter: float | None = 8 * UM,
+    post_axes: tuple[float, float] | None = None,
+    post_angle: float = 0.0,
+    gap: float = 4 * UM,
+    row_shift: float = 0.1,
+    n_rows: int = 20,
+    n_posts: int = 4,
+    lateral_period: float | None = None,
+    row_period: float | None = None,
+    height: float = 10 * UM,
+    inlet_length: float = 20 * UM,
+    outlet_length: float = 20 * UM,
+    name: str = "post_array",
+):
+    """A staggered post array (deterministic lateral displacement type), flow along +x.
+
+    Rows of posts stand at x = inlet_length + (i + 1/2) * row_period; in a row, posts are
+    spaced ``lateral_period`` along y; row i is shifted by ``i * row_shift * lateral_period``
+    in +y (wrapping). Side walls at y = 0 and y = n_posts * lateral_period. Posts closer to a
+    side wall than half a gap are left out (a sliver of fluid there cannot be meshed well).
+
+    Parameters
+    ----------
+    post_diameter : float or None
+        Circular posts of this diameter (m); give ``post_axes`` instead for ellipses.
+    post_axes : (float, float), optional
+        Full axes (m) of elliptical posts, before rotation.
+    post_angle : float
+        Counter-clockwise rotation of elliptical posts (radians).
+    gap : float
+        Edge-to-edge gap between neighbouring posts of a row (m), along y.
+    row_shift : float
+        Row-shift fraction eps in (0, 1).
+    n_rows, n_posts : int
+        Number of rows (along the flow) and posts per row.
+    lateral_period, row_period : float, optional
+        Centre-to-centre spacings (m); defaults: post extent + gap.
+    height, inlet_length, outlet_length : float
+        Device height and the empty lengths before and after the array (m).
+    """
+    if (post_diameter is None) == (post_axes is None):
+        raise ParameterError(
+            "post_diameter / post_axes", (post_diameter, post_axes), "exactly one of them given"
+        )
+    if post_axes is not None:
+        rx = check_positive("post_axes[0]", post_axes[0], unit="m") / 2
+        ry = check_positive("post_axes[1]", post_axes[1], unit="m") / 2
+    else:
+        rx = ry = check_positive("post_diameter", post_diameter, unit="m") / 2
+    G = check_positive("gap", gap, unit="m")
+    eps = check_range("row_shift", row_shift, 0.0, 1.0, lo_open=True, hi_open=True)
+    n_rows = check_int("n_rows", n_rows, 1)
+    n_posts = check_int("n_posts", n_posts, 1)
+    H = check_positive("height", height, unit="m")
+    Lin = check_positive("inlet_length", inlet_length, unit="m")
+    Lout = check_positive("outlet_length", outlet_length, unit="m")
+    ring = _post_outline(rx, ry, post_angle)
+    ext_x, ext_y = np.ptp(ring[:, 0]), np.ptp(ring[:, 1])
+    lam = ext_y + G if lateral_period is None else check_positive("lateral_period", lateral_period)
+    lrow = ext_x + G if row_period is None else check_positive("row_period", row_period)
+    if lam <= ext_y:
+        raise GeometryError(
+            "lateral_period", lam, f"> the post's lateral extent {ext_y:g} m (post wider than its cell)"
+        )
+    if lrow <= ext_x:
+        raise GeometryError(
+            "row_period", lrow, f"> the post's streamwise extent {ext_x:g} m (posts of a row "
+            "would touch the next row)"
+        )
+    W = n_posts * lam
+    shape_of = (
+        (lambda cx, cy: Circle(cx, cy, rx))
+        if post_axes is None
+        else (lambda cx, cy: Ellipse(cx, cy, rx, ry, post_angle))
+    )
+    obstacles, centres = [], []
+    half_y = ext_y / 2
+    for i in range(n_rows):
+        cx = Lin + (i + 0.5) * lrow
+        shift = (i * eps * lam) % lam
+        for j in range(-1, n_posts + 1):
+            cy = (j + 0.5) * lam + shift
+            if cy - half_y < G / 2 or cy + half_y > W - G / 2:
+                continue
+            obstacles.append(Obstacle(shape_of(cx, cy), "post"))
+            centres.append((cx, cy))
+    if not obstacles:
+        raise GeometryError("n_posts", n_posts, "enough posts per row to hold at least one post")
+    # Smallest gap between neighbouring posts (same row, next row) measured on the outlines.
+    neigh = [(0.0, lam), (lrow, eps * lam), (lrow, eps * lam - lam), (lrow, eps * lam + lam)]
+    min_gap = min(_min_distance(ring, ring + np.array(d)) for d in neigh)
+    min_gap = min(min_gap, H, G / 2)
+    L = Lin + n_rows * lrow + Lout
+    return Layout(
+        outline=Rectangle(0.0, 0.0, L, W),
+        height=H,
+        inlets=(Port("inlet", (0.0, 0.0), (0.0, W)),),
+        outlets=(Port("outlet", (L, 0.0), (L, W)),),
+        obstacles=tuple(obstacles),
+        min_gap=min_gap,
+        obstacle_size=min(G / 4, H / 4),
+        name=name,
+        params=dict(
+            post_radii=(rx, ry), post_angle=post_angle, gap=G, row_shift=eps, n_rows=n_rows,
+            n_posts=n_posts, lateral_period=lam, row_period=lrow, height=H,
+            inlet_length=Lin, outlet_length=Lout, centres=centres,
+        ),
+    )

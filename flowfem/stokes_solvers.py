@@ -1,0 +1,145 @@
+"""Linear solvers for the condensed Stokes saddle-point system.
+
+``direct``: scipy's sparse LU (SuperLU) on the assembled system; for small systems only
+(fem-notes: 61 s at 1e5 DOFs).
+
+``amg``: GMRES, right-preconditioned so that its residuals are the true residuals, with the
+block upper-triangular preconditioner
+
+    P = [[diag(A, A, A), -B^T], [0, -M_p]]
+
+where ``A^-1`` is one pyamg smoothed-aggregation V-cycle of the scalar P2 stiffness applied
+to each velocity component (the block structure of the vector Laplacian), and the Schur
+complement ``-B A^-1 B^T`` is replaced by the diagonal of the pressure mass matrix (spectrally
+equivalent for Stokes with mu = 1; Elman, Silvester & Wathen, *Finite Elements and Fast
+Iterative Solvers*, ch. 4).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .errors import ParameterError, SolverError, check_int, check_range
+
+SOLVERS = ("auto", "direct", "amg")
+AUTO_DIRECT_MAX_DOFS = 30_000
+
+
+@dataclass
+class SolveReport:
+    solver: str
+    iterations: int
+    residual: float
+    residual_history: list = field(default_factory=list)
+    setup_s: float = 0.0
+    solve_s: float = 0.0
+    amg: str = ""
+
+
+class CondensedSystem:
+    """``K_II x = b`` for free velocity DOFs ``I`` (same set for all components) and pressure."""
+
+    def __init__(self, A_II, B_I, Mp):
+        self.A = A_II.tocsr()
+        self.B = [b.tocsr() for b in B_I]
+        self.Mp = Mp
+        self.n = self.A.shape[0]
+        self.m = Mp.shape[0]
+        self.shape = (3 * self.n + self.m, 3 * self.n + self.m)
+
+    def matvec(self, x):
+        n = self.n
+        U = x[: 3 * n].reshape(3, n)
+        p = x[3 * n:]
+        out = np.empty_like(x)
+        AU = (self.A @ U.T).T
+        for c in range(3):
+            out[c * n:(c + 1) * n] = AU[c] - self.B[c].T @ p
+        out[3 * n:] = -sum(self.B[c] @ U[c] for c in range(3))
+        return out
+
+    def assembled(self) -> sp.csc_matrix:
+        A, B = self.A, self.B
+        Z = None
+        return sp.bmat(
+            [[A, Z, Z, -B[0].T], [Z, A, Z, -B[1].T], [Z, Z, A, -B[2].T],
+             [-B[0], -B[1], -B[2], Z]], format="csc")
+
+
+def solve_direct(system: CondensedSystem, b: np.ndarray) -> tuple[np.ndarray, SolveReport]:
+    t0 = time.perf_counter()
+    K = system.assembled()
+    x = spla.spsolve(K, b)
+    t1 = time.perf_counter()
+    res = float(np.linalg.norm(b - K @ x) / max(np.linalg.norm(b), 1e-300))
+    if not np.all(np.isfinite(x)):
+        raise SolverError("direct solve produced non-finite values (singular system?)",
+                          [res], {"solver": "direct"})
+    return x, SolveReport("direct", 1, res, [res], 0.0, t1 - t0)
+
+
+def solve_amg(system: CondensedSystem, b: np.ndarray, *, rtol: float, maxiter: int,
+              restart: int, progress=None) -> tuple[np.ndarray, SolveReport]:
+    import pyamg
+
+    t0 = time.perf_counter()
+    ml = pyamg.smoothed_aggregation_solver(system.A, symmetry="symmetric", max_coarse=500)
+    Vc = ml.aspreconditioner(cycle="V")
+    mdiag = system.Mp.diagonal()
+    n, B = system.n, system.B
+    setup = time.perf_counter() - t0
+
+    def apply_pinv(r):
+        z = np.empty_like(r)
+        zp = -r[3 * n:] / mdiag
+        z[3 * n:] = zp
+        for c in range(3):
+            z[c * n:(c + 1) * n] = Vc @ (r[c * n:(c + 1) * n] + B[c].T @ zp)
+        return z
+
+    op = spla.LinearOperator(system.shape, matvec=lambda y: system.matvec(apply_pinv(y)))
+    hist: list[float] = []
+    bnorm = max(np.linalg.norm(b), 1e-300)
+
+    def cb(rnorm):
+        hist.append(float(rnorm))
+        if progress is not None and len(hist) % 20 == 0:
+            progress(len(hist), float(rnorm))
+
+    restart = min(restart, maxiter)
+    cycles = -(-maxiter // restart)  # scipy counts restart cycles
+    y, info = spla.gmres(op, b, rtol=rtol, atol=0.0, restart=restart, maxiter=cycles,
+                         callback=cb, callback_type="pr_norm")
+    x = apply_pinv(y)
+    t1 = time.perf_counter()
+    res = float(np.linalg.norm(b - system.matvec(x)) / bnorm)
+    info_d = {"solver": "amg", "rtol": rtol, "maxiter": maxiter, "restart": restart}
+    if not np.all(np.isfinite(x)):
+        raise SolverError("AMG-GMRES produced non-finite values (singular system?)", hist, info_d)
+    if info != 0 or res > 1.5 * rtol:
+        raise SolverError(
+            f"AMG-GMRES did not reach rtol={rtol:g} (true relative residual {res:.2e}, "
+            f"gmres info {info}); raise maxiter or check the boundary conditions", hist, info_d)
+    return x, SolveReport("amg", len(hist), res, hist, setup, t1 - t0 - setup,
+                          amg=f"{len(ml.levels)} levels, operator complexity "
+                              f"{ml.operator_complexity():.2f}")
+
+
+def solve(system: CondensedSystem, b: np.ndarray, *, solver: str = "auto", rtol: float = 1e-8,
+          maxiter: int = 2000, restart: int = 200, progress=None):
+    """Solve the condensed system with ``solver`` in ``SOLVERS``."""
+    if solver not in SOLVERS:
+        raise ParameterError("solver", solver, "one of " + ", ".join(map(repr, SOLVERS)))
+    rtol = check_range("rtol", rtol, 0.0, 1.0, lo_open=True, hi_open=True)
+    maxiter = check_int("maxiter", maxiter, 1)
+    restart = check_int("restart", restart, 1)
+    if solver == "auto":
+        solver = "direct" if system.shape[0] <= AUTO_DIRECT_MAX_DOFS else "amg"
+    if solver == "direct":
+        return solve_direct(system, b)
+    return solve_amg(system, b, rtol=rtol, maxiter=maxiter, restart=restart, progress=progress)
