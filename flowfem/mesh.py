@@ -58,7 +58,9 @@ class MeshSizes:
             raise ParameterError("h_min", h_min, f"<= h_max = {h_max:g} m")
         if layout.min_gap is not None and layout.min_gap < h_min:
             raise GeometryError(
-                "h_min", h_min, f"<= the layout's smallest gap min_gap = {layout.min_gap:g} m",
+                "h_min",
+                h_min,
+                f"<= the layout's smallest gap min_gap = {layout.min_gap:g} m",
                 hint="a gap below the minimum mesh size cannot be resolved",
             )
         grading = check_range("grading", self.grading, 0.0, 2.0, lo_open=True)
@@ -74,6 +76,7 @@ class MeshQuality:
     min_dihedral_deg: float
     max_dihedral_deg: float
     h_min: float
+    h_mean: float
     h_max: float
 
 
@@ -91,10 +94,18 @@ def mesh_quality(p: np.ndarray, t: np.ndarray) -> MeshQuality:
             cosang = np.clip(-np.einsum("ij,ij->i", normals[i], normals[j]), -1, 1)
             angles.append(np.degrees(np.arccos(cosang)))
     ang = np.stack(angles)
-    edges = np.stack([np.linalg.norm(X[:, i] - X[:, j], axis=1)
-                      for i in range(4) for j in range(i + 1, 4)])
-    return MeshQuality(p.shape[1], t.shape[1], float(ang.min()), float(ang.max()),
-                       float(edges.min()), float(edges.max()))
+    edges = np.stack(
+        [np.linalg.norm(X[:, i] - X[:, j], axis=1) for i in range(4) for j in range(i + 1, 4)]
+    )
+    return MeshQuality(
+        p.shape[1],
+        t.shape[1],
+        float(ang.min()),
+        float(ang.max()),
+        float(edges.min()),
+        float(edges.mean()),
+        float(edges.max()),
+    )
 
 
 def _facet_keys(tri: np.ndarray, n: int) -> np.ndarray:
@@ -136,7 +147,9 @@ class DeviceMesh:
 
     @property
     def wall_groups(self) -> tuple[str, ...]:
-        return tuple(n for n in self.mesh.boundaries if n not in {p.name for p in self.layout.ports})
+        return tuple(
+            n for n in self.mesh.boundaries if n not in {p.name for p in self.layout.ports}
+        )
 
     def __repr__(self):
         q = self.quality
@@ -163,9 +176,14 @@ def mesh_key(layout: Layout, sizes: MeshSizes) -> str:
     import gmsh
 
     blob = json.dumps(
-        {"layout": layout.describe(), "sizes": asdict(sizes), "gmsh": gmsh.__version__,
-         "format": MESH_FORMAT},
-        sort_keys=True, default=str,
+        {
+            "layout": layout.describe(),
+            "sizes": asdict(sizes),
+            "gmsh": gmsh.__version__,
+            "format": MESH_FORMAT,
+        },
+        sort_keys=True,
+        default=str,
     )
     return hashlib.sha256(blob.encode()).hexdigest()
 
@@ -215,16 +233,28 @@ def build_mesh(
             mesh = _to_skfem(d["p"], d["t"], tris)
         log.info("mesh %s loaded from cache %s", layout.name, npz.parent)
         msh = npz.with_name("mesh.msh")
-        return DeviceMesh(mesh, layout, sizes, mesh_quality(mesh.p, mesh.t), key,
-                          msh if msh.exists() else None,
-                          {"load_s": time.perf_counter() - t0}, from_cache=True)
+        return DeviceMesh(
+            mesh,
+            layout,
+            sizes,
+            mesh_quality(mesh.p, mesh.t),
+            key,
+            msh if msh.exists() else None,
+            {"load_s": time.perf_counter() - t0},
+            from_cache=True,
+        )
     timings = {}
     from . import gmsh_build as gb
 
     with gb.gmsh_session() as gmsh:
         t0 = time.perf_counter()
-        log.info("meshing %s: h_max %.3g m, near obstacles %.3g m, h_min %.3g m",
-                 layout.name, sizes.h_max, sizes.h_obstacle, sizes.h_min)
+        log.info(
+            "meshing %s: h_max %.3g m, near obstacles %.3g m, h_min %.3g m",
+            layout.name,
+            sizes.h_max,
+            sizes.h_obstacle,
+            sizes.h_min,
+        )
         vol, groups = gb.build_geometry(gmsh, layout)
         gmsh.model.addPhysicalGroup(3, [vol], name="fluid")
         for name, surfs in groups.items():
@@ -245,11 +275,21 @@ def build_mesh(
             os.replace(tmp, msh_path)
     mesh = _to_skfem(p.T.copy(), t.T.copy(), {k: v.T for k, v in tris.items()})
     if use_cache:
-        atomic_savez(npz, p=mesh.p, t=mesh.t,
-                     **{f"tri:{k}": mesh.facets[:, v] for k, v in mesh.boundaries.items()},
-                     meta=json.dumps({"layout": layout.describe(), "sizes": asdict(sizes),
-                                      "version": package_version()}))
+        atomic_savez(
+            npz,
+            p=mesh.p,
+            t=mesh.t,
+            **{f"tri:{k}": mesh.facets[:, v] for k, v in mesh.boundaries.items()},
+            meta=json.dumps(
+                {"layout": layout.describe(), "sizes": asdict(sizes), "version": package_version()}
+            ),
+        )
     q = mesh_quality(mesh.p, mesh.t)
-    log.info("meshed %s: %d tets, min dihedral %.1f deg in %.1f s", layout.name,
-             q.n_elements, q.min_dihedral_deg, timings["mesh_s"])
+    log.info(
+        "meshed %s: %d tets, min dihedral %.1f deg in %.1f s",
+        layout.name,
+        q.n_elements,
+        q.min_dihedral_deg,
+        timings["mesh_s"],
+    )
     return DeviceMesh(mesh, layout, sizes, q, key, msh_path, timings)

@@ -3,7 +3,8 @@
 ``direct``: scipy's sparse LU (SuperLU) on the assembled system; for small systems only
 (fem-notes: 61 s at 1e5 DOFs).
 
-``amg``: GMRES, right-preconditioned so that its residuals are the true residuals, with the
+``amg``: GMRES (:mod:`flowfem.krylov`), right-preconditioned so that its residuals are the true
+residuals, with the
 block upper-triangular preconditioner
 
     P = [[diag(A, A, A), -B^T], [0, -M_p]]
@@ -25,6 +26,8 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .errors import ParameterError, SolverError, check_int, check_range
+from .amg import VectorVCycle
+from .krylov import gmres_right
 
 SOLVERS = ("auto", "direct", "amg")
 AUTO_DIRECT_MAX_DOFS = 30_000
@@ -47,6 +50,7 @@ class CondensedSystem:
     def __init__(self, A_II, B_I, Mp):
         self.A = A_II.tocsr()
         self.B = [b.tocsr() for b in B_I]
+        self.BT = [b.T.tocsr() for b in self.B]
         self.Mp = Mp
         self.n = self.A.shape[0]
         self.m = Mp.shape[0]
@@ -55,20 +59,21 @@ class CondensedSystem:
     def matvec(self, x):
         n = self.n
         U = x[: 3 * n].reshape(3, n)
-        p = x[3 * n:]
+        p = x[3 * n :]
         out = np.empty_like(x)
         AU = (self.A @ U.T).T
         for c in range(3):
-            out[c * n:(c + 1) * n] = AU[c] - self.B[c].T @ p
-        out[3 * n:] = -sum(self.B[c] @ U[c] for c in range(3))
+            out[c * n : (c + 1) * n] = AU[c] - self.BT[c] @ p
+        out[3 * n :] = -sum(self.B[c] @ U[c] for c in range(3))
         return out
 
     def assembled(self) -> sp.csc_matrix:
         A, B = self.A, self.B
         Z = None
         return sp.bmat(
-            [[A, Z, Z, -B[0].T], [Z, A, Z, -B[1].T], [Z, Z, A, -B[2].T],
-             [-B[0], -B[1], -B[2], Z]], format="csc")
+            [[A, Z, Z, -B[0].T], [Z, A, Z, -B[1].T], [Z, Z, A, -B[2].T], [-B[0], -B[1], -B[2], Z]],
+            format="csc",
+        )
 
 
 def solve_direct(system: CondensedSystem, b: np.ndarray) -> tuple[np.ndarray, SolveReport]:
@@ -78,60 +83,86 @@ def solve_direct(system: CondensedSystem, b: np.ndarray) -> tuple[np.ndarray, So
     t1 = time.perf_counter()
     res = float(np.linalg.norm(b - K @ x) / max(np.linalg.norm(b), 1e-300))
     if not np.all(np.isfinite(x)):
-        raise SolverError("direct solve produced non-finite values (singular system?)",
-                          [res], {"solver": "direct"})
+        raise SolverError(
+            "direct solve produced non-finite values (singular system?)",
+            [res],
+            {"solver": "direct"},
+        )
     return x, SolveReport("direct", 1, res, [res], 0.0, t1 - t0)
 
 
-def solve_amg(system: CondensedSystem, b: np.ndarray, *, rtol: float, maxiter: int,
-              restart: int, progress=None) -> tuple[np.ndarray, SolveReport]:
-    import pyamg
+def _schur_inverse(Mp, mode: str):
+    """Approximate inverse of the pressure Schur complement (mu = 1): the pressure mass."""
+    if mode == "diag":
+        d = Mp.diagonal()
+        return lambda r: r / d
+    if mode == "lumped":
+        d = np.asarray(Mp.sum(axis=1)).ravel()
+        return lambda r: r / d
+    lu = spla.splu(Mp.tocsc())
+    return lu.solve
 
+
+def solve_amg(
+    system: CondensedSystem,
+    b: np.ndarray,
+    *,
+    rtol: float,
+    maxiter: int,
+    restart: int,
+    progress=None,
+    schur_mode: str = "diag",
+    amg_method: str = "rs",
+) -> tuple[np.ndarray, SolveReport]:
     t0 = time.perf_counter()
-    ml = pyamg.smoothed_aggregation_solver(system.A, symmetry="symmetric", max_coarse=500)
-    Vc = ml.aspreconditioner(cycle="V")
-    mdiag = system.Mp.diagonal()
+    vcycle = VectorVCycle(system.A, method=amg_method)
+    schur = _schur_inverse(system.Mp, schur_mode)
     n, B = system.n, system.B
     setup = time.perf_counter() - t0
 
     def apply_pinv(r):
         z = np.empty_like(r)
-        zp = -r[3 * n:] / mdiag
-        z[3 * n:] = zp
-        for c in range(3):
-            z[c * n:(c + 1) * n] = Vc @ (r[c * n:(c + 1) * n] + B[c].T @ zp)
+        zp = -schur(r[3 * n :])
+        z[3 * n :] = zp
+        ru = r[: 3 * n].reshape(3, n) + np.stack([system.BT[c] @ zp for c in range(3)])
+        z[: 3 * n] = vcycle(ru).ravel()
         return z
 
-    op = spla.LinearOperator(system.shape, matvec=lambda y: system.matvec(apply_pinv(y)))
     hist: list[float] = []
     bnorm = max(np.linalg.norm(b), 1e-300)
 
-    def cb(rnorm):
-        hist.append(float(rnorm))
-        if progress is not None and len(hist) % 20 == 0:
-            progress(len(hist), float(rnorm))
+    def cb(it, rel):
+        if progress is not None and it % 20 == 0:
+            progress(it, rel)
 
-    restart = min(restart, maxiter)
-    cycles = -(-maxiter // restart)  # scipy counts restart cycles
-    y, info = spla.gmres(op, b, rtol=rtol, atol=0.0, restart=restart, maxiter=cycles,
-                         callback=cb, callback_type="pr_norm")
-    x = apply_pinv(y)
+    x, hist, converged = gmres_right(
+        system.matvec, apply_pinv, b, rtol=rtol, maxiter=maxiter, restart=restart, callback=cb
+    )
     t1 = time.perf_counter()
     res = float(np.linalg.norm(b - system.matvec(x)) / bnorm)
     info_d = {"solver": "amg", "rtol": rtol, "maxiter": maxiter, "restart": restart}
     if not np.all(np.isfinite(x)):
         raise SolverError("AMG-GMRES produced non-finite values (singular system?)", hist, info_d)
-    if info != 0 or res > 1.5 * rtol:
+    if not converged or res > 1.5 * rtol:
         raise SolverError(
-            f"AMG-GMRES did not reach rtol={rtol:g} (true relative residual {res:.2e}, "
-            f"gmres info {info}); raise maxiter or check the boundary conditions", hist, info_d)
-    return x, SolveReport("amg", len(hist), res, hist, setup, t1 - t0 - setup,
-                          amg=f"{len(ml.levels)} levels, operator complexity "
-                              f"{ml.operator_complexity():.2f}")
+            f"AMG-GMRES did not reach rtol={rtol:g} in {maxiter} iterations (true relative "
+            f"residual {res:.2e}); raise maxiter or check the boundary conditions",
+            hist,
+            info_d,
+        )
+    return x, SolveReport("amg", len(hist), res, hist, setup, t1 - t0 - setup, amg=repr(vcycle))
 
 
-def solve(system: CondensedSystem, b: np.ndarray, *, solver: str = "auto", rtol: float = 1e-8,
-          maxiter: int = 2000, restart: int = 200, progress=None):
+def solve(
+    system: CondensedSystem,
+    b: np.ndarray,
+    *,
+    solver: str = "auto",
+    rtol: float = 1e-8,
+    maxiter: int = 2000,
+    restart: int = 200,
+    progress=None,
+):
     """Solve the condensed system with ``solver`` in ``SOLVERS``."""
     if solver not in SOLVERS:
         raise ParameterError("solver", solver, "one of " + ", ".join(map(repr, SOLVERS)))

@@ -1,0 +1,25 @@
+"""Shared helpers for the flowfem tests."""
+
+import numpy as np
+import skfem
+
+from flowfem.analytic import duct_pressure_gradient, duct_velocity
+
+
+def duct_l2_error(sol, width, height, flow_rate, mu):
+    """Relative L2 error of the FEM velocity against the duct series over the whole duct."""
+    G = duct_pressure_gradient(flow_rate, width, height, mu)
+    bq = skfem.Basis(sol.device.mesh, skfem.ElementTetP2(), intorder=4)
+    u = [bq.interpolate(sol.velocity[c]) for c in range(3)]
+
+    @skfem.Functional
+    def err2(w):
+        ue = duct_velocity(w.x[1], w.x[2], width, height, G, mu, n_terms=60)
+        return (w["ux"] - ue) ** 2 + w["uy"] ** 2 + w["uz"] ** 2
+
+    @skfem.Functional
+    def norm2(w):
+        return duct_velocity(w.x[1], w.x[2], width, height, G, mu, n_terms=60) ** 2
+
+    e2 = err2.assemble(bq, ux=u[0], uy=u[1], uz=u[2])
+    return float(np.sqrt(e2 / norm2.assemble(bq)))

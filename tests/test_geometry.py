@@ -1,0 +1,96 @@
+import json
+import math
+
+import numpy as np
+import pytest
+
+from flowfem.errors import GeometryError, ParameterError
+from flowfem.geometry import (
+    UM, Circle, Ellipse, Layout, Polygon, Port, Rectangle, post_array, sieve_trap,
+    straight_channel,
+)
+
+
+def test_shape_contains_and_bbox():
+    c = Circle(1.0, 2.0, 0.5)
+    assert c.contains([[1.0, 2.4], [1.0, 2.6]]).tolist() == [True, False]
+    e = Ellipse(0.0, 0.0, 2.0, 1.0, math.pi / 2)  # long axis along y after rotation
+    assert e.contains([[0.0, 1.9], [1.5, 0.0]]).tolist() == [True, False]
+    np.testing.assert_allclose(e.bbox(), (-1, -2, 1, 2), atol=1e-12)
+    p = Polygon(((0, 0), (2, 0), (2, 1), (1, 1), (1, 2), (0, 2)))  # an L
+    assert p.contains([[0.5, 1.5], [1.5, 1.5], [1.5, 0.5]]).tolist() == [True, False, True]
+    u = Rectangle(0, 0, 1, 1) | Circle(2, 0.5, 0.5)
+    assert u.contains([[1.9, 0.5], [1.2, 0.9]]).tolist() == [True, False]
+    d = Rectangle(0, 0, 4, 4) - Circle(2, 2, 1)
+    assert d.contains([[2, 2], [0.5, 0.5]]).tolist() == [False, True]
+    # area of the difference: 16 - pi, to the grid estimate's accuracy (~1/n)
+    assert abs(d.area(n=800) - (16 - math.pi)) < 0.02
+
+
+def test_post_array_layout_geometry():
+    lay = post_array(post_diameter=8 * UM, gap=4 * UM, row_shift=0.1, n_rows=10, n_posts=3)
+    lam = lay.params["lateral_period"]
+    assert lam == pytest.approx(12 * UM)
+    cs = np.array(lay.params["centres"])
+    # row i is shifted by i * eps * lambda (mod lambda): check the first post of each row
+    for i in range(10):
+        row = cs[np.isclose(cs[:, 0], cs[:, 0].min() + i * lay.params["row_period"])]
+        frac = ((row[:, 1] / lam - 0.5) % 1.0)
+        assert np.allclose(frac, (i * 0.1) % 1.0, atol=1e-9)
+    # every post keeps at least half a gap from the side walls
+    W = 3 * lam
+    assert np.all(cs[:, 1] - 4 * UM >= 2 * UM - 1e-12)
+    assert np.all(cs[:, 1] + 4 * UM <= W - 2 * UM + 1e-12)
+    # min gap: within a row G, between rows the diagonal distance is larger
+    assert lay.min_gap == pytest.approx(2 * UM)  # capped at G/2 (wall clearance)
+    json.dumps(lay.describe())
+
+
+def test_sieve_layout_has_single_aperture():
+    lay = sieve_trap(aperture_width=0.8 * UM)
+    fam = {o.family for o in lay.obstacles}
+    assert fam == {"sieve"}
+    # scan across the bar at its centre line: fluid only inside the aperture
+    xc, yc = lay.params["sieve_center"]
+    x = np.linspace(xc - 14 * UM, xc + 14 * UM, 5601)
+    fluid = lay.fluid_contains(np.column_stack([x, np.full_like(x, yc)]))
+    runs = np.flatnonzero(np.diff(fluid.astype(int)))
+    assert len(runs) == 2  # one fluid run inside the bar: the aperture
+    width = x[runs[1]] - x[runs[0]]
+    assert width == pytest.approx(0.8 * UM, abs=2 * (x[1] - x[0]))
+    assert lay.min_gap == pytest.approx(0.8 * UM)
+
+
+@pytest.mark.parametrize(
+    "make, name",
+    [
+        (lambda: straight_channel(-1e-6, 80 * UM, 20 * UM), "length"),
+        (lambda: straight_channel(200 * UM, 80 * UM, 0.0), "height"),
+        (lambda: Circle(0, 0, -1e-6), "radius"),
+        (lambda: Ellipse(0, 0, 1e-6, 0.0), "ry"),
+        (lambda: Polygon(((0, 0), (1, 0))), "Polygon vertices"),
+        (lambda: Polygon(((0, 0), (1, 1), (1, 0), (0, 1))), "Polygon vertices"),  # bow tie
+        (lambda: post_array(post_diameter=8 * UM, lateral_period=6 * UM), "lateral_period"),
+        (lambda: post_array(post_diameter=8 * UM, row_period=8 * UM), "row_period"),
+        (lambda: post_array(gap=0.0), "gap"),
+        (lambda: post_array(row_shift=1.5), "row_shift"),
+        (lambda: post_array(n_rows=0), "n_rows"),
+        (lambda: post_array(post_diameter=None), "post_diameter"),
+        (lambda: sieve_trap(aperture_width=40 * UM), "aperture_width"),
+        (lambda: sieve_trap(aperture_offset=20 * UM), "aperture_offset"),
+        (lambda: sieve_trap(sieve_width=200 * UM), "sieve"),
+        (lambda: sieve_trap(channel_width=200 * UM), "channel_width"),
+        (lambda: Layout(Rectangle(0, 0, 1, 1), 1.0, inlets=(), outlets=()), "inlets"),
+        (lambda: Layout(Rectangle(0, 0, 1, 1), 1.0, inlets=(Port("a", (0, 0), (0, 1)),),
+                        outlets=(Port("a", (1, 0), (1, 1)),)), "port names"),
+    ],
+)
+def test_bad_geometry_input_names_parameter(make, name):
+    with pytest.raises(ParameterError) as err:
+        make()
+    assert name in str(err.value)
+    assert "must be" in str(err.value)
+
+
+def test_geometry_error_is_parameter_error():
+    assert issubclass(GeometryError, ParameterError)
