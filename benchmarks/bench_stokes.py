@@ -54,21 +54,31 @@ def run_case(h, solver, rtol, save=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--sizes", type=float, nargs="+", default=[8, 5, 3, 2.2, 1.8],
-                    help="mesh sizes h_max in um (default spans ~2e4 to ~1e6 DOFs)")
+    ap.add_argument(
+        "--sizes",
+        type=float,
+        nargs="+",
+        default=[8, 5, 3, 2.2, 1.8],
+        help="mesh sizes h_max in um (default spans ~2e4 to ~1e6 DOFs)",
+    )
     ap.add_argument("--rtol", type=float, default=1e-8)
-    ap.add_argument("--direct-max", type=int, default=70_000,
-                    help="run the direct solver up to this many DOFs")
+    ap.add_argument(
+        "--direct-max", type=int, default=70_000, help="run the direct solver up to this many DOFs"
+    )
     ap.add_argument("--json", default=None, help="write the rows to this JSON file")
     a = ap.parse_args(argv)
     import numpy as np
 
     rows = []
     tmp = f"/tmp/bench_stokes_{os.getpid()}"
-    print(f"# {platform.node()} {platform.processor()} python {platform.python_version()}, "
-          f"{os.cpu_count()} cores, OPENBLAS_NUM_THREADS=1; duct 200x80x20 um, rtol {a.rtol:g}")
-    hdr = (f"{'h_um':>5} {'solver':>6} {'DOFs':>9} {'mesh s':>7} {'asm s':>7} {'solve s':>8} "
-           f"{'asm+solve':>9} {'its':>4} {'residual':>9} {'mass bal':>9} {'peak GB':>7}")
+    print(
+        f"# {platform.node()} {platform.processor()} python {platform.python_version()}, "
+        f"{os.cpu_count()} cores, OPENBLAS_NUM_THREADS=1; duct 200x80x20 um, rtol {a.rtol:g}"
+    )
+    hdr = (
+        f"{'h_um':>5} {'solver':>6} {'DOFs':>9} {'mesh s':>7} {'asm s':>7} {'solve s':>8} "
+        f"{'asm+solve':>9} {'its':>4} {'residual':>9} {'mass bal':>9} {'peak GB':>7}"
+    )
     print(hdr)
     for h in a.sizes:
         amg = run_case(h, "amg", a.rtol, tmp + "_amg.npy")
@@ -85,23 +95,28 @@ def main(argv=None):
                 print(f"{r['h_um']:5.2f} {r['solver']:>6} FAILED: {r['error']}")
                 continue
             extra = f"  amg vs direct {r['amg_vs_direct']:.1e}" if "amg_vs_direct" in r else ""
-            print(f"{r['h_um']:5.2f} {r['solver']:>6} {r['dofs']:9d} {r['mesh_s']:7.1f} "
-                  f"{r['assemble_s']:7.1f} {r['solve_s']:8.1f} "
-                  f"{r['assemble_s'] + r['solve_s']:9.1f} {r['iterations']:4d} "
-                  f"{r['residual']:9.1e} {r['mass_balance']:9.1e} {r['peak_gb']:7.2f}{extra}",
-                  flush=True)
+            print(
+                f"{r['h_um']:5.2f} {r['solver']:>6} {r['dofs']:9d} {r['mesh_s']:7.1f} "
+                f"{r['assemble_s']:7.1f} {r['solve_s']:8.1f} "
+                f"{r['assemble_s'] + r['solve_s']:9.1f} {r['iterations']:4d} "
+                f"{r['residual']:9.1e} {r['mass_balance']:9.1e} {r['peak_gb']:7.2f}{extra}",
+                flush=True,
+            )
     its = [r["iterations"] for r in rows if r.get("solver") == "amg" and "error" not in r]
     if its:
-        print(f"# AMG iterations from {min(r['dofs'] for r in rows if 'dofs' in r):.2e} to "
-              f"{max(r['dofs'] for r in rows if 'dofs' in r):.2e} DOFs: {min(its)}..{max(its)}, "
-              f"ratio max/min {max(its) / min(its):.2f} (target <= 1.5)")
+        print(
+            f"# AMG iterations from {min(r['dofs'] for r in rows if 'dofs' in r):.2e} to "
+            f"{max(r['dofs'] for r in rows if 'dofs' in r):.2e} DOFs: {min(its)}..{max(its)}, "
+            f"ratio max/min {max(its) / min(its):.2f} (target <= 1.5)"
+        )
     for f in (tmp + "_amg.npy", tmp + "_direct.npy"):
         if os.path.exists(f):
             os.remove(f)
     if a.json:
         with open(a.json, "w") as fh:
-            json.dump({"machine": platform.platform(), "time": time.ctime(), "rows": rows}, fh,
-                      indent=1)
+            json.dump(
+                {"machine": platform.platform(), "time": time.ctime(), "rows": rows}, fh, indent=1
+            )
 
 
 if __name__ == "__main__":

@@ -16,6 +16,8 @@ import time
 import numba
 import numpy as np
 
+AMG_METHODS = ("rs", "sa")
+
 
 @numba.njit(cache=True)
 def _gauss_seidel_block(indptr, indices, data, X, B, forward):

@@ -56,9 +56,8 @@ class SolverError(RuntimeError):
         self.info = dict(info or {})
         tail = ""
         if len(self.residuals):
-            tail = (
-                f" after {len(self.residuals)} iterations; last relative residuals "
-                + ", ".join(f"{r:.2e}" for r in self.residuals[-5:])
+            tail = f" after {len(self.residuals)} iterations; last relative residuals " + ", ".join(
+                f"{r:.2e}" for r in self.residuals[-5:]
             )
         super().__init__(message + tail)
 
@@ -68,7 +67,9 @@ def check_positive(name: str, value: float, *, unit: str = "") -> float:
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ParameterError(name, value, f"a positive number{(' in ' + unit) if unit else ''}")
+        raise ParameterError(
+            name, value, f"a positive number{(' in ' + unit) if unit else ''}"
+        ) from None
     if not math.isfinite(v) or v <= 0.0:
         raise ParameterError(name, value, f"a finite number > 0{(' ' + unit) if unit else ''}")
     return v
@@ -91,7 +92,7 @@ def check_range(
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ParameterError(name, value, allowed)
+        raise ParameterError(name, value, allowed) from None
     ok = math.isfinite(v) and (v > lo if lo_open else v >= lo) and (v < hi if hi_open else v <= hi)
     if not ok:
         raise ParameterError(name, value, allowed)
@@ -116,7 +117,7 @@ def check_choice(name: str, value: str, choices: Sequence[str]) -> str:
 
 
 def check_points(name: str, points, dim: int = 3) -> np.ndarray:
-    """Return points as a float ``(N, dim)`` array; a single point ``(dim,)`` becomes ``(1, dim)``."""
+    """Return points as a float ``(N, dim)`` array; one point ``(dim,)`` becomes ``(1, dim)``."""
     arr = np.asarray(points, dtype=float)
     if arr.ndim == 1 and arr.shape[0] == dim:
         arr = arr[None, :]

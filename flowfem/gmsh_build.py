@@ -72,16 +72,20 @@ def build_geometry(gmsh, layout) -> tuple[int, dict[str, list[int]]]:
     for p in layout.ports:
         if p.name not in found:
             raise GeometryError(
-                f"port {p.name!r}", (p.p0, p.p1), "a segment of the layout's outer boundary "
-                "(no boundary edge of the fluid region lies on it)"
+                f"port {p.name!r}",
+                (p.p0, p.p1),
+                "a segment of the layout's outer boundary "
+                "(no boundary edge of the fluid region lies on it)",
             )
     names = {p.name for p in layout.ports}
     keep = [t for t, n in touches.items() if n == names]
     if not keep:
         raise GeometryError(
-            "obstacles", f"{len(layout.obstacles)} obstacles",
+            "obstacles",
+            f"{len(layout.obstacles)} obstacles",
             "obstacles that leave a fluid path joining every inlet and outlet "
-            f"(the fluid region splits into pieces touching {[sorted(v) for v in touches.values()]})",
+            "(the fluid region splits into pieces touching "
+            f"{[sorted(v) for v in touches.values()]})",
         )
     drop = [(2, t) for t in touches if t not in keep]
     if drop:
@@ -127,11 +131,21 @@ def set_sizes(gmsh, layout, sizes, groups) -> None:
     fields = []
     obstacle_surfs = [s for f in layout.families for s in groups.get(f, [])]
     if obstacle_surfs and sizes.h_obstacle < sizes.h_max:
-        ext = max(layout.height, *(np.ptp(np.reshape(o.shape.bbox(), (2, 2)), axis=0).max()
-                                   for o in layout.obstacles)) * SCALE
+        ext = (
+            max(
+                layout.height,
+                *(
+                    np.ptp(np.reshape(o.shape.bbox(), (2, 2)), axis=0).max()
+                    for o in layout.obstacles
+                ),
+            )
+            * SCALE
+        )
         dist = field.add("Distance")
         field.setNumbers(dist, "SurfacesList", obstacle_surfs)
-        field.setNumber(dist, "Sampling", int(np.clip(2 * ext / (sizes.h_obstacle * SCALE), 20, 400)))
+        field.setNumber(
+            dist, "Sampling", int(np.clip(2 * ext / (sizes.h_obstacle * SCALE), 20, 400))
+        )
         thr = field.add("Threshold")
         field.setNumber(thr, "InField", dist)
         field.setNumber(thr, "SizeMin", sizes.h_obstacle * SCALE)

@@ -79,13 +79,19 @@ def assemble(mesh: skfem.MeshTet) -> StokesBlocks:
 def facet_integral(basis_facet: skfem.FacetBasis, values: np.ndarray, vector: bool) -> float:
     """``int u . n ds`` (vector, ``values`` (3, Nn)) or ``int u ds`` (scalar) over the facets."""
     if vector:
+
         @skfem.Functional
         def flux(w):
             return w["ux"] * w.n[0] + w["uy"] * w.n[1] + w["uz"] * w.n[2]
 
-        return float(flux.assemble(basis_facet, ux=basis_facet.interpolate(values[0]),
-                                   uy=basis_facet.interpolate(values[1]),
-                                   uz=basis_facet.interpolate(values[2])))
+        return float(
+            flux.assemble(
+                basis_facet,
+                ux=basis_facet.interpolate(values[0]),
+                uy=basis_facet.interpolate(values[1]),
+                uz=basis_facet.interpolate(values[2]),
+            )
+        )
 
     @skfem.Functional
     def total(w):

@@ -25,8 +25,8 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from .errors import ParameterError, SolverError, check_int, check_range
 from .amg import VectorVCycle
+from .errors import ParameterError, SolverError, check_int, check_range
 from .krylov import gmres_right
 
 SOLVERS = ("auto", "direct", "amg")
@@ -117,7 +117,7 @@ def solve_amg(
     t0 = time.perf_counter()
     vcycle = VectorVCycle(system.A, method=amg_method)
     schur = _schur_inverse(system.Mp, schur_mode)
-    n, B = system.n, system.B
+    n = system.n
     setup = time.perf_counter() - t0
 
     def apply_pinv(r):

@@ -6,7 +6,15 @@ import pytest
 
 from flowfem.errors import GeometryError, ParameterError
 from flowfem.geometry import (
-    UM, Circle, Ellipse, Layout, Polygon, Port, Rectangle, post_array, sieve_trap,
+    UM,
+    Circle,
+    Ellipse,
+    Layout,
+    Polygon,
+    Port,
+    Rectangle,
+    post_array,
+    sieve_trap,
     straight_channel,
 )
 
@@ -35,7 +43,7 @@ def test_post_array_layout_geometry():
     # row i is shifted by i * eps * lambda (mod lambda): check the first post of each row
     for i in range(10):
         row = cs[np.isclose(cs[:, 0], cs[:, 0].min() + i * lay.params["row_period"])]
-        frac = ((row[:, 1] / lam - 0.5) % 1.0)
+        frac = (row[:, 1] / lam - 0.5) % 1.0
         assert np.allclose(frac, (i * 0.1) % 1.0, atol=1e-9)
     # every post keeps at least half a gap from the side walls
     W = 3 * lam
@@ -81,8 +89,15 @@ def test_sieve_layout_has_single_aperture():
         (lambda: sieve_trap(sieve_width=200 * UM), "sieve"),
         (lambda: sieve_trap(channel_width=200 * UM), "channel_width"),
         (lambda: Layout(Rectangle(0, 0, 1, 1), 1.0, inlets=(), outlets=()), "inlets"),
-        (lambda: Layout(Rectangle(0, 0, 1, 1), 1.0, inlets=(Port("a", (0, 0), (0, 1)),),
-                        outlets=(Port("a", (1, 0), (1, 1)),)), "port names"),
+        (
+            lambda: Layout(
+                Rectangle(0, 0, 1, 1),
+                1.0,
+                inlets=(Port("a", (0, 0), (0, 1)),),
+                outlets=(Port("a", (1, 0), (1, 1)),),
+            ),
+            "port names",
+        ),
     ],
 )
 def test_bad_geometry_input_names_parameter(make, name):

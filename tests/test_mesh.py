@@ -3,8 +3,16 @@ import numpy as np
 import pytest
 
 from flowfem.errors import GeometryError, ParameterError
-from flowfem.geometry import UM, Circle, Layout, Obstacle, Port, Rectangle, post_array
-from flowfem.geometry import straight_channel
+from flowfem.geometry import (
+    UM,
+    Circle,
+    Layout,
+    Obstacle,
+    Port,
+    Rectangle,
+    post_array,
+    straight_channel,
+)
 from flowfem.mesh import MeshSizes, build_mesh
 
 
@@ -21,8 +29,16 @@ def test_channel_boundaries_and_quality(tmp_path):
     assert mid["inlet"][1] == pytest.approx(15 * UM, rel=1e-2)
     # mesh volume equals the box volume (the tets tile the domain)
     P = m.p[:, m.t]
-    vol = np.abs(np.einsum("ij,ij->j", np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0], axis=0),
-                           P[:, 3] - P[:, 0])).sum() / 6
+    vol = (
+        np.abs(
+            np.einsum(
+                "ij,ij->j",
+                np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0], axis=0),
+                P[:, 3] - P[:, 0],
+            )
+        ).sum()
+        / 6
+    )
     assert vol == pytest.approx(60 * 30 * 10 * UM**3, rel=1e-12)
     q = dm.quality
     assert q.n_elements == m.t.shape[1] and q.min_dihedral_deg > 5.0
@@ -72,25 +88,37 @@ def test_gap_below_minimum_mesh_size():
 
 
 def test_missing_port():
-    lay = Layout(Rectangle(0, 0, 50 * UM, 20 * UM), 10 * UM,
-                 inlets=(Port("inlet", (0, 0), (0, 20 * UM)),),
-                 outlets=(Port("outlet", (40 * UM, 0), (40 * UM, 20 * UM)),))  # not on boundary
+    lay = Layout(
+        Rectangle(0, 0, 50 * UM, 20 * UM),
+        10 * UM,
+        inlets=(Port("inlet", (0, 0), (0, 20 * UM)),),
+        outlets=(Port("outlet", (40 * UM, 0), (40 * UM, 20 * UM)),),
+    )  # not on boundary
     with pytest.raises(GeometryError, match="outlet"):
         build_mesh(lay, use_cache=False)
 
 
 def test_obstacles_closing_the_channel():
-    lay = Layout(Rectangle(0, 0, 50 * UM, 20 * UM), 10 * UM,
-                 inlets=(Port("inlet", (0, 0), (0, 20 * UM)),),
-                 outlets=(Port("outlet", (50 * UM, 0), (50 * UM, 20 * UM)),),
-                 obstacles=(Obstacle(Rectangle(20 * UM, -1 * UM, 25 * UM, 21 * UM), "dam"),))
+    lay = Layout(
+        Rectangle(0, 0, 50 * UM, 20 * UM),
+        10 * UM,
+        inlets=(Port("inlet", (0, 0), (0, 20 * UM)),),
+        outlets=(Port("outlet", (50 * UM, 0), (50 * UM, 20 * UM)),),
+        obstacles=(Obstacle(Rectangle(20 * UM, -1 * UM, 25 * UM, 21 * UM), "dam"),),
+    )
     with pytest.raises(GeometryError, match="fluid path"):
         build_mesh(lay, use_cache=False)
 
 
-@pytest.mark.parametrize("kw, name", [({"h_max": -1.0}, "h_max"), ({"h_min": 0.0}, "h_min"),
-                                      ({"grading": 5.0}, "grading"),
-                                      ({"h_min": 3 * UM, "h_max": 2 * UM}, "h_min")])
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        ({"h_max": -1.0}, "h_max"),
+        ({"h_min": 0.0}, "h_min"),
+        ({"grading": 5.0}, "grading"),
+        ({"h_min": 3 * UM, "h_max": 2 * UM}, "h_min"),
+    ],
+)
 def test_bad_mesh_sizes(kw, name):
     with pytest.raises(ParameterError, match=name):
         MeshSizes(**kw).resolve(straight_channel(50 * UM, 20 * UM, 10 * UM))

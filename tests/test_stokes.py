@@ -57,8 +57,13 @@ def test_duct_gradient_matches_series(duct):
     from flowfem.analytic import duct_velocity_gradient
 
     rng = np.random.default_rng(1)
-    pts = np.column_stack([rng.uniform(0.3 * L, 0.7 * L, 2000), rng.uniform(0.1 * W, 0.9 * W, 2000),
-                           rng.uniform(0.1 * H, 0.9 * H, 2000)])
+    pts = np.column_stack(
+        [
+            rng.uniform(0.3 * L, 0.7 * L, 2000),
+            rng.uniform(0.1 * W, 0.9 * W, 2000),
+            rng.uniform(0.1 * H, 0.9 * H, 2000),
+        ]
+    )
     g = duct.field().gradient(pts)
     dudy, dudz = duct_velocity_gradient(pts[:, 1], pts[:, 2], W, H, G, MU_WATER)
     scale = np.abs(dudz).max()
@@ -95,11 +100,23 @@ def test_amg_equals_direct():
     "layout",
     [
         post_array(n_rows=3, n_posts=2, height=8 * UM),
-        post_array(post_diameter=None, post_axes=(10 * UM, 5 * UM), post_angle=0.6, n_rows=3,
-                   n_posts=2, height=8 * UM),
-        sieve_trap(chamber_radius=30 * UM, channel_width=12 * UM, channel_length=10 * UM,
-                   sieve_width=16 * UM, sieve_depth=8 * UM, wall_thickness=2 * UM,
-                   aperture_width=1.0 * UM),
+        post_array(
+            post_diameter=None,
+            post_axes=(10 * UM, 5 * UM),
+            post_angle=0.6,
+            n_rows=3,
+            n_posts=2,
+            height=8 * UM,
+        ),
+        sieve_trap(
+            chamber_radius=30 * UM,
+            channel_width=12 * UM,
+            channel_length=10 * UM,
+            sieve_width=16 * UM,
+            sieve_depth=8 * UM,
+            wall_thickness=2 * UM,
+            aperture_width=1.0 * UM,
+        ),
     ],
     ids=["posts_circular", "posts_oval", "sieve"],
 )

@@ -6,6 +6,19 @@ from .layout import Layout, Obstacle, Port, RefineZone
 from .shapes import Circle, Difference, Ellipse, Polygon, Rectangle, Shape, Union
 
 __all__ = [
-    "UM", "Circle", "Difference", "Ellipse", "Layout", "Obstacle", "Polygon", "Port",
-    "Rectangle", "RefineZone", "Shape", "Union", "post_array", "sieve_trap", "straight_channel",
+    "UM",
+    "Circle",
+    "Difference",
+    "Ellipse",
+    "Layout",
+    "Obstacle",
+    "Polygon",
+    "Port",
+    "Rectangle",
+    "RefineZone",
+    "Shape",
+    "Union",
+    "post_array",
+    "sieve_trap",
+    "straight_channel",
 ]

@@ -82,9 +82,7 @@ def sieve_trap(
         raise ParameterError("sieve_depth", D, f"> wall_thickness = {t:g} m")
     inner = Ws - 2 * t
     if inner <= g:
-        raise ParameterError(
-            "aperture_width", g, f"< sieve_width - 2*wall_thickness = {inner:g} m"
-        )
+        raise ParameterError("aperture_width", g, f"< sieve_width - 2*wall_thickness = {inner:g} m")
     xa_max = inner / 2 - g / 2
     check_range("aperture_offset", aperture_offset, -xa_max, xa_max, unit="m")
     xc, yc = float(sieve_center[0]), float(sieve_center[1])
@@ -107,7 +105,11 @@ def sieve_trap(
     )
     ytop = R + Lc
     outline = Union(
-        (Circle(0.0, 0.0, R), Rectangle(-w / 2, 0.0, w / 2, ytop), Rectangle(-w / 2, -ytop, w / 2, 0.0))
+        (
+            Circle(0.0, 0.0, R),
+            Rectangle(-w / 2, 0.0, w / 2, ytop),
+            Rectangle(-w / 2, -ytop, w / 2, 0.0),
+        )
     )
     min_gap = min(g, clearance, w, H)
     return Layout(
@@ -121,8 +123,15 @@ def sieve_trap(
         refine=(RefineZone(xa, yc, radius=max(t, 2 * g), size=g / 4),),
         name=name,
         params=dict(
-            chamber_radius=R, height=H, channel_width=w, channel_length=Lc, sieve_width=Ws,
-            sieve_depth=D, wall_thickness=t, aperture_width=g, aperture_offset=aperture_offset,
+            chamber_radius=R,
+            height=H,
+            channel_width=w,
+            channel_length=Lc,
+            sieve_width=Ws,
+            sieve_depth=D,
+            wall_thickness=t,
+            aperture_width=g,
+            aperture_offset=aperture_offset,
             sieve_center=(xc, yc),
         ),
     )
@@ -204,12 +213,15 @@ def post_array(
     lrow = ext_x + G if row_period is None else check_positive("row_period", row_period)
     if lam <= ext_y:
         raise GeometryError(
-            "lateral_period", lam, f"> the post's lateral extent {ext_y:g} m (post wider than its cell)"
+            "lateral_period",
+            lam,
+            f"> the post's lateral extent {ext_y:g} m (post wider than its cell)",
         )
     if lrow <= ext_x:
         raise GeometryError(
-            "row_period", lrow, f"> the post's streamwise extent {ext_x:g} m (posts of a row "
-            "would touch the next row)"
+            "row_period",
+            lrow,
+            f"> the post's streamwise extent {ext_x:g} m (posts of a row would touch the next row)",
         )
     W = n_posts * lam
     shape_of = (
@@ -245,8 +257,17 @@ def post_array(
         obstacle_size=min(G / 4, H / 4),
         name=name,
         params=dict(
-            post_radii=(rx, ry), post_angle=post_angle, gap=G, row_shift=eps, n_rows=n_rows,
-            n_posts=n_posts, lateral_period=lam, row_period=lrow, height=H,
-            inlet_length=Lin, outlet_length=Lout, centres=centres,
+            post_radii=(rx, ry),
+            post_angle=post_angle,
+            gap=G,
+            row_shift=eps,
+            n_rows=n_rows,
+            n_posts=n_posts,
+            lateral_period=lam,
+            row_period=lrow,
+            height=H,
+            inlet_length=Lin,
+            outlet_length=Lout,
+            centres=centres,
         ),
     )

@@ -149,8 +149,9 @@ class Layout:
         clash = (set(names) & fams) | (set(names) & set(RESERVED_NAMES))
         if clash:
             raise GeometryError(
-                "port names", sorted(clash), "names distinct from obstacle families and "
-                + ", ".join(RESERVED_NAMES)
+                "port names",
+                sorted(clash),
+                "names distinct from obstacle families and " + ", ".join(RESERVED_NAMES),
             )
         if self.min_gap is not None:
             check_positive("min_gap", self.min_gap, unit="m")

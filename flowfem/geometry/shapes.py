@@ -76,13 +76,19 @@ class Rectangle(Shape):
 
     def contains(self, xy):
         p = _xy(xy)
-        return (p[:, 0] >= self.x0) & (p[:, 0] <= self.x1) & (p[:, 1] >= self.y0) & (
-            p[:, 1] <= self.y1
+        return (
+            (p[:, 0] >= self.x0)
+            & (p[:, 0] <= self.x1)
+            & (p[:, 1] >= self.y0)
+            & (p[:, 1] <= self.y1)
         )
 
     def occ(self, gmsh, scale):
         tag = gmsh.model.occ.addRectangle(
-            self.x0 * scale, self.y0 * scale, 0.0, (self.x1 - self.x0) * scale,
+            self.x0 * scale,
+            self.y0 * scale,
+            0.0,
+            (self.x1 - self.x0) * scale,
             (self.y1 - self.y0) * scale,
         )
         return [(2, tag)]
@@ -107,8 +113,9 @@ class Circle(Shape):
         return (p[:, 0] - self.cx) ** 2 + (p[:, 1] - self.cy) ** 2 <= self.r**2
 
     def occ(self, gmsh, scale):
-        tag = gmsh.model.occ.addDisk(self.cx * scale, self.cy * scale, 0.0, self.r * scale,
-                                     self.r * scale)
+        tag = gmsh.model.occ.addDisk(
+            self.cx * scale, self.cy * scale, 0.0, self.r * scale, self.r * scale
+        )
         return [(2, tag)]
 
 
@@ -146,12 +153,14 @@ class Ellipse(Shape):
         occ = gmsh.model.occ
         # OCC requires the first radius >= the second: build along the major axis.
         if self.rx >= self.ry:
-            tag = occ.addDisk(self.cx * scale, self.cy * scale, 0.0, self.rx * scale,
-                              self.ry * scale)
+            tag = occ.addDisk(
+                self.cx * scale, self.cy * scale, 0.0, self.rx * scale, self.ry * scale
+            )
             ang = self.angle
         else:
-            tag = occ.addDisk(self.cx * scale, self.cy * scale, 0.0, self.ry * scale,
-                              self.rx * scale)
+            tag = occ.addDisk(
+                self.cx * scale, self.cy * scale, 0.0, self.ry * scale, self.rx * scale
+            )
             ang = self.angle + math.pi / 2
         if ang % (2 * math.pi) != 0.0:
             occ.rotate([(2, tag)], self.cx * scale, self.cy * scale, 0.0, 0.0, 0.0, 1.0, ang)
@@ -169,7 +178,7 @@ def _segments_intersect(p1, p2, p3, p4) -> bool:
 
 @dataclass(frozen=True)
 class Polygon(Shape):
-    """Simple polygon through ``vertices`` (a tuple of ``(x, y)`` pairs, not repeated at the end)."""
+    """Simple polygon through ``vertices``: ``(x, y)`` pairs, the first not repeated at the end."""
 
     vertices: tuple[tuple[float, float], ...]
 
