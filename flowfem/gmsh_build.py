@@ -150,8 +150,12 @@ def set_sizes(gmsh, layout, sizes, groups) -> None:
         field.setNumber(thr, "InField", dist)
         field.setNumber(thr, "SizeMin", sizes.h_obstacle * SCALE)
         field.setNumber(thr, "SizeMax", sizes.h_max * SCALE)
-        field.setNumber(thr, "DistMin", 0.0)
-        field.setNumber(thr, "DistMax", (sizes.h_max - sizes.h_obstacle) / sizes.grading * SCALE)
+        # keep the fine size across the whole of the smallest gap, then grade
+        dmin = max(2 * sizes.h_obstacle, 0.5 * (layout.min_gap or 0.0))
+        field.setNumber(thr, "DistMin", dmin * SCALE)
+        field.setNumber(
+            thr, "DistMax", (dmin + (sizes.h_max - sizes.h_obstacle) / sizes.grading) * SCALE
+        )
         fields.append(thr)
     for z in layout.refine:
         r = field.add("MathEval")

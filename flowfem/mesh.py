@@ -21,6 +21,7 @@ import skfem
 
 from .errors import GeometryError, ParameterError, check_positive, check_range
 from .geometry import Layout
+from .geometry.layout import size_for_gap
 from .provenance import atomic_savez, package_version
 
 log = logging.getLogger(__name__)
@@ -31,9 +32,9 @@ MESH_FORMAT = 1
 class MeshSizes:
     """Mesh size control (metres). ``None`` means "choose from the layout".
 
-    Defaults: ``h_max = height / 4``; ``h_obstacle = layout.obstacle_size`` (at most
-    ``min_gap / 4``, so at least 4 P2 elements span the smallest gap); ``h_min`` the smallest
-    requested size. ``grading`` is the growth of the element size per unit distance away from
+    Defaults: ``h_max = height / 4``; ``h_obstacle = layout.obstacle_size`` or else
+    :func:`~flowfem.geometry.layout.size_for_gap` of ``min_gap`` (at least 4 P2 elements, by
+    mean edge length, across the smallest gap); ``h_min`` the smallest requested size. ``grading`` is the growth of the element size per unit distance away from
     a refined feature (dimensionless, in (0, 2]).
     """
 
@@ -47,7 +48,7 @@ class MeshSizes:
         h_max = layout.height / 4 if self.h_max is None else check_positive("h_max", self.h_max)
         gap = layout.min_gap or layout.height
         if self.h_obstacle is None:
-            h_obs = layout.obstacle_size if layout.obstacle_size is not None else gap / 4
+            h_obs = layout.obstacle_size if layout.obstacle_size is not None else size_for_gap(gap)
             h_obs = min(h_obs, h_max)
         else:
             h_obs = check_positive("h_obstacle", self.h_obstacle)

@@ -45,12 +45,16 @@ def test_post_array_layout_geometry():
         row = cs[np.isclose(cs[:, 0], cs[:, 0].min() + i * lay.params["row_period"])]
         frac = (row[:, 1] / lam - 0.5) % 1.0
         assert np.allclose(frac, (i * 0.1) % 1.0, atol=1e-9)
-    # every post keeps at least half a gap from the side walls
+    # no gap narrower than G between a post and a side wall: whatever blocks the fluid just
+    # under one gap from a wall also blocks it at the wall (posts near a wall are bridged)
     W = 3 * lam
-    assert np.all(cs[:, 1] - 4 * UM >= 2 * UM - 1e-12)
-    assert np.all(cs[:, 1] + 4 * UM <= W - 2 * UM + 1e-12)
+    x = np.linspace(0, lay.bbox()[2], 20001)
+    for y_near, y_wall in ((3.9 * UM, 1e-3 * UM), (W - 3.9 * UM, W - 1e-3 * UM)):
+        near = ~lay.fluid_contains(np.column_stack([x, np.full_like(x, y_near)]))
+        wall = ~lay.fluid_contains(np.column_stack([x, np.full_like(x, y_wall)]))
+        assert near.any() and not np.any(near & ~wall)
     # min gap: within a row G, between rows the diagonal distance is larger
-    assert lay.min_gap == pytest.approx(2 * UM)  # capped at G/2 (wall clearance)
+    assert lay.min_gap == pytest.approx(4 * UM)  # the in-row gap G
     json.dumps(lay.describe())
 
 

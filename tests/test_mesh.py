@@ -68,15 +68,17 @@ def test_cache_hit_and_msh_file(tmp_path):
 
 
 def test_post_array_groups_and_gap_resolution(tmp_path):
-    lay = post_array(n_rows=2, n_posts=2, height=8 * UM)
+    lay = post_array(n_rows=2, n_posts=3, height=8 * UM)
     dm = build_mesh(lay, cache_dir=tmp_path)
     assert "post" in dm.mesh.boundaries
     m = dm.mesh
     # post facets lie on the post circles
     X = m.p[:, m.facets[:, m.boundaries["post"]]].mean(axis=1)  # facet centroids (3, F)
-    cs = np.array(lay.params["centres"])
+    cs = np.array([(o.shape.cx, o.shape.cy) for o in lay.obstacles if isinstance(o.shape, Circle)])
     d = np.min(np.hypot(X[0][:, None] - cs[:, 0], X[1][:, None] - cs[:, 1]), axis=1)
-    assert np.all(np.abs(d - 4 * UM) < 0.05 * 4 * UM)
+    near = d < 6 * UM  # facets of the free-standing posts (others belong to wall bumps)
+    assert near.sum() > 100
+    assert np.all(np.abs(d[near] - 4 * UM) < 0.05 * 4 * UM)
     # near the posts the edges are at most h_obstacle (<= gap/4) (+ gmsh's tolerance)
     assert dm.sizes.h_obstacle <= lay.params["gap"] / 4
 
@@ -84,7 +86,7 @@ def test_post_array_groups_and_gap_resolution(tmp_path):
 def test_gap_below_minimum_mesh_size():
     lay = post_array(n_rows=2, n_posts=2, gap=2 * UM)
     with pytest.raises(GeometryError, match="h_min"):
-        build_mesh(lay, MeshSizes(h_min=1.5 * UM, h_max=3 * UM), use_cache=False)
+        build_mesh(lay, MeshSizes(h_min=2.5 * UM, h_max=3 * UM), use_cache=False)
 
 
 def test_missing_port():
@@ -127,3 +129,43 @@ def test_bad_mesh_sizes(kw, name):
 def test_build_mesh_rejects_non_layout():
     with pytest.raises(ParameterError, match="layout"):
         build_mesh(Circle(0, 0, 1.0))
+
+
+def _mean_edge_in_box(mesh, x, y):
+    P = mesh.p[:, mesh.t]
+    c = P.mean(axis=1)
+    sel = (c[0] > x[0]) & (c[0] < x[1]) & (c[1] > y[0]) & (c[1] < y[1])
+    edges = [
+        np.linalg.norm(P[:, i, sel] - P[:, j, sel], axis=0)
+        for i in range(4)
+        for j in range(i + 1, 4)
+    ]
+    return float(np.mean(edges)), int(sel.sum())
+
+
+def test_default_sizes_put_four_elements_across_the_gap(tmp_path):
+    lay = post_array(n_rows=2, n_posts=2, height=8 * UM)  # G = 4 um, posts 8 um
+    dm = build_mesh(lay, cache_dir=tmp_path)
+    cx, cy = lay.params["centres"][0]
+    G = lay.params["gap"]
+    h, n = _mean_edge_in_box(
+        dm.mesh, (cx - 0.5 * UM, cx + 0.5 * UM), (cy + 4 * UM, cy + 4 * UM + G)
+    )
+    assert n > 20 and G / h >= 4.0
+    from flowfem.geometry import sieve_trap
+
+    lay = sieve_trap(
+        chamber_radius=25 * UM,
+        height=10 * UM,
+        channel_width=12 * UM,
+        channel_length=10 * UM,
+        sieve_width=16 * UM,
+        sieve_depth=8 * UM,
+        wall_thickness=2 * UM,
+        aperture_width=1.0 * UM,
+    )
+    dm = build_mesh(lay, MeshSizes(h_max=4 * UM), cache_dir=tmp_path)
+    xc, yc = lay.params["sieve_center"]
+    g = lay.params["aperture_width"]
+    h, n = _mean_edge_in_box(dm.mesh, (xc - g / 2, xc + g / 2), (yc - 1 * UM, yc + 1 * UM))
+    assert n > 20 and g / h >= 4.0

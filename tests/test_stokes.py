@@ -99,17 +99,18 @@ def test_amg_equals_direct():
 @pytest.mark.parametrize(
     "layout",
     [
-        post_array(n_rows=3, n_posts=2, height=8 * UM),
+        post_array(n_rows=2, n_posts=2, height=6 * UM),
         post_array(
             post_diameter=None,
             post_axes=(10 * UM, 5 * UM),
             post_angle=0.6,
-            n_rows=3,
+            n_rows=2,
             n_posts=2,
-            height=8 * UM,
+            height=6 * UM,
         ),
         sieve_trap(
-            chamber_radius=30 * UM,
+            chamber_radius=25 * UM,
+            height=10 * UM,
             channel_width=12 * UM,
             channel_length=10 * UM,
             sieve_width=16 * UM,

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from ..errors import GeometryError, ParameterError, check_int, check_positive, check_range
-from .layout import Layout, Obstacle, Port, RefineZone
+from .layout import Layout, Obstacle, Port, RefineZone, size_for_gap
 from .shapes import Circle, Ellipse, Polygon, Rectangle, Union
 
 UM = 1e-6
@@ -120,7 +120,7 @@ def sieve_trap(
         obstacles=(Obstacle(left, "sieve"), Obstacle(right, "sieve")),
         min_gap=min_gap,
         obstacle_size=min(t / 2, H / 4),
-        refine=(RefineZone(xa, yc, radius=max(t, 2 * g), size=g / 4),),
+        refine=(RefineZone(xa, yc, radius=max(g, t / 2), size=size_for_gap(g)),),
         name=name,
         params=dict(
             chamber_radius=R,
@@ -149,6 +149,19 @@ def _post_outline(rx: float, ry: float, angle: float, n: int = 256) -> np.ndarra
     return np.column_stack([c * x - si * y, si * x + c * y])
 
 
+def _wall_post(shape, cx, cy, half_x, half_y, W, G):
+    """The post, a post bridged to a side wall, or None (see :func:`post_array`)."""
+    if cy - half_y >= G and cy + half_y <= W - G:
+        return shape
+    if cy < W / 2:  # near the wall y = 0
+        if cy >= 0:
+            return Union((shape, Rectangle(cx - half_x, -G, cx + half_x, cy)))
+        return shape if cy + half_y >= G else None
+    if cy <= W:
+        return Union((shape, Rectangle(cx - half_x, cy, cx + half_x, W + G)))
+    return shape if W - (cy - half_y) >= G else None
+
+
 def post_array(
     *,
     post_diameter: float | None = 8 * UM,
@@ -169,8 +182,10 @@ def post_array(
 
     Rows of posts stand at x = inlet_length + (i + 1/2) * row_period; in a row, posts are
     spaced ``lateral_period`` along y; row i is shifted by ``i * row_shift * lateral_period``
-    in +y (wrapping). Side walls at y = 0 and y = n_posts * lateral_period. Posts closer to a
-    side wall than half a gap are left out (a sliver of fluid there cannot be meshed well).
+    in +y (wrapping). Side walls at y = 0 and y = n_posts * lateral_period. A post that comes
+    closer than one gap to a side wall is joined to the wall by a bridge as wide as the post (a
+    wall bump), so no gap narrower than ``gap`` and no cusp is left; a post whose centre lies
+    beyond the wall is kept as a cap only if the cap is at least one gap high.
 
     Parameters
     ----------
@@ -236,16 +251,16 @@ def post_array(
         shift = (i * eps * lam) % lam
         for j in range(-1, n_posts + 1):
             cy = (j + 0.5) * lam + shift
-            if cy - half_y < G / 2 or cy + half_y > W - G / 2:
-                continue
-            obstacles.append(Obstacle(shape_of(cx, cy), "post"))
-            centres.append((cx, cy))
+            post = _wall_post(shape_of(cx, cy), cx, cy, ext_x / 2, half_y, W, G)
+            if post is not None:
+                obstacles.append(Obstacle(post, "post"))
+                centres.append((cx, cy))
     if not obstacles:
         raise GeometryError("n_posts", n_posts, "enough posts per row to hold at least one post")
     # Smallest gap between neighbouring posts (same row, next row) measured on the outlines.
     neigh = [(0.0, lam), (lrow, eps * lam), (lrow, eps * lam - lam), (lrow, eps * lam + lam)]
     min_gap = min(_min_distance(ring, ring + np.array(d)) for d in neigh)
-    min_gap = min(min_gap, H, G / 2)
+    min_gap = min(min_gap, H, G)
     L = Lin + n_rows * lrow + Lout
     return Layout(
         outline=Rectangle(0.0, 0.0, L, W),
@@ -254,7 +269,6 @@ def post_array(
         outlets=(Port("outlet", (L, 0.0), (L, W)),),
         obstacles=tuple(obstacles),
         min_gap=min_gap,
-        obstacle_size=min(G / 4, H / 4),
         name=name,
         params=dict(
             post_radii=(rx, ry),

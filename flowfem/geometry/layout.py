@@ -19,6 +19,15 @@ from ..errors import GeometryError, ParameterError, check_positive
 from .shapes import Shape
 
 RESERVED_NAMES = ("floor", "ceiling", "wall", "fluid")
+#: gmsh's tetrahedra have mean edges up to about 1.4x the requested size (measured on
+#: channels and post arrays with gmsh 4.15); sizes are divided by it so that edges count.
+EDGE_INFLATION = 1.45
+ELEMENTS_ACROSS_GAP = 4
+
+
+def size_for_gap(gap: float, n: int = ELEMENTS_ACROSS_GAP) -> float:
+    """Mesh size that puts ``n`` tetrahedra (mean edge length) across a gap."""
+    return gap / (n * EDGE_INFLATION)
 
 
 @dataclass(frozen=True)
@@ -110,7 +119,8 @@ class Layout:
         The smallest fluid gap (m) the mesh must resolve; builders compute it. Mesh size
         defaults put at least 4 P2 elements across it.
     obstacle_size : float, optional
-        Default mesh size next to obstacles (m); defaults to ``min_gap / 4``.
+        Default mesh size next to obstacles (m); defaults to :func:`size_for_gap` of
+        ``min_gap`` (4 elements across it).
     refine : tuple of RefineZone
         Extra local refinement (e.g. a sieve aperture).
     name : str
