@@ -34,8 +34,9 @@ class MeshSizes:
 
     Defaults: ``h_max = height / 4``; ``h_obstacle = layout.obstacle_size`` or else
     :func:`~flowfem.geometry.layout.size_for_gap` of ``min_gap`` (at least 4 P2 elements, by
-    mean edge length, across the smallest gap); ``h_min`` the smallest requested size. ``grading`` is the growth of the element size per unit distance away from
-    a refined feature (dimensionless, in (0, 2]).
+    mean edge length, across the smallest gap); ``h_min`` the smallest requested size.
+    ``grading`` is the growth of the element size per unit distance away from a refined
+    feature (dimensionless, in (0, 2]).
     """
 
     h_max: float | None = None
