@@ -102,6 +102,12 @@ class FlowField:
         """
         return cls(**fieldio.arrays_from_skfem(mesh, velocity, pressure, ports), metadata=metadata)
 
+    @property
+    def kernel_args(self):
+        """Arguments of :func:`flowfem.p2eval.locate_eval_kernel` (``loc``), for compiled
+        consumers such as the tracker: read-only by convention."""
+        return self._args
+
     # ------------------------------------------------------------------ input handling
     def _points(self, points):
         # Fast path for the tracker's calls: one float64 point or a C-contiguous (N, 3) array.

@@ -1,0 +1,229 @@
+"""Flows the tracker can follow: analytic flows for validation and flowfem's FEM fields.
+
+Every flow has ``velocity(points) -> (N, 3)`` and ``gradient(points) -> (N, 3, 3)`` with
+``grad[n, i, j] = du_i/dx_j`` (SI units), the interface of :class:`flowfem.field.FlowField`;
+``kernel()`` returns ``(kind, params, loc)`` for the compiled evaluation :func:`flow_point`
+used inside the integrators. Any other object with ``velocity`` and ``gradient`` also works
+(through the slower Python path of :func:`tracker.simulate`).
+
+Analytic flows (``kind``):
+
+0. :class:`Quiescent` - u = 0.
+1. :class:`Uniform` - u = U.
+2. :class:`SimpleShear` - u_x = rate * (y - y0): flow along x, gradient along y, vorticity
+   along -z.
+3. :class:`PlanePoiseuille` - u_x = 4 U_max z (h - z) / h^2 between plates z = 0 and z = h.
+4. :class:`DuctFlow` - the rectangular-duct series of :mod:`flowfem.analytic`, flow along x,
+   y in [0, W], z in [0, H].
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from flowfem.analytic import duct_pressure_gradient
+from flowfem.errors import ParameterError, check_positive, check_points
+
+KIND_FEM = 10
+N_DUCT_TERMS = 60
+
+
+def _dummy_loc():
+    from flowfem.locate import Locator
+
+    v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
+    return Locator(v, np.array([[0, 1, 2, 3]]), payload=np.zeros((1, 10, 3))).args
+
+
+_DUMMY = None
+
+
+def dummy_loc():
+    """A one-element locator of the right types, passed with analytic flows."""
+    global _DUMMY
+    if _DUMMY is None:
+        _DUMMY = _dummy_loc()
+    return _DUMMY
+
+
+@njit(cache=True)
+def analytic_point(kind, prm, x, u, G):
+    """Velocity ``u`` (3,) and gradient ``G`` (3, 3) of analytic flow ``kind`` at ``x``.
+
+    Returns True if ``x`` is inside the flow's domain."""
+    u[:] = 0.0
+    G[:, :] = 0.0
+    if kind == 0:
+        return True
+    if kind == 1:
+        u[0], u[1], u[2] = prm[0], prm[1], prm[2]
+        return True
+    if kind == 2:
+        u[0] = prm[0] * (x[1] - prm[1])
+        G[0, 1] = prm[0]
+        return True
+    if kind == 3:
+        umax, h = prm[0], prm[1]
+        z = x[2]
+        u[0] = 4.0 * umax * z * (h - z) / (h * h)
+        G[0, 2] = 4.0 * umax * (h - 2.0 * z) / (h * h)
+        return 0.0 <= z <= h
+    if kind == 4:
+        W, H, pre = prm[0], prm[1], prm[2]
+        y, z = x[1], x[2]
+        if not (0.0 <= y <= W and 0.0 <= z <= H):
+            return False
+        s = 0.0
+        sy = 0.0
+        sz = 0.0
+        for k in range(int(prm[3])):
+            n = 2.0 * k + 1.0
+            kn = n * np.pi / H
+            a = kn * (y - W / 2)
+            b = n * np.pi * W / (2 * H)
+            e = np.exp(abs(a) - b) / (1.0 + np.exp(-2.0 * b))
+            ch = e * (1.0 + np.exp(-2.0 * abs(a)))
+            sh = np.sign(a) * e * (1.0 - np.exp(-2.0 * abs(a)))
+            sn, cs = np.sin(kn * z), np.cos(kn * z)
+            s += (1.0 - ch) * sn / n**3
+            sy += -kn * sh * sn / n**3
+            sz += (1.0 - ch) * kn * cs / n**3
+        u[0] = pre * s
+        G[0, 1] = pre * sy
+        G[0, 2] = pre * sz
+        return True
+    return False
+
+
+class AnalyticFlow:
+    """Base class: Python evaluation through the same compiled kernel."""
+
+    kind = -1
+
+    def params(self) -> np.ndarray:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def kernel(self):
+        return self.kind, self.params(), dummy_loc()
+
+    def _eval(self, points):
+        pts = check_points("points", points)
+        u = np.empty((len(pts), 3))
+        G = np.empty((len(pts), 3, 3))
+        inside = np.empty(len(pts), dtype=bool)
+        prm = self.params()
+        for n in range(len(pts)):
+            inside[n] = analytic_point(self.kind, prm, pts[n], u[n], G[n])
+        u[~inside] = np.nan
+        G[~inside] = np.nan
+        return u, G, inside
+
+    def velocity(self, points):
+        return self._eval(points)[0]
+
+    def gradient(self, points):
+        return self._eval(points)[1]
+
+    def contains(self, points):
+        return self._eval(points)[2]
+
+    def shear_rate(self) -> float:
+        """A characteristic shear rate (1/s) for dimensionless numbers."""
+        return 0.0
+
+
+class Quiescent(AnalyticFlow):
+    """Fluid at rest."""
+
+    kind = 0
+
+    def params(self):
+        return np.zeros(1)
+
+
+class Uniform(AnalyticFlow):
+    """Uniform flow ``u = U`` (m/s)."""
+
+    kind = 1
+
+    def __init__(self, U=(1e-4, 0.0, 0.0)):
+        self.U = np.asarray(check_points("U", U)[0])
+
+    def params(self):
+        return self.U.copy()
+
+
+class SimpleShear(AnalyticFlow):
+    """Simple shear ``u_x = rate * (y - y0)`` (rate in 1/s)."""
+
+    kind = 2
+
+    def __init__(self, rate=100.0, y0=0.0):
+        if not np.isfinite(rate) or rate == 0.0:
+            raise ParameterError("rate", rate, "a finite non-zero shear rate in 1/s")
+        self.rate, self.y0 = float(rate), float(y0)
+
+    def params(self):
+        return np.array([self.rate, self.y0])
+
+    def shear_rate(self):
+        return abs(self.rate)
+
+
+class PlanePoiseuille(AnalyticFlow):
+    """Pressure-driven flow between plates z = 0 and z = h: ``u_x = 4 U_max z (h - z)/h^2``."""
+
+    kind = 3
+
+    def __init__(self, u_max=1e-3, h=20e-6):
+        self.u_max = float(u_max)
+        self.h = check_positive("h", h, unit="m")
+
+    def params(self):
+        return np.array([self.u_max, self.h])
+
+    def shear_rate(self):
+        return 4 * abs(self.u_max) / self.h
+
+    def wall_distance(self, points, signed=False):
+        """Distance to the nearer plate, inward normal, wall index (0 floor, 1 ceiling)."""
+        z = check_points("points", points)[:, 2]
+        lower = z <= self.h / 2
+        d = np.where(lower, z, self.h - z)
+        n = np.zeros((len(z), 3))
+        n[:, 2] = np.where(lower, 1.0, -1.0)
+        return (d if signed else np.abs(d)), n, np.where(lower, 0, 1)
+
+    wall_names = ("floor", "ceiling")
+
+
+class DuctFlow(AnalyticFlow):
+    """Fully developed flow through a rectangular duct (flow rate in m^3/s, viscosity Pa s)."""
+
+    kind = 4
+
+    def __init__(self, flow_rate=1.667e-12, width=80e-6, height=20e-6, viscosity=8.88e-4,
+                 n_terms=N_DUCT_TERMS):
+        self.W = check_positive("width", width, unit="m")
+        self.H = check_positive("height", height, unit="m")
+        self.mu = check_positive("viscosity", viscosity, unit="Pa s")
+        self.Q = float(flow_rate)
+        self.G = duct_pressure_gradient(self.Q, self.W, self.H, self.mu)
+        self.n_terms = int(n_terms)
+
+    def params(self):
+        pre = 4 * self.H**2 * self.G / (np.pi**3 * self.mu)
+        return np.array([self.W, self.H, pre, float(self.n_terms)])
+
+    def shear_rate(self):
+        return 6 * abs(self.Q) / (self.W * self.H**2)
+
+
+def kernel_of(flow):
+    """``(kind, params, loc)`` for compiled evaluation, or None for a Python-only flow."""
+    if hasattr(flow, "kernel"):
+        return flow.kernel()
+    if hasattr(flow, "kernel_args"):
+        return KIND_FEM, np.zeros(1), flow.kernel_args
+    return None

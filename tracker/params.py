@@ -1,0 +1,65 @@
+"""Physics switches and the compiled model's parameter vector."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from flowfem.errors import ParameterError
+
+from . import dynamics as dyn
+from .shape import CellShape, Fluid
+
+G_EARTH = 9.80665
+
+
+@dataclass(frozen=True)
+class Physics:
+    """Which terms of eq. 1 are on. Brownian motion is chosen in :func:`tracker.simulate`.
+
+    Parameters
+    ----------
+    drag : bool
+        Hydrodynamic drag F_H (inertial model; the overdamped model is defined by it).
+    pressure_gradient : bool
+        The fluid-inertia term F_PG of eq. 6 (``m_f Du_f/Dt``); zero in unidirectional flows.
+    gravity : bool
+        Buoyant weight ``(m_p - m_f) g``.
+    g : (float, float, float)
+        Gravity vector (m/s^2); default ``(0, 0, -9.80665)`` (the floor is z = 0).
+    """
+
+    drag: bool = True
+    pressure_gradient: bool = True
+    gravity: bool = True
+    g: tuple = (0.0, 0.0, -G_EARTH)
+
+    def __post_init__(self):
+        g = np.asarray(self.g, dtype=float)
+        if g.shape != (3,) or not np.all(np.isfinite(g)):
+            raise ParameterError("g", self.g, "a finite 3-vector in m/s^2")
+
+    @classmethod
+    def none(cls) -> Physics:
+        """Drag only: a neutrally buoyant cell in a steady flow."""
+        return cls(pressure_gradient=False, gravity=False)
+
+
+def model_vector(shape: CellShape, fluid: Fluid, physics: Physics) -> np.ndarray:
+    """The parameter vector ``P`` of :mod:`tracker.dynamics`."""
+    P = np.zeros(dyn.N_PARAMS)
+    b2 = shape.beta**2
+    K = shape.drag_coefficients
+    I = shape.inertia
+    P[dyn.A], P[dyn.BETA], P[dyn.MU] = shape.a, shape.beta, fluid.viscosity
+    P[dyn.MP], P[dyn.MF] = shape.mass, shape.displaced_fluid_mass(fluid)
+    P[dyn.I11], P[dyn.I22] = I[0], I[1]
+    P[dyn.K11], P[dyn.K22] = K[0], K[1]
+    P[dyn.P1], P[dyn.P2], P[dyn.P3] = shape.torque_prefactors(fluid)
+    P[dyn.GX], P[dyn.GY], P[dyn.GZ] = physics.g
+    P[dyn.SW_DRAG] = float(physics.drag)
+    P[dyn.SW_PG] = float(physics.pressure_gradient)
+    P[dyn.SW_GRAV] = float(physics.gravity)
+    P[dyn.LAM] = (b2 - 1.0) / (b2 + 1.0)
+    return P

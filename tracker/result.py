@@ -1,0 +1,84 @@
+"""Simulation results: per-cell trajectories, statuses and work statistics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+STATUS_NAMES = {
+    0: "not run",
+    1: "done",
+    2: "outside",
+    3: "max_steps",
+    4: "step_underflow",
+    5: "nonfinite",
+}
+STATUS_ADVICE = {
+    1: "reached t_end",
+    2: "the cell's centre left the flow domain (outlet or wall); see t_final",
+    3: "hit max_steps: raise max_steps, loosen rtol, or use a stiff integrator (rodas4)",
+    4: "the step size underflowed: the problem is too stiff for this method; use rodas4",
+    5: "the state became non-finite: the step is beyond the method's stability limit",
+}
+
+
+@dataclass
+class Result:
+    """Trajectories of ``N`` cells saved at ``len(t)`` times (SI units).
+
+    Attributes
+    ----------
+    t : (T,) array
+        Save times (s).
+    position, velocity, orientation : (N, T, 3) arrays
+        Centre (m), velocity (m/s), unit symmetry axis (global frame). NaN after a cell stops.
+    quaternion : (N, T, 4) array
+        ``(eps1, eps2, eps3, eta)``.
+    angular_velocity : (N, T, 3) array
+        Body-frame angular velocity (1/s).
+    status : (N,) int array
+        See :data:`STATUS_NAMES`; ``status_names`` gives them as strings.
+    t_final : (N,) array
+        Time each cell reached.
+    stats : dict
+        ``accepted``, ``rejected``, ``rhs_evals``, ``jacobians`` (totals and per cell),
+        ``wall_time`` (s).
+    """
+
+    t: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    orientation: np.ndarray
+    quaternion: np.ndarray
+    angular_velocity: np.ndarray
+    status: np.ndarray
+    t_final: np.ndarray
+    stats: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def n_cells(self) -> int:
+        return self.position.shape[0]
+
+    @property
+    def status_names(self) -> list[str]:
+        return [STATUS_NAMES[int(s)] for s in self.status]
+
+    @property
+    def ok(self) -> bool:
+        return bool(np.all(self.status == 1))
+
+    def summary(self) -> str:
+        counts = {STATUS_NAMES[int(k)]: int(v) for k, v in zip(*np.unique(self.status,
+                                                                        return_counts=True))}
+        s = self.stats
+        lines = [f"{self.n_cells} cells: {counts}; {s.get('accepted', 0)} accepted / "
+                 f"{s.get('rejected', 0)} rejected steps, {s.get('rhs_evals', 0)} RHS "
+                 f"evaluations, {s.get('wall_time', 0.0):.3g} s"]
+        for k in sorted(set(int(v) for v in self.status) - {1}):
+            lines.append(f"  {STATUS_NAMES[k]}: {STATUS_ADVICE.get(k, '')}")
+        return "\n".join(lines)
+
+    def __repr__(self):
+        return f"Result({self.summary()})"

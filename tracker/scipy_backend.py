@@ -1,0 +1,84 @@
+"""scipy's ``solve_ivp`` (Radau, BDF, LSODA, RK45) as reference backends, one cell at a time.
+
+Works with any flow object that has ``velocity(points)`` and ``gradient(points)``; the rates
+come from the same compiled :func:`tracker.dynamics.rates`. scipy adds 20-70 us of its own per
+right-hand-side call (fem-notes), so this path is for reference and for generic flows.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from . import dynamics as dyn
+from .post import orientation_of
+from .result import Result
+
+NAMES = {"radau": "Radau", "bdf": "BDF", "lsoda": "LSODA", "rk45": "RK45"}
+
+
+def run_scipy(flow, cells, Y0, model, P, t_save, t_end, integrator, rtol, atol, scales, w, D,
+              seeds, t_start):
+    if np.any(D > 0):
+        from flowfem.errors import ParameterError
+
+        raise ParameterError("integrator", integrator, "a tracker integrator for Brownian runs")
+    qo = 9 if model == dyn.INERTIAL else 3
+    xo = 3 if model == dyn.INERTIAL else 0
+    R = np.empty((3, 3))
+    N, n = Y0.shape
+    out = np.full((N, len(t_save), n), np.nan)
+    status = np.zeros(N, dtype=np.int64)
+    t_final = np.zeros(N)
+    counts = {"accepted": 0, "rejected": 0, "rhs_evals": 0, "jacobians": 0}
+    vel = np.full((N, len(t_save), 3), np.nan)
+    omg = np.full((N, len(t_save), 3), np.nan)
+    # atol relative to the component scales (scipy's atol is absolute); u_p and omega can be
+    # left out of the norm only approximately: give them a loose absolute tolerance.
+    atol_vec = atol * scales * np.where(w > 0, 1.0, 1e6)
+
+    def f(t, y):
+        x = y[xo:xo + 3][None]
+        uf = np.asarray(flow.velocity(x), dtype=float)[0]
+        G = np.asarray(flow.gradient(x), dtype=float)[0]
+        dy = np.empty(n)
+        if not np.all(np.isfinite(uf)):
+            raise _Outside(t)
+        dyn.rates(model, y, uf, G, P, dy, R)
+        return dy
+
+    for c in range(N):
+        try:
+            sol = solve_ivp(f, (0.0, t_end), Y0[c], method=NAMES[integrator], t_eval=t_save,
+                            rtol=rtol, atol=atol_vec)
+            out[c, : sol.y.shape[1]] = sol.y.T
+            status[c] = 1 if sol.status == 0 else 5
+            t_final[c] = sol.t[-1] if len(sol.t) else 0.0
+            counts["rhs_evals"] += int(sol.nfev)
+            counts["jacobians"] += int(getattr(sol, "njev", 0))
+        except _Outside as e:
+            status[c] = 2
+            t_final[c] = e.t
+        q = out[c, :, qo:qo + 4]
+        out[c, :, qo:qo + 4] = q / np.linalg.norm(q, axis=1, keepdims=True)
+        for k in range(len(t_save)):
+            y = out[c, k]
+            if np.isfinite(y[0]):
+                dy = f(t_save[k], y)
+                vel[c, k] = y[0:3] if model == dyn.INERTIAL else dy[0:3]
+                if model == dyn.INERTIAL:
+                    omg[c, k] = y[6:9]
+    counts["wall_time"] = time.perf_counter() - t_start
+    q = out[:, :, qo:qo + 4]
+    return Result(t=t_save, position=out[:, :, xo:xo + 3], velocity=vel,
+                  orientation=orientation_of(q), quaternion=q, angular_velocity=omg,
+                  status=status, t_final=t_final, stats=counts,
+                  settings=dict(integrator=integrator, rtol=rtol, atol=atol))
+
+
+class _Outside(Exception):
+    def __init__(self, t):
+        super().__init__(f"outside at t={t}")
+        self.t = t

@@ -1,0 +1,196 @@
+"""The tracker's entry point, :func:`simulate`: cells through a flow, one call.
+
+>>> from tracker import simulate, Cells, CellShape
+>>> from tracker.flows import SimpleShear
+>>> res = simulate(SimpleShear(100.0), Cells.single((0, 0, 0), (1, 0, 0), CellShape()),
+...                t_end=0.5, save_every=0.01)                                # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from flowfem.errors import ParameterError, check_positive, check_range
+
+from . import dynamics as dyn
+from . import kernels as K
+from . import tableaus
+from .cells import Cells
+from .flows import kernel_of
+from .params import Physics, model_vector
+from .result import Result
+from .shape import Fluid
+
+INTEGRATORS = {
+    "euler": K.EULER, "euler_maruyama": K.EULER, "rk4": K.RK4, "dopri5": K.DOPRI5,
+    "rodas4": K.RODAS4, "ros_nr": K.ROS_NR,
+}
+SCIPY_METHODS = ("radau", "bdf", "lsoda", "rk45")
+MODELS = {"inertial": dyn.INERTIAL, "overdamped": dyn.OVERDAMPED}
+
+
+@dataclass(frozen=True)
+class _Tables:
+    ros: tuple
+    dopri: tuple
+
+
+def _tables(method):
+    tab = tableaus.packed(tableaus.ros_nr() if method == K.ROS_NR else tableaus.rodas4())
+    d = tableaus.dopri5()
+    return tab, (d["a"], d["b"], d["e"])
+
+
+def _brownian_flags(brownian):
+    if brownian in (None, False):
+        return False, False
+    if brownian is True:
+        return True, True
+    if brownian == "translation":
+        return True, False
+    if brownian == "rotation":
+        return False, True
+    raise ParameterError("brownian", brownian, "True, False, 'translation' or 'rotation'")
+
+
+def simulate(
+    flow,
+    cells: Cells,
+    t_end: float,
+    *,
+    model: str = "overdamped",
+    integrator: str | None = None,
+    rtol: float = 1e-10,
+    atol: float | None = None,
+    dt: float | None = None,
+    max_step: float | None = None,
+    brownian=False,
+    seed=None,
+    save_every: float | None = None,
+    physics: Physics | None = None,
+    fluid: Fluid | None = None,
+    max_steps: int = 10_000_000,
+    error_fast: bool = False,
+) -> Result:
+    """Track ``cells`` through ``flow`` from t = 0 to ``t_end``.
+
+    Parameters
+    ----------
+    flow : object
+        A :class:`flowfem.field.FlowField` or an analytic flow of :mod:`tracker.flows`
+        (compiled path); any other object with ``velocity``/``gradient`` runs through scipy.
+    cells : Cells
+        Initial positions, orientations (unit symmetry axes) and the shape.
+    t_end : float
+        End time (s).
+    model : {"overdamped", "inertial"}
+        Overdamped (7 unknowns, default) or the paper's inertial model (13 unknowns).
+    integrator : str, optional
+        ``euler``/``euler_maruyama``, ``rk4`` (fixed ``dt``), ``dopri5``, ``rodas4``,
+        ``ros_nr`` (adaptive), or scipy's ``radau``, ``bdf``, ``lsoda``, ``rk45``. Default:
+        ``rodas4`` (inertial), ``dopri5`` (overdamped), ``euler_maruyama`` with Brownian motion.
+    rtol, atol : float
+        Tolerances of the adaptive methods; ``atol`` is relative to each component's scale
+        (cell size a, flow speed, shear rate, 1 for quaternions); default ``atol = rtol``.
+        The default 1e-10 gives Jeffery periods to ~1e-9 in analytic flows; in FEM fields
+        the field's own error (~1e-3) dominates, and 1e-6 is usually enough.
+    dt : float, optional
+        Step of the fixed-step methods (and the largest step when Brownian motion is on).
+    brownian : bool or {"translation", "rotation"}
+        Brownian translation (eq. 8-9) and/or rotation (rotational diffusivities).
+    seed : int or numpy.random.Generator, optional
+        Seeds of the per-cell random streams (same seed, same trajectories).
+    save_every : float, optional
+        Save interval (s); default 100 samples over ``[0, t_end]``.
+    physics : Physics, optional
+        Switches for drag, F_PG, gravity and the gravity vector.
+    fluid : Fluid, optional
+        Viscosity, density, temperature.
+    max_steps : int
+        Steps per cell before the cell stops with status ``max_steps``.
+    error_fast : bool
+        Include u_p and omega in the inertial model's error norm (off: their fast relaxation
+        would set the step at tight tolerances).
+    """
+    t0 = time.perf_counter()
+    if not isinstance(cells, Cells):
+        raise ParameterError("cells", type(cells).__name__, "a tracker.Cells")
+    t_end = check_positive("t_end", t_end, unit="s")
+    if model not in MODELS:
+        raise ParameterError("model", model, "'overdamped' or 'inertial'")
+    m = MODELS[model]
+    bt, br = _brownian_flags(brownian)
+    if integrator is None:
+        integrator = ("euler_maruyama" if (bt or br) else
+                      ("rodas4" if m == dyn.INERTIAL else "dopri5"))
+    if integrator not in INTEGRATORS and integrator not in SCIPY_METHODS:
+        raise ParameterError("integrator", integrator,
+                             "one of " + ", ".join(list(INTEGRATORS) + list(SCIPY_METHODS)))
+    rtol = check_range("rtol", rtol, 0.0, 1.0, lo_open=True, hi_open=True)
+    atol = rtol if atol is None else check_positive("atol", atol)
+    if max_steps < 1:
+        raise ParameterError("max_steps", max_steps, "an integer >= 1")
+    fluid = fluid or Fluid()
+    physics = physics or Physics()
+    P = model_vector(cells.shape, fluid, physics)
+    method = INTEGRATORS.get(integrator, -1)
+    fixed = method in (K.EULER, K.RK4)
+    if fixed or bt or br:
+        if dt is None:
+            raise ParameterError("dt", None, f"a step in s (required by {integrator!r}"
+                                 f"{' and Brownian motion' if (bt or br) else ''})")
+        dt = check_positive("dt", dt, unit="s")
+    hmax = math.inf if max_step is None else check_positive("max_step", max_step, unit="s")
+    if (bt or br) and not fixed:
+        hmax = min(hmax, dt)
+    if save_every is None:
+        t_save = np.linspace(0.0, t_end, 101)
+    else:
+        save_every = check_positive("save_every", save_every, unit="s")
+        t_save = np.arange(0.0, t_end * (1 + 1e-12), save_every)
+        if t_save[-1] < t_end * (1 - 1e-12):
+            t_save = np.append(t_save, t_end)
+    Y0 = cells.initial_state(m, flow)
+    D = np.zeros(6)
+    sh = cells.shape
+    if bt:
+        D[:3] = sh.diffusivities(fluid)
+    if br:
+        D[3:] = sh.rotational_diffusivities(fluid)
+    seeds = cells.seeds(seed) if (bt or br) else -np.ones(cells.n, dtype=np.int64)
+    scales = cells.scales(m, flow)
+    w = np.ones(Y0.shape[1])
+    if m == dyn.INERTIAL and not error_fast:
+        w[0:3] = 0.0
+        w[6:9] = 0.0
+    if integrator in SCIPY_METHODS:
+        from .scipy_backend import run_scipy
+
+        return run_scipy(flow, cells, Y0, m, P, t_save, t_end, integrator, rtol, atol,
+                         scales, w, D, seeds, t0)
+    kern = kernel_of(flow)
+    if kern is None:
+        raise ParameterError("integrator", integrator, "one of scipy's " + ", ".join(
+            SCIPY_METHODS) + " for a flow without a compiled kernel")
+    kind, prm, loc = kern
+    h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, flow, t_end))
+    tab, dtab = _tables(method)
+    N, n = Y0.shape
+    out = np.full((N, len(t_save), n), np.nan)
+    stats = np.zeros((N, 4), dtype=np.int64)
+    status = np.zeros(N, dtype=np.int64)
+    t_final = np.zeros(N)
+    Y = Y0.copy()
+    K.integrate_batch(method, m, Y, 0.0, t_end, t_save, h0, hmax, rtol, atol, scales, w,
+                      int(max_steps), tab, dtab, P, kind, prm, loc, D, seeds, out, stats,
+                      status, t_final)
+    from .post import assemble_result
+
+    return assemble_result(out, t_save, m, P, kind, prm, loc, status, t_final, stats,
+                           time.perf_counter() - t0,
+                           dict(model=model, integrator=integrator, rtol=rtol, atol=atol,
+                                dt=dt, brownian=(bt, br)))
