@@ -41,14 +41,18 @@ class Cells:
         if x.ndim != 2 or x.shape[1] != 3:
             raise ParameterError("positions", f"shape {x.shape}", "an (N, 3) array in m")
         if p.shape != x.shape:
-            raise ParameterError("orientations", f"shape {p.shape}",
-                                 f"the shape of positions {x.shape}")
+            raise ParameterError(
+                "orientations", f"shape {p.shape}", f"the shape of positions {x.shape}"
+            )
         if not np.all(np.isfinite(x)):
             raise ParameterError("positions", "non-finite values", "finite coordinates in m")
         nrm = np.linalg.norm(p, axis=1)
         if not np.all(np.isfinite(nrm)) or np.any(nrm < 1e-12):
-            raise ParameterError("orientations", "a zero-length or non-finite vector",
-                                 "non-zero finite direction vectors")
+            raise ParameterError(
+                "orientations",
+                "a zero-length or non-finite vector",
+                "non-zero finite direction vectors",
+            )
         if not isinstance(self.shape, CellShape):
             raise ParameterError("shape", type(self.shape).__name__, "a tracker.CellShape")
         object.__setattr__(self, "positions", x)
@@ -56,14 +60,18 @@ class Cells:
         if self.velocities is not None:
             v = np.array(self.velocities, dtype=float, ndmin=2)
             if v.shape != x.shape or not np.all(np.isfinite(v)):
-                raise ParameterError("velocities", f"shape {v.shape}",
-                                     f"finite values of shape {x.shape}")
+                raise ParameterError(
+                    "velocities", f"shape {v.shape}", f"finite values of shape {x.shape}"
+                )
             object.__setattr__(self, "velocities", v)
 
     @classmethod
     def single(cls, position, orientation, shape: CellShape | None = None) -> Cells:
-        return cls(np.asarray(position, float)[None], np.asarray(orientation, float)[None],
-                   shape or CellShape())
+        return cls(
+            np.asarray(position, float)[None],
+            np.asarray(orientation, float)[None],
+            shape or CellShape(),
+        )
 
     @property
     def n(self) -> int:
@@ -82,8 +90,11 @@ class Cells:
             u = np.asarray(flow.velocity(self.positions), dtype=float)
             if not np.all(np.isfinite(u)):
                 bad = int(np.argmax(~np.all(np.isfinite(u), axis=1)))
-                raise ParameterError("cells.positions", f"row {bad} outside the flow domain",
-                                     "positions inside the flow")
+                raise ParameterError(
+                    "cells.positions",
+                    f"row {bad} outside the flow domain",
+                    "positions inside the flow",
+                )
         return np.hstack([u, self.positions, np.zeros((self.n, 3)), q])
 
     def flow_scales(self, flow) -> tuple[float, float]:
@@ -91,8 +102,9 @@ class Cells:
         u = np.asarray(flow.velocity(self.positions), dtype=float)
         if not np.all(np.isfinite(u)):
             bad = int(np.argmax(~np.all(np.isfinite(u), axis=1)))
-            raise ParameterError("cells.positions", f"row {bad} outside the flow domain",
-                                 "positions inside the flow")
+            raise ParameterError(
+                "cells.positions", f"row {bad} outside the flow domain", "positions inside the flow"
+            )
         G = np.asarray(flow.gradient(self.positions), dtype=float)
         return max(float(np.abs(u).max()), 1e-9), max(float(np.abs(G).max()), 1e-3)
 
@@ -108,8 +120,10 @@ class Cells:
         """A safe first step: a tenth of the fastest relaxation (inertial) or 1 % of the
         flow's time scales (overdamped); the controller adapts it at once."""
         if model == dyn.INERTIAL:
-            tau = min(self.shape.translational_relaxation_times().min(),
-                      self.shape.rotational_relaxation_times().min())
+            tau = min(
+                self.shape.translational_relaxation_times().min(),
+                self.shape.rotational_relaxation_times().min(),
+            )
             return min(0.1 * tau, t_end)
         U, rate = self.flow_scales(flow)
         return min(1e-2 / rate, 1e-2 * self.shape.a / U, 1e-2 * t_end)
@@ -120,5 +134,6 @@ class Cells:
             ss = np.random.SeedSequence(int(seed.integers(2**63 - 1)))
         else:
             ss = np.random.SeedSequence(seed)
-        return np.array([int(c.generate_state(1, np.uint32)[0]) for c in ss.spawn(self.n)],
-                        dtype=np.int64)
+        return np.array(
+            [int(c.generate_state(1, np.uint32)[0]) for c in ss.spawn(self.n)], dtype=np.int64
+        )

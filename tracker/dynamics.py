@@ -41,9 +41,17 @@ OK, OUTSIDE = 0, 1
 
 def workspace():
     """Scratch arrays for :func:`flow_point` (one cell)."""
-    return (np.zeros((1, 3)), np.full(1, -1, np.int64), np.zeros(1, np.int64),
-            np.zeros((1, 3)), np.zeros((1, 3, 3)), np.zeros(3, np.int64), np.zeros(3),
-            np.zeros((3, 3)), np.zeros((3, 3)))
+    return (
+        np.zeros((1, 3)),
+        np.full(1, -1, np.int64),
+        np.zeros(1, np.int64),
+        np.zeros((1, 3)),
+        np.zeros((1, 3, 3)),
+        np.zeros(3, np.int64),
+        np.zeros(3),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+    )
 
 
 @njit(cache=True)
@@ -129,7 +137,7 @@ def rhs(model, t, y, dy, P, kind, prm, loc, ws):
     """``dy/dt`` of the inertial (``model`` 0) or overdamped (1) equations; returns
     ``OUTSIDE`` (and zero rates) when the cell's centre leaves the flow domain."""
     xo = 3 if model == INERTIAL else 0
-    if not flow_point(kind, prm, loc, ws, y[xo:xo + 3]):
+    if not flow_point(kind, prm, loc, ws, y[xo : xo + 3]):
         dy[:] = 0.0
         return OUTSIDE
     rates(model, y, ws[6], ws[7], P, dy, ws[8])
@@ -140,7 +148,7 @@ def rhs(model, t, y, dy, P, kind, prm, loc, ws):
 def rates(model, y, uf, G, P, dy, R):
     """``dy/dt`` given the fluid velocity ``uf`` and gradient ``G`` at the cell's centre."""
     qo = 9 if model == INERTIAL else 3
-    q = y[qo:qo + 4]
+    q = y[qo : qo + 4]
     Gb = np.empty((3, 3))
     rotation(q, R)
     d1, d3, w1, w2, w3 = body_rates(R, G, Gb)

@@ -23,7 +23,7 @@ import numpy as np
 from numba import njit
 
 from flowfem.analytic import duct_pressure_gradient
-from flowfem.errors import ParameterError, check_positive, check_points
+from flowfem.errors import ParameterError, check_points, check_positive
 
 KIND_FEM = 10
 N_DUCT_TERMS = 60
@@ -203,8 +203,14 @@ class DuctFlow(AnalyticFlow):
 
     kind = 4
 
-    def __init__(self, flow_rate=1.667e-12, width=80e-6, height=20e-6, viscosity=8.88e-4,
-                 n_terms=N_DUCT_TERMS):
+    def __init__(
+        self,
+        flow_rate=1.667e-12,
+        width=80e-6,
+        height=20e-6,
+        viscosity=8.88e-4,
+        n_terms=N_DUCT_TERMS,
+    ):
         self.W = check_positive("width", width, unit="m")
         self.H = check_positive("height", height, unit="m")
         self.mu = check_positive("viscosity", viscosity, unit="Pa s")

@@ -89,23 +89,47 @@ def _brownian(model, y, h, D):
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
     R = np.empty((3, 3))
-    rotation(y[qo:qo + 4], R)
+    rotation(y[qo : qo + 4], R)
     if D[0] > 0.0 or D[1] > 0.0:
         db = np.empty(3)
         for i in range(3):
-            db[i] = np.sqrt(2.0 * D[i] * h) * np.random.standard_normal()
+            db[i] = np.sqrt(2.0 * D[i] * h) * np.random.standard_normal()  # noqa: NPY002
         for i in range(3):
             y[xo + i] += R[0, i] * db[0] + R[1, i] * db[1] + R[2, i] * db[2]
     if D[3] > 0.0 or D[4] > 0.0:
         th = np.empty(3)
         for i in range(3):
-            th[i] = np.sqrt(2.0 * D[3 + i] * h) * np.random.standard_normal()
+            th[i] = np.sqrt(2.0 * D[3 + i] * h) * np.random.standard_normal()  # noqa: NPY002
         exp_map(y, th, qo)
 
 
 @njit(cache=True)
-def integrate_cell(method, model, y, t0, t_end, t_save, h0, hmax, rtol, atol, ysc, w,
-                   max_steps, tab, dtab, P, kind, prm, loc, ws, D, seed, out, stats):
+def integrate_cell(
+    method,
+    model,
+    y,
+    t0,
+    t_end,
+    t_save,
+    h0,
+    hmax,
+    rtol,
+    atol,
+    ysc,
+    w,
+    max_steps,
+    tab,
+    dtab,
+    P,
+    kind,
+    prm,
+    loc,
+    ws,
+    D,
+    seed,
+    out,
+    stats,
+):
     """Integrate one cell from ``t0`` to ``t_end`` in place; save at ``t_save`` into ``out``.
 
     ``stats`` += [accepted, rejected, rhs evaluations, jacobians]. Returns
@@ -114,7 +138,7 @@ def integrate_cell(method, model, y, t0, t_end, t_save, h0, hmax, rtol, atol, ys
     n = y.shape[0]
     qo = 9 if model == INERTIAL else 3
     if seed >= 0:
-        np.random.seed(seed)
+        np.random.seed(seed)  # noqa: NPY002 - numba has no Generator; per-cell seeds
     ta, tc, tm, te, tal, tnf, tg = tab
     da, db, de = dtab
     adaptive = method >= DOPRI5
@@ -265,19 +289,74 @@ def integrate_cell(method, model, y, t0, t_end, t_save, h0, hmax, rtol, atol, ys
 
 
 @njit(cache=True)
-def integrate_batch(method, model, Y, t0, t_end, t_save, h0, hmax, rtol, atol, ysc, w,
-                    max_steps, tab, dtab, P, kind, prm, loc, D, seeds, out, stats, status,
-                    t_final):
+def integrate_batch(
+    method,
+    model,
+    Y,
+    t0,
+    t_end,
+    t_save,
+    h0,
+    hmax,
+    rtol,
+    atol,
+    ysc,
+    w,
+    max_steps,
+    tab,
+    dtab,
+    P,
+    kind,
+    prm,
+    loc,
+    D,
+    seeds,
+    out,
+    stats,
+    status,
+    t_final,
+):
     """:func:`integrate_cell` for every row of ``Y`` (N, n); per-cell outputs."""
     for c in range(Y.shape[0]):
-        ws = (np.zeros((1, 3)), np.full(1, -1, np.int64), np.zeros(1, np.int64),
-              np.zeros((1, 3)), np.zeros((1, 3, 3)), np.zeros(3, np.int64), np.zeros(3),
-              np.zeros((3, 3)), np.zeros((3, 3)))
+        ws = (
+            np.zeros((1, 3)),
+            np.full(1, -1, np.int64),
+            np.zeros(1, np.int64),
+            np.zeros((1, 3)),
+            np.zeros((1, 3, 3)),
+            np.zeros(3, np.int64),
+            np.zeros(3),
+            np.zeros((3, 3)),
+            np.zeros((3, 3)),
+        )
         y = Y[c].copy()
         out[c, :, :] = np.nan
-        st, tf = integrate_cell(method, model, y, t0, t_end, t_save, h0[c], hmax, rtol, atol,
-                                ysc, w, max_steps, tab, dtab, P, kind, prm, loc, ws, D,
-                                seeds[c], out[c], stats[c])
+        st, tf = integrate_cell(
+            method,
+            model,
+            y,
+            t0,
+            t_end,
+            t_save,
+            h0[c],
+            hmax,
+            rtol,
+            atol,
+            ysc,
+            w,
+            max_steps,
+            tab,
+            dtab,
+            P,
+            kind,
+            prm,
+            loc,
+            ws,
+            D,
+            seeds[c],
+            out[c],
+            stats[c],
+        )
         Y[c, :] = y
         status[c] = st
         t_final[c] = tf

@@ -11,9 +11,17 @@ from .result import Result
 
 @njit(cache=True)
 def _rates(model, out, P, kind, prm, loc, vel, omg):
-    ws = (np.zeros((1, 3)), np.full(1, -1, np.int64), np.zeros(1, np.int64),
-          np.zeros((1, 3)), np.zeros((1, 3, 3)), np.zeros(3, np.int64), np.zeros(3),
-          np.zeros((3, 3)), np.zeros((3, 3)))
+    ws = (
+        np.zeros((1, 3)),
+        np.full(1, -1, np.int64),
+        np.zeros(1, np.int64),
+        np.zeros((1, 3)),
+        np.zeros((1, 3, 3)),
+        np.zeros(3, np.int64),
+        np.zeros(3),
+        np.zeros((3, 3)),
+        np.zeros((3, 3)),
+    )
     n = out.shape[2]
     dy = np.empty(n)
     for c in range(out.shape[0]):
@@ -37,21 +45,39 @@ def _rates(model, out, P, kind, prm, loc, vel, omg):
 def orientation_of(q):
     """Symmetry axis ``R(q)[1, :]`` (eq. 4) of quaternions ``(..., 4)``."""
     e1, e2, e3, et = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    return np.stack([2 * (e2 * e1 - e3 * et), 1 - 2 * (e3 * e3 + e1 * e1),
-                     2 * (e2 * e3 + e1 * et)], axis=-1)
+    return np.stack(
+        [2 * (e2 * e1 - e3 * et), 1 - 2 * (e3 * e3 + e1 * e1), 2 * (e2 * e3 + e1 * et)], axis=-1
+    )
 
 
-def assemble_result(out, t_save, model, P, kind, prm, loc, status, t_final, stats, wall,
-                    settings):
+def assemble_result(
+    out, t_save, model, P, kind, prm, loc, status, t_final, stats, wall, settings, final
+):
     qo = 9 if model == dyn.INERTIAL else 3
     xo = 3 if model == dyn.INERTIAL else 0
     vel = np.full(out.shape[:2] + (3,), np.nan)
     omg = np.full(out.shape[:2] + (3,), np.nan)
     _rates(model, out, P, kind, prm, loc, vel, omg)
-    q = out[:, :, qo:qo + 4]
-    st = {"accepted": int(stats[:, 0].sum()), "rejected": int(stats[:, 1].sum()),
-          "rhs_evals": int(stats[:, 2].sum()), "jacobians": int(stats[:, 3].sum()),
-          "per_cell": stats, "wall_time": wall}
-    return Result(t=t_save, position=out[:, :, xo:xo + 3], velocity=vel,
-                  orientation=orientation_of(q), quaternion=q, angular_velocity=omg,
-                  status=status, t_final=t_final, stats=st, settings=settings)
+    q = out[:, :, qo : qo + 4]
+    st = {
+        "accepted": int(stats[:, 0].sum()),
+        "rejected": int(stats[:, 1].sum()),
+        "rhs_evals": int(stats[:, 2].sum()),
+        "jacobians": int(stats[:, 3].sum()),
+        "per_cell": stats,
+        "wall_time": wall,
+    }
+    return Result(
+        t=t_save,
+        position=out[:, :, xo : xo + 3],
+        velocity=vel,
+        orientation=orientation_of(q),
+        quaternion=q,
+        angular_velocity=omg,
+        status=status,
+        t_final=t_final,
+        stats=st,
+        settings=settings,
+        final_position=final[:, xo : xo + 3].copy(),
+        final_orientation=orientation_of(final[:, qo : qo + 4]),
+    )

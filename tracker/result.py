@@ -41,6 +41,8 @@ class Result:
         See :data:`STATUS_NAMES`; ``status_names`` gives them as strings.
     t_final : (N,) array
         Time each cell reached.
+    final_position, final_orientation : (N, 3) arrays
+        State at ``t_final`` (for a cell that left the domain: its last point inside).
     stats : dict
         ``accepted``, ``rejected``, ``rhs_evals``, ``jacobians`` (totals and per cell),
         ``wall_time`` (s).
@@ -56,6 +58,8 @@ class Result:
     t_final: np.ndarray
     stats: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
+    final_position: np.ndarray | None = None
+    final_orientation: np.ndarray | None = None
 
     @property
     def n_cells(self) -> int:
@@ -70,12 +74,14 @@ class Result:
         return bool(np.all(self.status == 1))
 
     def summary(self) -> str:
-        counts = {STATUS_NAMES[int(k)]: int(v) for k, v in zip(*np.unique(self.status,
-                                                                        return_counts=True))}
+        vals, cnt = np.unique(self.status, return_counts=True)
+        counts = {STATUS_NAMES[int(k)]: int(v) for k, v in zip(vals, cnt, strict=True)}
         s = self.stats
-        lines = [f"{self.n_cells} cells: {counts}; {s.get('accepted', 0)} accepted / "
-                 f"{s.get('rejected', 0)} rejected steps, {s.get('rhs_evals', 0)} RHS "
-                 f"evaluations, {s.get('wall_time', 0.0):.3g} s"]
+        lines = [
+            f"{self.n_cells} cells: {counts}; {s.get('accepted', 0)} accepted / "
+            f"{s.get('rejected', 0)} rejected steps, {s.get('rhs_evals', 0)} RHS "
+            f"evaluations, {s.get('wall_time', 0.0):.3g} s"
+        ]
         for k in sorted(set(int(v) for v in self.status) - {1}):
             lines.append(f"  {STATUS_NAMES[k]}: {STATUS_ADVICE.get(k, '')}")
         return "\n".join(lines)

@@ -19,8 +19,9 @@ from .result import Result
 NAMES = {"radau": "Radau", "bdf": "BDF", "lsoda": "LSODA", "rk45": "RK45"}
 
 
-def run_scipy(flow, cells, Y0, model, P, t_save, t_end, integrator, rtol, atol, scales, w, D,
-              seeds, t_start):
+def run_scipy(
+    flow, cells, Y0, model, P, t_save, t_end, integrator, rtol, atol, scales, w, D, seeds, t_start
+):
     if np.any(D > 0):
         from flowfem.errors import ParameterError
 
@@ -40,7 +41,7 @@ def run_scipy(flow, cells, Y0, model, P, t_save, t_end, integrator, rtol, atol, 
     atol_vec = atol * scales * np.where(w > 0, 1.0, 1e6)
 
     def f(t, y):
-        x = y[xo:xo + 3][None]
+        x = y[xo : xo + 3][None]
         uf = np.asarray(flow.velocity(x), dtype=float)[0]
         G = np.asarray(flow.gradient(x), dtype=float)[0]
         dy = np.empty(n)
@@ -51,8 +52,15 @@ def run_scipy(flow, cells, Y0, model, P, t_save, t_end, integrator, rtol, atol, 
 
     for c in range(N):
         try:
-            sol = solve_ivp(f, (0.0, t_end), Y0[c], method=NAMES[integrator], t_eval=t_save,
-                            rtol=rtol, atol=atol_vec)
+            sol = solve_ivp(
+                f,
+                (0.0, t_end),
+                Y0[c],
+                method=NAMES[integrator],
+                t_eval=t_save,
+                rtol=rtol,
+                atol=atol_vec,
+            )
             out[c, : sol.y.shape[1]] = sol.y.T
             status[c] = 1 if sol.status == 0 else 5
             t_final[c] = sol.t[-1] if len(sol.t) else 0.0
@@ -61,8 +69,8 @@ def run_scipy(flow, cells, Y0, model, P, t_save, t_end, integrator, rtol, atol, 
         except _Outside as e:
             status[c] = 2
             t_final[c] = e.t
-        q = out[c, :, qo:qo + 4]
-        out[c, :, qo:qo + 4] = q / np.linalg.norm(q, axis=1, keepdims=True)
+        q = out[c, :, qo : qo + 4]
+        out[c, :, qo : qo + 4] = q / np.linalg.norm(q, axis=1, keepdims=True)
         for k in range(len(t_save)):
             y = out[c, k]
             if np.isfinite(y[0]):
@@ -71,11 +79,24 @@ def run_scipy(flow, cells, Y0, model, P, t_save, t_end, integrator, rtol, atol, 
                 if model == dyn.INERTIAL:
                     omg[c, k] = y[6:9]
     counts["wall_time"] = time.perf_counter() - t_start
-    q = out[:, :, qo:qo + 4]
-    return Result(t=t_save, position=out[:, :, xo:xo + 3], velocity=vel,
-                  orientation=orientation_of(q), quaternion=q, angular_velocity=omg,
-                  status=status, t_final=t_final, stats=counts,
-                  settings=dict(integrator=integrator, rtol=rtol, atol=atol))
+    q = out[:, :, qo : qo + 4]
+    ok = np.isfinite(out[:, :, 0])
+    last = np.where(ok.any(axis=1), ok.shape[1] - 1 - np.argmax(ok[:, ::-1], axis=1), 0)
+    final = out[np.arange(N), last]
+    return Result(
+        t=t_save,
+        position=out[:, :, xo : xo + 3],
+        velocity=vel,
+        orientation=orientation_of(q),
+        quaternion=q,
+        angular_velocity=omg,
+        status=status,
+        t_final=t_final,
+        stats=counts,
+        settings=dict(integrator=integrator, rtol=rtol, atol=atol),
+        final_position=final[:, xo : xo + 3],
+        final_orientation=orientation_of(final[:, qo : qo + 4]),
+    )
 
 
 class _Outside(Exception):

@@ -26,8 +26,12 @@ from .result import Result
 from .shape import Fluid
 
 INTEGRATORS = {
-    "euler": K.EULER, "euler_maruyama": K.EULER, "rk4": K.RK4, "dopri5": K.DOPRI5,
-    "rodas4": K.RODAS4, "ros_nr": K.ROS_NR,
+    "euler": K.EULER,
+    "euler_maruyama": K.EULER,
+    "rk4": K.RK4,
+    "dopri5": K.DOPRI5,
+    "rodas4": K.RODAS4,
+    "ros_nr": K.ROS_NR,
 }
 SCIPY_METHODS = ("radau", "bdf", "lsoda", "rk45")
 MODELS = {"inertial": dyn.INERTIAL, "overdamped": dyn.OVERDAMPED}
@@ -125,11 +129,13 @@ def simulate(
     m = MODELS[model]
     bt, br = _brownian_flags(brownian)
     if integrator is None:
-        integrator = ("euler_maruyama" if (bt or br) else
-                      ("rodas4" if m == dyn.INERTIAL else "dopri5"))
+        integrator = (
+            "euler_maruyama" if (bt or br) else ("rodas4" if m == dyn.INERTIAL else "dopri5")
+        )
     if integrator not in INTEGRATORS and integrator not in SCIPY_METHODS:
-        raise ParameterError("integrator", integrator,
-                             "one of " + ", ".join(list(INTEGRATORS) + list(SCIPY_METHODS)))
+        raise ParameterError(
+            "integrator", integrator, "one of " + ", ".join(list(INTEGRATORS) + list(SCIPY_METHODS))
+        )
     rtol = check_range("rtol", rtol, 0.0, 1.0, lo_open=True, hi_open=True)
     atol = rtol if atol is None else check_positive("atol", atol)
     if max_steps < 1:
@@ -141,8 +147,12 @@ def simulate(
     fixed = method in (K.EULER, K.RK4)
     if fixed or bt or br:
         if dt is None:
-            raise ParameterError("dt", None, f"a step in s (required by {integrator!r}"
-                                 f"{' and Brownian motion' if (bt or br) else ''})")
+            raise ParameterError(
+                "dt",
+                None,
+                f"a step in s (required by {integrator!r}"
+                f"{' and Brownian motion' if (bt or br) else ''})",
+            )
         dt = check_positive("dt", dt, unit="s")
     hmax = math.inf if max_step is None else check_positive("max_step", max_step, unit="s")
     if (bt or br) and not fixed:
@@ -170,12 +180,16 @@ def simulate(
     if integrator in SCIPY_METHODS:
         from .scipy_backend import run_scipy
 
-        return run_scipy(flow, cells, Y0, m, P, t_save, t_end, integrator, rtol, atol,
-                         scales, w, D, seeds, t0)
+        return run_scipy(
+            flow, cells, Y0, m, P, t_save, t_end, integrator, rtol, atol, scales, w, D, seeds, t0
+        )
     kern = kernel_of(flow)
     if kern is None:
-        raise ParameterError("integrator", integrator, "one of scipy's " + ", ".join(
-            SCIPY_METHODS) + " for a flow without a compiled kernel")
+        raise ParameterError(
+            "integrator",
+            integrator,
+            "one of scipy's " + ", ".join(SCIPY_METHODS) + " for a flow without a compiled kernel",
+        )
     kind, prm, loc = kern
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, flow, t_end))
     tab, dtab = _tables(method)
@@ -185,12 +199,47 @@ def simulate(
     status = np.zeros(N, dtype=np.int64)
     t_final = np.zeros(N)
     Y = Y0.copy()
-    K.integrate_batch(method, m, Y, 0.0, t_end, t_save, h0, hmax, rtol, atol, scales, w,
-                      int(max_steps), tab, dtab, P, kind, prm, loc, D, seeds, out, stats,
-                      status, t_final)
+    K.integrate_batch(
+        method,
+        m,
+        Y,
+        0.0,
+        t_end,
+        t_save,
+        h0,
+        hmax,
+        rtol,
+        atol,
+        scales,
+        w,
+        int(max_steps),
+        tab,
+        dtab,
+        P,
+        kind,
+        prm,
+        loc,
+        D,
+        seeds,
+        out,
+        stats,
+        status,
+        t_final,
+    )
     from .post import assemble_result
 
-    return assemble_result(out, t_save, m, P, kind, prm, loc, status, t_final, stats,
-                           time.perf_counter() - t0,
-                           dict(model=model, integrator=integrator, rtol=rtol, atol=atol,
-                                dt=dt, brownian=(bt, br)))
+    return assemble_result(
+        out,
+        t_save,
+        m,
+        P,
+        kind,
+        prm,
+        loc,
+        status,
+        t_final,
+        stats,
+        time.perf_counter() - t0,
+        dict(model=model, integrator=integrator, rtol=rtol, atol=atol, dt=dt, brownian=(bt, br)),
+        Y,
+    )
