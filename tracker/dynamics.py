@@ -37,48 +37,55 @@ N_PARAMS = 19
 INERTIAL, OVERDAMPED = 0, 1
 N_STATE = (13, 7)
 OK, OUTSIDE = 0, 1
-
-
-def workspace():
-    """Scratch arrays for :func:`flow_point` (one cell)."""
-    return (
-        np.zeros((1, 3)),
-        np.full(1, -1, np.int64),
-        np.zeros(1, np.int64),
-        np.zeros((1, 3)),
-        np.zeros((1, 3, 3)),
-        np.zeros(3, np.int64),
-        np.zeros(3),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-    )
+# layout of the float scratch array ``fb`` of a workspace
+FB_PTS, FB_UB, FB_GB, FB_UF, FB_G = 0, 3, 6, 16, 19
+FB_SIZE = 40
 
 
 @njit(cache=True)
-def flow_point(kind, prm, loc, ws, x):
-    """Evaluate the flow at ``x``; the result is in ``ws[6]`` (u) and ``ws[7]`` (grad u).
+def workspace():
+    """Scratch of one cell: ``(fb, ib)``: floats (FEM lookup buffers, u_f at ``FB_UF``, grad
+    u_f row-major at ``FB_G``) and ints (``ib[0]`` last FEM element, ``ib[1:4]`` lookup
+    stats). Two arrays only: every array argument costs reference counting per call."""
+    ib = np.zeros(8, np.int64)
+    ib[0] = -1
+    return np.zeros(FB_SIZE), ib
 
-    The FEM lookup walks from the cell's last element (``ws[1]``). Returns False outside.
-    """
-    pts, guess, eout, ub, gb, stats, u, G, _ = ws
-    if kind != KIND_FEM:
-        return analytic_point(kind, prm, x, u, G)
-    pts[0, 0], pts[0, 1], pts[0, 2] = x[0], x[1], x[2]
-    code = locate_eval_kernel(pts, guess, True, loc, True, True, eout, ub, gb, stats)
-    if code != 0 or eout[0] < 0:
+
+@njit(cache=True)
+def _fem_point(loc, fb, ib, x0, x1, x2):
+    pts = fb[FB_PTS : FB_PTS + 3].reshape((1, 3))
+    pts[0, 0], pts[0, 1], pts[0, 2] = x0, x1, x2
+    ub = fb[FB_UB : FB_UB + 3].reshape((1, 3))
+    gb = fb[FB_GB : FB_GB + 9].reshape((1, 3, 3))
+    code = locate_eval_kernel(pts, ib[0:1], True, loc, True, True, ib[4:5], ub, gb, ib[1:4])
+    if code != 0 or ib[4] < 0:
         return False
-    guess[0] = eout[0]
+    ib[0] = ib[4]
     for i in range(3):
-        u[i] = ub[0, i]
-        for j in range(3):
-            G[i, j] = gb[0, i, j]
+        fb[FB_UF + i] = fb[FB_UB + i]
+    for i in range(9):
+        fb[FB_G + i] = fb[FB_GB + i]
     return True
 
 
-@njit(cache=True)
-def rotation(q, R):
-    """Eq. 4: rotation matrix (global -> body) of ``q = (eps1, eps2, eps3, eta)``."""
-    e1, e2, e3, et = q[0], q[1], q[2], q[3]
+@njit(cache=True, inline="always")
+def flow_point(kind, prm, loc, fb, ib, x0, x1, x2):
+    """Evaluate the flow at ``(x0, x1, x2)`` into ``fb`` (u_f at ``FB_UF``, grad u_f at
+    ``FB_G``); the FEM lookup walks from the cell's last element. False outside.
+
+    Analytic flows pass ``loc=None``: numba prunes the FEM branch at compile time, which keeps
+    the locator's arrays (and their reference counting) out of the hot loop."""
+    if loc is None:
+        return analytic_point(kind, prm, x0, x1, x2, fb, FB_UF)
+    if kind != KIND_FEM:
+        return analytic_point(kind, prm, x0, x1, x2, fb, FB_UF)
+    return _fem_point(loc, fb, ib, x0, x1, x2)
+
+
+@njit(cache=True, inline="always")
+def rotation4(e1, e2, e3, et, R):
+    """Eq. 4: rotation matrix (global -> body) of ``q = (eps1, eps2, eps3, eta)`` into R."""
     R[0, 0] = 1 - 2 * (e2 * e2 + e3 * e3)
     R[0, 1] = 2 * (e1 * e2 + e3 * et)
     R[0, 2] = 2 * (e1 * e3 - e2 * et)
@@ -90,130 +97,127 @@ def rotation(q, R):
     R[2, 2] = 1 - 2 * (e1 * e1 + e2 * e2)
 
 
-@njit(cache=True)
-def quat_rate(q, w, out, o):
-    """Eq. 15: ``dq/dt`` for body angular velocity ``w``, written to ``out[o:o+4]``."""
-    e1, e2, e3, et = q[0], q[1], q[2], q[3]
-    out[o + 0] = 0.5 * (et * w[0] - e3 * w[1] + e2 * w[2])
-    out[o + 1] = 0.5 * (e3 * w[0] + et * w[1] - e1 * w[2])
-    out[o + 2] = 0.5 * (-e2 * w[0] + e1 * w[1] + et * w[2])
-    out[o + 3] = 0.5 * (-e1 * w[0] - e2 * w[1] - e3 * w[2])
+@njit(cache=True, inline="always")
+def rotation(q, R):
+    """:func:`rotation4` of a quaternion array ``q``."""
+    rotation4(q[0], q[1], q[2], q[3], R)
 
 
-@njit(cache=True)
-def body_rates(R, G, Gb):
-    """Eq. 13 from ``G^ = R G R^T``: ``(d1, d3, w1, w2, w3)``."""
-    for i in range(3):
-        for j in range(3):
-            s = 0.0
-            for k in range(3):
-                for m in range(3):
-                    s += R[i, k] * G[k, m] * R[j, m]
-            Gb[i, j] = s
-    d1 = 0.5 * (Gb[2, 1] + Gb[1, 2])
-    d3 = 0.5 * (Gb[1, 0] + Gb[0, 1])
-    w1 = 0.5 * (Gb[2, 1] - Gb[1, 2])
-    w2 = 0.5 * (Gb[0, 2] - Gb[2, 0])
-    w3 = 0.5 * (Gb[1, 0] - Gb[0, 1])
-    return d1, d3, w1, w2, w3
-
-
-@njit(cache=True)
-def external_force(P, G, v, F):
-    """Buoyant gravity plus the eq. 6 term ``m_f (grad u_f) v`` (each switchable)."""
-    for i in range(3):
-        F[i] = 0.0
-    if P[SW_GRAV] != 0.0:
-        F[0] += (P[MP] - P[MF]) * P[GX]
-        F[1] += (P[MP] - P[MF]) * P[GY]
-        F[2] += (P[MP] - P[MF]) * P[GZ]
-    if P[SW_PG] != 0.0:
-        for i in range(3):
-            F[i] += P[MF] * (G[i, 0] * v[0] + G[i, 1] * v[1] + G[i, 2] * v[2])
-
-
-@njit(cache=True)
-def rhs(model, t, y, dy, P, kind, prm, loc, ws):
+@njit(cache=True, inline="always")
+def rhs(model, t, y, dy, P, kind, prm, loc, fb, ib):
     """``dy/dt`` of the inertial (``model`` 0) or overdamped (1) equations; returns
     ``OUTSIDE`` (and zero rates) when the cell's centre leaves the flow domain."""
     xo = 3 if model == INERTIAL else 0
-    if not flow_point(kind, prm, loc, ws, y[xo : xo + 3]):
-        dy[:] = 0.0
+    if not flow_point(kind, prm, loc, fb, ib, y[xo], y[xo + 1], y[xo + 2]):
+        for i in range(dy.shape[0]):
+            dy[i] = 0.0
         return OUTSIDE
-    rates(model, y, ws[6], ws[7], P, dy, ws[8])
+    rates(model, y, fb, P, dy)
     return OK
 
 
-@njit(cache=True)
-def rates(model, y, uf, G, P, dy, R):
-    """``dy/dt`` given the fluid velocity ``uf`` and gradient ``G`` at the cell's centre."""
+@njit(cache=True, inline="always")
+def rates(model, y, fb, P, dy):
+    """``dy/dt`` given u_f and grad u_f in ``fb`` at the cell's centre. Scalar code."""
     qo = 9 if model == INERTIAL else 3
-    q = y[qo : qo + 4]
-    Gb = np.empty((3, 3))
-    rotation(q, R)
-    d1, d3, w1, w2, w3 = body_rates(R, G, Gb)
+    e1, e2, e3, et = y[qo], y[qo + 1], y[qo + 2], y[qo + 3]
+    # eq. 4
+    r00 = 1 - 2 * (e2 * e2 + e3 * e3)
+    r01 = 2 * (e1 * e2 + e3 * et)
+    r02 = 2 * (e1 * e3 - e2 * et)
+    r10 = 2 * (e2 * e1 - e3 * et)
+    r11 = 1 - 2 * (e3 * e3 + e1 * e1)
+    r12 = 2 * (e2 * e3 + e1 * et)
+    r20 = 2 * (e3 * e1 + e2 * et)
+    r21 = 2 * (e3 * e2 - e1 * et)
+    r22 = 1 - 2 * (e1 * e1 + e2 * e2)
+    u0, u1, u2 = fb[FB_UF], fb[FB_UF + 1], fb[FB_UF + 2]
+    g = FB_G
+    g00, g01, g02 = fb[g], fb[g + 1], fb[g + 2]
+    g10, g11, g12 = fb[g + 3], fb[g + 4], fb[g + 5]
+    g20, g21, g22 = fb[g + 6], fb[g + 7], fb[g + 8]
+    # body-frame gradient G^ = R G R^T (eq. 13 needs six entries): H = G R^T, G^ = R H
+    h00 = g00 * r00 + g01 * r01 + g02 * r02
+    h01 = g00 * r10 + g01 * r11 + g02 * r12
+    h02 = g00 * r20 + g01 * r21 + g02 * r22
+    h10 = g10 * r00 + g11 * r01 + g12 * r02
+    h11 = g10 * r10 + g11 * r11 + g12 * r12
+    h12 = g10 * r20 + g11 * r21 + g12 * r22
+    h20 = g20 * r00 + g21 * r01 + g22 * r02
+    h21 = g20 * r10 + g21 * r11 + g22 * r12
+    h22 = g20 * r20 + g21 * r21 + g22 * r22
+    b21 = r20 * h01 + r21 * h11 + r22 * h21
+    b12 = r10 * h02 + r11 * h12 + r12 * h22
+    b10 = r10 * h00 + r11 * h10 + r12 * h20
+    b01 = r00 * h01 + r01 * h11 + r02 * h21
+    b02 = r00 * h02 + r01 * h12 + r02 * h22
+    b20 = r20 * h00 + r21 * h10 + r22 * h20
+    # eq. 13
+    d1 = 0.5 * (b21 + b12)
+    d3 = 0.5 * (b10 + b01)
+    w1 = 0.5 * (b21 - b12)
+    w2 = 0.5 * (b02 - b20)
+    w3 = 0.5 * (b10 - b01)
     b2 = P[BETA] * P[BETA]
     cdrag = np.pi * P[A] * P[MU]
-    F = np.empty(3)
-    rel = np.empty(3)
-    rb = np.empty(3)
-    w = np.empty(3)
+    grav = P[SW_GRAV] * (P[MP] - P[MF])
     if model == INERTIAL:
-        up = y[0:3]
-        om = y[6:9]
-        for i in range(3):
-            rel[i] = uf[i] - up[i]
-        external_force(P, G, up, F)
-        if P[SW_DRAG] != 0.0:
-            for i in range(3):  # K~ (u_f - u_p) = R^T K^ R (u_f - u_p)
-                rb[i] = R[i, 0] * rel[0] + R[i, 1] * rel[1] + R[i, 2] * rel[2]
-            rb[0] *= P[K11]
-            rb[1] *= P[K22]
-            rb[2] *= P[K11]
-            for i in range(3):
-                F[i] += cdrag * (R[0, i] * rb[0] + R[1, i] * rb[1] + R[2, i] * rb[2])
-        for i in range(3):
-            dy[i] = F[i] / P[MP]
-            dy[3 + i] = up[i]
-        T1 = P[P1] * ((b2 - 1.0) * d1 + (b2 + 1.0) * (w1 - om[0]))
-        T2 = P[P2] * (w2 - om[1])
-        T3 = P[P3] * ((1.0 - b2) * d3 + (1.0 + b2) * (w3 - om[2]))
+        vx, vy, vz = y[0], y[1], y[2]
+    else:
+        vx, vy, vz = u0, u1, u2
+    # external force: buoyant gravity + eq. 6 fluid inertia m_f (grad u_f) v
+    pg = P[SW_PG] * P[MF]
+    F0 = grav * P[GX] + pg * (g00 * vx + g01 * vy + g02 * vz)
+    F1 = grav * P[GY] + pg * (g10 * vx + g11 * vy + g12 * vz)
+    F2 = grav * P[GZ] + pg * (g20 * vx + g21 * vy + g22 * vz)
+    if model == INERTIAL:
+        if P[SW_DRAG] != 0.0:  # F_H = pi a mu R^T K^ R (u_f - u_p), eq. 1, 3
+            s0, s1, s2 = u0 - vx, u1 - vy, u2 - vz
+            c0 = P[K11] * (r00 * s0 + r01 * s1 + r02 * s2)
+            c1 = P[K22] * (r10 * s0 + r11 * s1 + r12 * s2)
+            c2 = P[K11] * (r20 * s0 + r21 * s1 + r22 * s2)
+            F0 += cdrag * (r00 * c0 + r10 * c1 + r20 * c2)
+            F1 += cdrag * (r01 * c0 + r11 * c1 + r21 * c2)
+            F2 += cdrag * (r02 * c0 + r12 * c1 + r22 * c2)
+        dy[0], dy[1], dy[2] = F0 / P[MP], F1 / P[MP], F2 / P[MP]
+        dy[3], dy[4], dy[5] = vx, vy, vz
+        o0, o1, o2 = y[6], y[7], y[8]
+        T1 = P[P1] * ((b2 - 1.0) * d1 + (b2 + 1.0) * (w1 - o0))  # eq. 12
+        T2 = P[P2] * (w2 - o1)
+        T3 = P[P3] * ((1.0 - b2) * d3 + (1.0 + b2) * (w3 - o2))
         i1, i2 = P[I11], P[I22]
         # eq. 10: I dw/dt = (I w) x w + T, I = diag(i1, i2, i1)
-        dy[6] = ((i2 * om[1]) * om[2] - (i1 * om[2]) * om[1] + T1) / i1
-        dy[7] = ((i1 * om[2]) * om[0] - (i1 * om[0]) * om[2] + T2) / i2
-        dy[8] = ((i1 * om[0]) * om[1] - (i2 * om[1]) * om[0] + T3) / i1
-        quat_rate(q, om, dy, 9)
-        return
-    external_force(P, G, uf, F)
-    for i in range(3):
-        rb[i] = R[i, 0] * F[0] + R[i, 1] * F[1] + R[i, 2] * F[2]
-    rb[0] /= cdrag * P[K11]
-    rb[1] /= cdrag * P[K22]
-    rb[2] /= cdrag * P[K11]
-    for i in range(3):
-        dy[i] = uf[i] + R[0, i] * rb[0] + R[1, i] * rb[1] + R[2, i] * rb[2]
-    lam = P[LAM]
-    w[0] = w1 + lam * d1
-    w[1] = w2
-    w[2] = w3 - lam * d3
-    quat_rate(q, w, dy, 3)
+        dy[6] = ((i2 - i1) * o1 * o2 + T1) / i1
+        dy[7] = T2 / i2
+        dy[8] = ((i1 - i2) * o0 * o1 + T3) / i1
+    else:
+        # force balance: u_p = u_f + R^T K^-1 R F / (pi a mu)
+        c0 = (r00 * F0 + r01 * F1 + r02 * F2) / (cdrag * P[K11])
+        c1 = (r10 * F0 + r11 * F1 + r12 * F2) / (cdrag * P[K22])
+        c2 = (r20 * F0 + r21 * F1 + r22 * F2) / (cdrag * P[K11])
+        dy[0] = vx + r00 * c0 + r10 * c1 + r20 * c2
+        dy[1] = vy + r01 * c0 + r11 * c1 + r21 * c2
+        dy[2] = vz + r02 * c0 + r12 * c1 + r22 * c2
+        o0 = w1 + P[LAM] * d1  # torque balance of eq. 12: Jeffery's angular velocity
+        o1 = w2
+        o2 = w3 - P[LAM] * d3
+    # eq. 15
+    dy[qo + 0] = 0.5 * (et * o0 - e3 * o1 + e2 * o2)
+    dy[qo + 1] = 0.5 * (e3 * o0 + et * o1 - e1 * o2)
+    dy[qo + 2] = 0.5 * (-e2 * o0 + e1 * o1 + et * o2)
+    dy[qo + 3] = 0.5 * (-e1 * o0 - e2 * o1 - e3 * o2)
+    return o0, o1, o2
 
 
 @njit(cache=True)
-def angular_velocity(model, y, P, kind, prm, loc, ws, out):
+def angular_velocity(model, y, P, kind, prm, loc, fb, ib, out):
     """Body angular velocity of the state (the state's own for the inertial model)."""
     if model == INERTIAL:
-        out[:] = y[6:9]
+        out[0], out[1], out[2] = y[6], y[7], y[8]
         return True
-    R = ws[8]
-    if not flow_point(kind, prm, loc, ws, y[0:3]):
+    dy = np.empty(y.shape[0])
+    if not flow_point(kind, prm, loc, fb, ib, y[0], y[1], y[2]):
         out[:] = np.nan
         return False
-    rotation(y[3:7], R)
-    Gb = np.empty((3, 3))
-    d1, d3, w1, w2, w3 = body_rates(R, ws[7], Gb)
-    out[0] = w1 + P[LAM] * d1
-    out[1] = w2
-    out[2] = w3 - P[LAM] * d3
+    out[0], out[1], out[2] = rates(model, y, fb, P, dy)
     return True

@@ -29,50 +29,29 @@ KIND_FEM = 10
 N_DUCT_TERMS = 60
 
 
-def _dummy_loc():
-    from flowfem.locate import Locator
-
-    v = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]])
-    return Locator(v, np.array([[0, 1, 2, 3]]), payload=np.zeros((1, 10, 3))).args
-
-
-_DUMMY = None
-
-
-def dummy_loc():
-    """A one-element locator of the right types, passed with analytic flows."""
-    global _DUMMY
-    if _DUMMY is None:
-        _DUMMY = _dummy_loc()
-    return _DUMMY
-
-
-@njit(cache=True)
-def analytic_point(kind, prm, x, u, G):
-    """Velocity ``u`` (3,) and gradient ``G`` (3, 3) of analytic flow ``kind`` at ``x``.
-
-    Returns True if ``x`` is inside the flow's domain."""
-    u[:] = 0.0
-    G[:, :] = 0.0
+@njit(cache=True, inline="always")
+def analytic_point(kind, prm, x0, x1, x2, out, o):
+    """Velocity (``out[o:o+3]``) and gradient (row-major ``out[o+3:o+12]``) of analytic flow
+    ``kind`` at ``(x0, x1, x2)``. Returns True if the point is inside the flow's domain."""
+    for i in range(12):
+        out[o + i] = 0.0
     if kind == 0:
         return True
     if kind == 1:
-        u[0], u[1], u[2] = prm[0], prm[1], prm[2]
+        out[o], out[o + 1], out[o + 2] = prm[0], prm[1], prm[2]
         return True
     if kind == 2:
-        u[0] = prm[0] * (x[1] - prm[1])
-        G[0, 1] = prm[0]
+        out[o] = prm[0] * (x1 - prm[1])
+        out[o + 4] = prm[0]  # G[0, 1]
         return True
     if kind == 3:
         umax, h = prm[0], prm[1]
-        z = x[2]
-        u[0] = 4.0 * umax * z * (h - z) / (h * h)
-        G[0, 2] = 4.0 * umax * (h - 2.0 * z) / (h * h)
-        return 0.0 <= z <= h
+        out[o] = 4.0 * umax * x2 * (h - x2) / (h * h)
+        out[o + 5] = 4.0 * umax * (h - 2.0 * x2) / (h * h)  # G[0, 2]
+        return 0.0 <= x2 <= h
     if kind == 4:
         W, H, pre = prm[0], prm[1], prm[2]
-        y, z = x[1], x[2]
-        if not (0.0 <= y <= W and 0.0 <= z <= H):
+        if not (0.0 <= x1 <= W and 0.0 <= x2 <= H):
             return False
         s = 0.0
         sy = 0.0
@@ -80,18 +59,18 @@ def analytic_point(kind, prm, x, u, G):
         for k in range(int(prm[3])):
             n = 2.0 * k + 1.0
             kn = n * np.pi / H
-            a = kn * (y - W / 2)
+            a = kn * (x1 - W / 2)
             b = n * np.pi * W / (2 * H)
             e = np.exp(abs(a) - b) / (1.0 + np.exp(-2.0 * b))
             ch = e * (1.0 + np.exp(-2.0 * abs(a)))
             sh = np.sign(a) * e * (1.0 - np.exp(-2.0 * abs(a)))
-            sn, cs = np.sin(kn * z), np.cos(kn * z)
+            sn, cs = np.sin(kn * x2), np.cos(kn * x2)
             s += (1.0 - ch) * sn / n**3
             sy += -kn * sh * sn / n**3
             sz += (1.0 - ch) * kn * cs / n**3
-        u[0] = pre * s
-        G[0, 1] = pre * sy
-        G[0, 2] = pre * sz
+        out[o] = pre * s
+        out[o + 4] = pre * sy
+        out[o + 5] = pre * sz
         return True
     return False
 
@@ -105,7 +84,7 @@ class AnalyticFlow:
         raise NotImplementedError
 
     def kernel(self):
-        return self.kind, self.params(), dummy_loc()
+        return self.kind, self.params(), None
 
     def _eval(self, points):
         pts = check_points("points", points)
@@ -113,8 +92,11 @@ class AnalyticFlow:
         G = np.empty((len(pts), 3, 3))
         inside = np.empty(len(pts), dtype=bool)
         prm = self.params()
+        buf = np.zeros(12)
         for n in range(len(pts)):
-            inside[n] = analytic_point(self.kind, prm, pts[n], u[n], G[n])
+            inside[n] = analytic_point(self.kind, prm, pts[n, 0], pts[n, 1], pts[n, 2], buf, 0)
+            u[n] = buf[:3]
+            G[n] = buf[3:].reshape(3, 3)
         u[~inside] = np.nan
         G[~inside] = np.nan
         return u, G, inside

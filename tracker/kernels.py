@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .dynamics import INERTIAL, OUTSIDE, rhs, rotation
+from .dynamics import INERTIAL, OUTSIDE, rhs, rotation, workspace
 
 EULER, RK4, DOPRI5, RODAS4, ROS_NR = 0, 1, 2, 3, 4
 S_DONE, S_OUTSIDE, S_MAX_STEPS, S_UNDERFLOW, S_NONFINITE = 1, 2, 3, 4, 5
@@ -67,16 +67,16 @@ def _norm(e, y0, y1, rtol, atol, ysc, w):
 
 
 @njit(cache=True)
-def _jacobian(model, t, y, f0, J, ysc, P, kind, prm, loc, ws):
+def _jacobian(model, t, y, f0, J, ysc, P, kind, prm, loc, fb, ib):
     n = y.shape[0]
     yj = y.copy()
     fj = np.empty(n)
     for j in range(n):
         d = 1.5e-8 * max(abs(y[j]), ysc[j])
         yj[j] = y[j] + d
-        if rhs(model, t, yj, fj, P, kind, prm, loc, ws) == OUTSIDE:
+        if rhs(model, t, yj, fj, P, kind, prm, loc, fb, ib) == OUTSIDE:
             yj[j] = y[j] - d
-            rhs(model, t, yj, fj, P, kind, prm, loc, ws)
+            rhs(model, t, yj, fj, P, kind, prm, loc, fb, ib)
             d = -d
         for i in range(n):
             J[i, j] = (fj[i] - f0[i]) / d
@@ -124,7 +124,8 @@ def integrate_cell(
     kind,
     prm,
     loc,
-    ws,
+    fb,
+    ib,
     D,
     seed,
     out,
@@ -155,7 +156,7 @@ def integrate_cell(
     J = np.empty((n, n))
     s = int(tg[2])
     K = np.empty((max(s, 7), n))
-    if rhs(model, t, y, f0, P, kind, prm, loc, ws) == OUTSIDE:
+    if rhs(model, t, y, f0, P, kind, prm, loc, fb, ib) == OUTSIDE:
         return S_OUTSIDE, t
     stats[2] += 1
     h = h0
@@ -190,7 +191,7 @@ def integrate_cell(
                 c = 0.5 if st < 3 else 1.0
                 for i in range(n):
                     yi[i] = y[i] + c * hh * K[st - 1, i]
-                status |= rhs(model, t + c * hh, yi, K[st], P, kind, prm, loc, ws)
+                status |= rhs(model, t + c * hh, yi, K[st], P, kind, prm, loc, fb, ib)
             stats[2] += 3
             for i in range(n):
                 y1[i] = y[i] + hh / 6.0 * (K[0, i] + 2 * K[1, i] + 2 * K[2, i] + K[3, i])
@@ -202,7 +203,7 @@ def integrate_cell(
                     for j in range(st):
                         acc += da[st, j] * K[j, i]
                     yi[i] = y[i] + hh * acc
-                status |= rhs(model, t, yi, K[st], P, kind, prm, loc, ws)
+                status |= rhs(model, t, yi, K[st], P, kind, prm, loc, fb, ib)
             stats[2] += 6
             for i in range(n):
                 y1[i] = yi[i]  # stage 7 point is the 5th-order solution (FSAL)
@@ -212,7 +213,7 @@ def integrate_cell(
                 err[i] = hh * acc
         else:
             if need_jac:
-                _jacobian(model, t, y, f0, J, ysc, P, kind, prm, loc, ws)
+                _jacobian(model, t, y, f0, J, ysc, P, kind, prm, loc, fb, ib)
                 stats[2] += n
                 stats[3] += 1
                 need_jac = False
@@ -228,7 +229,7 @@ def integrate_cell(
                         for j in range(st):
                             acc += ta[st, j] * K[j, i]
                         yi[i] = y[i] + acc
-                    status |= rhs(model, t + tal[st] * hh, yi, fi, P, kind, prm, loc, ws)
+                    status |= rhs(model, t + tal[st] * hh, yi, fi, P, kind, prm, loc, fb, ib)
                     stats[2] += 1
                 for i in range(n):
                     acc = fi[i]
@@ -250,7 +251,11 @@ def integrate_cell(
                 stats[1] += 1
                 continue
             return S_OUTSIDE, t
-        if not np.all(np.isfinite(y1)):
+        finite = True
+        for i in range(n):
+            if not np.isfinite(y1[i]):
+                finite = False
+        if not finite:
             if adaptive and hh > 1e-6 * h0:
                 h = 0.25 * hh
                 stats[1] += 1
@@ -279,7 +284,7 @@ def integrate_cell(
         if last and k < ns:
             out[k, :] = y
             k += 1
-        if rhs(model, t, y, f0, P, kind, prm, loc, ws) == OUTSIDE:
+        if rhs(model, t, y, f0, P, kind, prm, loc, fb, ib) == OUTSIDE:
             return S_OUTSIDE, t
         stats[2] += 1
         need_jac = True
@@ -318,17 +323,7 @@ def integrate_batch(
 ):
     """:func:`integrate_cell` for every row of ``Y`` (N, n); per-cell outputs."""
     for c in range(Y.shape[0]):
-        ws = (
-            np.zeros((1, 3)),
-            np.full(1, -1, np.int64),
-            np.zeros(1, np.int64),
-            np.zeros((1, 3)),
-            np.zeros((1, 3, 3)),
-            np.zeros(3, np.int64),
-            np.zeros(3),
-            np.zeros((3, 3)),
-            np.zeros((3, 3)),
-        )
+        fb, ib = workspace()
         y = Y[c].copy()
         out[c, :, :] = np.nan
         st, tf = integrate_cell(
@@ -351,7 +346,8 @@ def integrate_batch(
             kind,
             prm,
             loc,
-            ws,
+            fb,
+            ib,
             D,
             seeds[c],
             out[c],

@@ -11,26 +11,16 @@ from .result import Result
 
 @njit(cache=True)
 def _rates(model, out, P, kind, prm, loc, vel, omg):
-    ws = (
-        np.zeros((1, 3)),
-        np.full(1, -1, np.int64),
-        np.zeros(1, np.int64),
-        np.zeros((1, 3)),
-        np.zeros((1, 3, 3)),
-        np.zeros(3, np.int64),
-        np.zeros(3),
-        np.zeros((3, 3)),
-        np.zeros((3, 3)),
-    )
+    fb, ib = dyn.workspace()
     n = out.shape[2]
     dy = np.empty(n)
     for c in range(out.shape[0]):
-        ws[1][0] = -1
+        ib[0] = -1
         for k in range(out.shape[1]):
             y = out[c, k]
             if not np.isfinite(y[0]):
                 continue
-            if dyn.rhs(model, 0.0, y, dy, P, kind, prm, loc, ws) == dyn.OUTSIDE:
+            if dyn.rhs(model, 0.0, y, dy, P, kind, prm, loc, fb, ib) == dyn.OUTSIDE:
                 continue
             if model == dyn.INERTIAL:
                 vel[c, k] = y[0:3]
@@ -38,7 +28,7 @@ def _rates(model, out, P, kind, prm, loc, vel, omg):
             else:
                 vel[c, k] = dy[0:3]
                 w = np.empty(3)
-                dyn.angular_velocity(model, y, P, kind, prm, loc, ws, w)
+                dyn.angular_velocity(model, y, P, kind, prm, loc, fb, ib, w)
                 omg[c, k] = w
 
 

@@ -1,20 +1,15 @@
 """Euler parameters (unit quaternions) of the cell's orientation: eq. 4, 15 and 16.
 
-A quaternion is stored as ``q = (eps1, eps2, eps3, eta)``, scalar ``eta`` LAST. ``R(q)`` is
-the matrix of eq. 4; it maps global to body coordinates, ``x_body = R @ x_global``, so the
-body axes seen from the global frame are the rows of ``R``. The cell's orientation (its
-symmetry axis, body x2) is ``p = R.T @ e2 = R[1, :]``.
+A quaternion is stored as ``q = (eps1, eps2, eps3, eta)``, scalar ``eta`` LAST. ``R(q)`` of
+eq. 4 maps global to body coordinates, ``x_body = R @ x_global``: the rows of ``R`` are the
+body axes, and the cell's orientation (symmetry axis, body x2) is ``p = R.T @ e2 = R[1, :]``.
+With the Hamilton product ``*`` (:func:`quat_multiply`), ``R(p * q) = R(q) @ R(p)``, eq. 15 is
+``dq/dt = q * (omega_body, 0) / 2`` and a body-frame rotation ``r`` acts as ``q <- q * r``.
 
-In quaternion algebra (Hamilton product, :func:`quat_multiply`) ``R(q)`` is the transpose of
-the active rotation ``Rot(q)`` of the vector part by ``eta``, so ``R(p * q) = R(q) @ R(p)``
-and eq. 15 reads ``dq/dt = q * (omega_body, 0) / 2``: a body-frame rotation ``r`` composes
-as ``q_new = q * r`` (see :func:`exp_map_update`).
-
-Every operation comes twice: ``nb_<name>`` is a numba kernel (``@njit(cache=True)``) on one
-quaternion, taking and returning small float64 arrays, callable from other numba code; it
-does not validate its input. ``<name>`` is the numpy wrapper: it checks its input (raising
-:class:`~flowfem.errors.ParameterError`), accepts stacks of shape ``(..., 4)``, ``(..., 3)``
-or ``(..., 3, 3)`` (broadcast together where there are two arguments) and loops the kernel.
+Every operation comes twice: ``nb_<name>``, a numba kernel (``@njit(cache=True)``) on one
+quaternion, taking and returning small float64 arrays, callable from numba code, unchecked;
+and ``<name>``, the numpy wrapper: it checks its input (raising ``ParameterError``), takes
+stacks ``(..., 4)``, ``(..., 3)``, ``(..., 3, 3)`` (broadcast together) and loops the kernel.
 """
 
 from __future__ import annotations
@@ -27,7 +22,6 @@ from numba import njit
 from flowfem.errors import ParameterError
 
 
-# numba kernels (one quaternion each)
 @njit(cache=True)
 def nb_normalize(q):
     """``q / |q|`` (no check for zero)."""
@@ -78,22 +72,23 @@ def nb_quat_from_orientation(p):
     x, y, z = p[0] / m, p[1] / m, p[2] / m
     n = math.sqrt(x * x + y * y + z * z)
     x, y, z = x / n, y / n, z / n
-    r2 = x * x + z * z  # sin^2 of the angle from e2 to p; 1 - y^2 = r2 without cancellation
-    c2, s2 = (1.0 + y, r2 / (1.0 + y)) if y >= 0.0 else (r2 / (1.0 - y), 1.0 - y)
-    eta, s = math.sqrt(0.5 * c2), math.sqrt(0.5 * s2)  # cos and sin of half the angle
-    rho = math.sqrt(r2)
-    if rho > 0.0:  # axis e2 x p = (z, 0, -x); for p = -e2 any axis _|_ e2 will do: take x1
-        return np.array([s * z / rho, 0.0, -s * x / rho, eta])
-    return np.array([s, 0.0, 0.0, eta])
+    rho = math.hypot(x, z)  # sine of the angle from e2 to p (hypot: no underflow)
+    c = math.sqrt(2.0 * (1.0 + abs(y)))  # half-angle cos and sin: 1 -+ y = rho^2 / (1 +- y)
+    eta, s = (0.5 * c, rho / c) if y >= 0.0 else (rho / c, 0.5 * c)  # (no cancellation)
+    mx = max(abs(x), abs(z))  # axis e2 x p = (z, 0, -x), rescaled (x, z may be subnormal)
+    if mx > 0.0:
+        u, w = z / mx, -x / mx
+        r = math.hypot(u, w)
+        return np.array([s * u / r, 0.0, s * w / r, eta])
+    return np.array([s, 0.0, 0.0, eta])  # p = -e2 (or e2): any axis _|_ e2 will do; take x1
 
 
 @njit(cache=True)
 def nb_quat_from_matrix(r):
     """Shepperd's method: eq. 16 without its ``eta != 0`` restriction; returns ``eta >= 0``.
 
-    ``m = 4 q q^T`` is assembled from sums and differences of the entries of ``R`` (eq. 16a:
-    ``4 eta eps1 = a23 - a32``, ...; ``4 eps1^2 = 1 + 2 a11 - tr R``, ...) and ``q`` is read
-    from the column of its largest diagonal entry, so nothing small is divided by.
+    ``m = 4 q q^T`` from sums and differences of ``R`` (``4 eta eps1 = a23 - a32`` as in eq. 16a,
+    ``4 eps1^2 = 1 + 2 a11 - tr R``, ...); ``q`` is its column with the largest diagonal.
     """
     t = r[0, 0] + r[1, 1] + r[2, 2]
     m = np.empty((4, 4))
@@ -108,9 +103,7 @@ def nb_quat_from_matrix(r):
     m[2, 3] = m[3, 2] = r[0, 1] - r[1, 0]
     k = np.argmax(np.array([m[0, 0], m[1, 1], m[2, 2], m[3, 3]]))
     q = m[:, k] / (2.0 * math.sqrt(m[k, k]))
-    if q[3] < 0.0:
-        q = -q
-    return nb_normalize(q)
+    return nb_normalize(q if q[3] >= 0.0 else -q)
 
 
 @njit(cache=True)
@@ -124,9 +117,7 @@ def nb_quat_from_euler(theta, phi, psi):
 @njit(cache=True)
 def _wrap(x):
     """Angle ``x`` in (-2 pi, 2 pi] brought into (-pi, pi]."""
-    if x > math.pi:
-        return x - 2.0 * math.pi
-    return x + 2.0 * math.pi if x <= -math.pi else x
+    return x - 2.0 * math.pi if x > math.pi else (x + 2.0 * math.pi if x <= -math.pi else x)
 
 
 @njit(cache=True)
@@ -141,31 +132,21 @@ def nb_euler_from_quat(q):
 
 @njit(cache=True)
 def nb_quat_derivative(q, w):
-    """Eq. 15: ``dq/dt`` for body-frame angular velocity ``w``."""
-    e1, e2, e3, h = q[0], q[1], q[2], q[3]
-    return 0.5 * np.array(
-        [
-            h * w[0] - e3 * w[1] + e2 * w[2],
-            e3 * w[0] + h * w[1] - e1 * w[2],
-            -e2 * w[0] + e1 * w[1] + h * w[2],
-            -e1 * w[0] - e2 * w[1] - e3 * w[2],
-        ]
-    )
+    """Eq. 15: ``dq/dt`` for body-frame angular velocity ``w``; the same as ``q * (w, 0) / 2``."""
+    return 0.5 * nb_quat_multiply(q, np.array([w[0], w[1], w[2], 0.0]))
 
 
 @njit(cache=True)
 def nb_exp_map_update(q, v):
     """``q * exp(v / 2)``: rotate the body by the body-frame rotation vector ``v``."""
     th = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if th < 1e-3:  # sin(th/2)/th by its series (error < th^6 / 645120)
-        s = 0.5 - th * th / 48.0 + th**4 / 3840.0
-    else:
-        s = math.sin(0.5 * th) / th
+    # sin(th/2)/th, by its series for small th (error < th^6 / 645120)
+    s = 0.5 - th * th / 48.0 + th**4 / 3840.0 if th < 1e-3 else math.sin(0.5 * th) / th
     dq = np.array([s * v[0], s * v[1], s * v[2], math.cos(0.5 * th)])
     return nb_normalize(nb_quat_multiply(q, dq))
 
 
-# Batch loop over the kernels (compiled on first use); matrices travel flattened to 9.
+# One batch loop over all kernels; matrices travel flattened, codes 7-9 take [q, v] rows.
 @njit(cache=True)
 def _loop(code, xs, n_out):
     out = np.empty((xs.shape[0], n_out))
@@ -183,25 +164,17 @@ def _loop(code, xs, n_out):
             out[i] = nb_quat_from_euler(x[0], x[1], x[2])
         elif code == 5:
             out[i] = nb_rotation_matrix(x).ravel()
-        else:
+        elif code == 6:
             out[i] = nb_quat_from_matrix(x.reshape((3, 3)))
-    return out
-
-
-@njit(cache=True)
-def _loop_binary(code, qs, vs):
-    out = np.empty((qs.shape[0], 4))
-    for i in range(qs.shape[0]):
-        if code == 0:
-            out[i] = nb_quat_multiply(qs[i], vs[i])
-        elif code == 1:
-            out[i] = nb_quat_derivative(qs[i], vs[i])
+        elif code == 7:
+            out[i] = nb_quat_multiply(x[:4], x[4:])
+        elif code == 8:
+            out[i] = nb_quat_derivative(x[:4], x[4:])
         else:
-            out[i] = nb_exp_map_update(qs[i], vs[i])
+            out[i] = nb_exp_map_update(x[:4], x[4:])
     return out
 
 
-# numpy wrappers
 def _vectors(name: str, x, n: int, nonzero: bool = False) -> np.ndarray:
     """``x`` as a C-contiguous float array of shape ``(..., n)``, finite (and nonzero)."""
     shape_msg = f"an array of shape (..., {n})"
@@ -213,8 +186,10 @@ def _vectors(name: str, x, n: int, nonzero: bool = False) -> np.ndarray:
         raise ParameterError(name, f"array of shape {arr.shape}", shape_msg)
     if not np.all(np.isfinite(arr)):
         raise ParameterError(name, x, f"{shape_msg} of finite numbers")
-    if nonzero and np.any(np.max(np.abs(arr), axis=-1) == 0.0):
-        raise ParameterError(name, x, f"{shape_msg} of nonzero length")
+    m = np.max(np.abs(arr), axis=-1)
+    lo, hi = (1e-150, 1e150) if n == 4 else (0.0, np.inf)  # kernels square |q|: no under/overflow
+    if nonzero and np.any((m <= lo) | (m >= hi)):
+        raise ParameterError(name, x, f"{shape_msg} of nonzero length (max |x_i| in ({lo}, {hi}))")
     return arr
 
 
@@ -226,9 +201,9 @@ def _binary(code: int, qname: str, q, vname: str, v, nv: int) -> np.ndarray:
     qa = _vectors(qname, q, 4, nonzero=True)
     va = _vectors(vname, v, nv)
     lead = np.broadcast_shapes(qa.shape[:-1], va.shape[:-1])
-    qf = np.ascontiguousarray(np.broadcast_to(qa, lead + (4,))).reshape(-1, 4)
-    vf = np.ascontiguousarray(np.broadcast_to(va, lead + (nv,))).reshape(-1, nv)
-    return _loop_binary(code, qf, vf).reshape(lead + (4,))
+    qf = np.broadcast_to(qa, lead + (4,)).reshape(-1, 4)
+    vf = np.broadcast_to(va, lead + (nv,)).reshape(-1, nv)
+    return _loop(code, np.concatenate([qf, vf], axis=1), 4).reshape(lead + (4,))
 
 
 def normalize(q) -> np.ndarray:
@@ -238,7 +213,7 @@ def normalize(q) -> np.ndarray:
 
 def quat_multiply(p, q) -> np.ndarray:
     """Hamilton product ``p * q`` (scalar last); ``R(p * q) = R(q) @ R(p)`` with eq. 4's R."""
-    return _binary(0, "p", p, "q", q, 4)
+    return _binary(7, "p", p, "q", q, 4)
 
 
 def rotation_matrix(q) -> np.ndarray:
@@ -258,9 +233,8 @@ def orientation(q) -> np.ndarray:
 def quat_from_orientation(p) -> np.ndarray:
     """A unit quaternion whose body x2 axis points along ``p`` (``orientation(q) = p/|p|``).
 
-    It is the minimal rotation from e2 to ``p`` (axis ``e2 x p``, so ``eps2 = 0``,
-    ``eta = cos(angle / 2) >= 0``), computed from ``atan2`` without cancellation; for
-    ``p`` along ``-e2`` (``eta = 0``) the axis is taken as x1. ``p`` need not be unit length.
+    The minimal rotation from e2 to ``p`` (axis ``e2 x p``: ``eps2 = 0``, ``eta >= 0``) by
+    half-angle formulas free of cancellation; for ``p = -e2`` (``eta = 0``) the axis is x1.
     """
     return _unary(2, _vectors("p", p, 3, nonzero=True), 4)
 
@@ -268,9 +242,8 @@ def quat_from_orientation(p) -> np.ndarray:
 def quat_from_matrix(R) -> np.ndarray:
     """Eq. 16 done robustly (Shepperd 1978): the unit quaternion, ``eta >= 0``, of ``R``.
 
-    Uses the largest of ``eta^2, eps1^2, eps2^2, eps3^2`` as the pivot, so it is accurate for
-    every rotation, including 180-degree ones (``eta = 0``) where eq. 16a divides by zero.
-    ``R`` (shape ``(..., 3, 3)``) must be a rotation matrix to within 1e-6.
+    Pivots on the largest of ``eta^2, eps_i^2``: accurate for every rotation, 180-degree ones
+    (``eta = 0``, where eq. 16a divides by 0) included. ``R`` (..., 3, 3): rotations to 1e-6.
     """
     if np.shape(R)[-2:] != (3, 3):
         raise ParameterError("R", f"array of shape {np.shape(R)}", "an array of shape (..., 3, 3)")
@@ -284,20 +257,17 @@ def quat_from_matrix(R) -> np.ndarray:
 def quat_from_euler(theta, phi, psi) -> np.ndarray:
     """Euler parameters of the z-x-z Euler angles of Fig. 1B (eq. 16a; Goldstein's convention).
 
-    ``R = Rz(psi) @ Rx(theta) @ Rz(phi)`` with the passive (frame) rotations
-    ``Rz(a) = [[c, s, 0], [-s, c, 0], [0, 0, 1]]``, ``Rx(a) = [[1, 0, 0], [0, c, s], [0, -s, c]]``:
-    phi about global x3, theta about the line of nodes, psi about body x3. Then
-    ``eta = cos(theta/2) cos((phi+psi)/2)``, ``eps3 = cos(theta/2) sin((phi+psi)/2)``,
-    ``eps1 = sin(theta/2) cos((phi-psi)/2)``, ``eps2 = sin(theta/2) sin((phi-psi)/2)``.
-    Angles in radians, broadcast together; returns shape ``(..., 4)``.
+    ``R = Rz(psi) @ Rx(theta) @ Rz(phi)``, passive ``Rz(a) = [[c, s, 0], [-s, c, 0], [0, 0, 1]]``,
+    ``Rx(a) = [[1, 0, 0], [0, c, s], [0, -s, c]]``: phi about global x3, theta about the line of
+    nodes, psi about body x3; ``eta = cos(theta/2) cos((phi+psi)/2)``, ``eps1 = sin(theta/2)
+    cos((phi-psi)/2)``, ``eps2 = sin(theta/2) sin((phi-psi)/2)``, ``eps3 = cos(theta/2)
+    sin((phi+psi)/2)``. Radians, broadcast together; returns shape ``(..., 4)``.
     """
-    names = ("theta", "phi", "psi")
     angles = [np.asarray(x, dtype=float) for x in (theta, phi, psi)]
-    for name, x in zip(names, angles, strict=True):
+    for name, x in zip(("theta", "phi", "psi"), angles, strict=True):
         if not np.all(np.isfinite(x)):
             raise ParameterError(name, x, "a finite angle in radians")
-    stacked = np.ascontiguousarray(np.stack(np.broadcast_arrays(*angles), axis=-1))
-    return _unary(4, stacked, 4)
+    return _unary(4, np.ascontiguousarray(np.stack(np.broadcast_arrays(*angles), axis=-1)), 4)
 
 
 def euler_from_quat(q):
@@ -308,9 +278,7 @@ def euler_from_quat(q):
     three floats, or three arrays of shape ``q.shape[:-1]``.
     """
     out = _unary(3, _vectors("q", q, 4, nonzero=True), 3)
-    if out.ndim == 1:
-        return float(out[0]), float(out[1]), float(out[2])
-    return out[..., 0], out[..., 1], out[..., 2]
+    return tuple(float(v) for v in out) if out.ndim == 1 else tuple(np.moveaxis(out, -1, 0))
 
 
 def quat_derivative(q, omega_body) -> np.ndarray:
@@ -319,14 +287,13 @@ def quat_derivative(q, omega_body) -> np.ndarray:
     ``dq/dt = 0.5 [[eta, -e3, e2], [e3, eta, -e1], [-e2, e1, eta], [-e1, -e2, -e3]] @ omega``,
     i.e. ``q * (omega, 0) / 2``; it keeps ``q . dq/dt = 0`` exactly. ``q`` is not normalised.
     """
-    return _binary(1, "q", q, "omega_body", omega_body, 3)
+    return _binary(8, "q", q, "omega_body", omega_body, 3)
 
 
 def exp_map_update(q, rotvec_body) -> np.ndarray:
     """Rotate the body by the body-frame rotation vector ``rotvec_body`` (rad): ``q * exp``.
 
-    Returns the unit ``q * (sin(|v|/2) v/|v|, cos(|v|/2))``. This is the exact solution of
-    eq. 15 over a step ``dt`` with constant body angular velocity ``omega`` and
-    ``rotvec_body = omega * dt``; ``R`` becomes ``R(exp) @ R(q)``.
+    Returns the unit ``q * (sin(|v|/2) v/|v|, cos(|v|/2))``: the exact solution of eq. 15 over
+    ``dt`` for constant body ``omega`` with ``rotvec_body = omega * dt``; R -> R(exp) @ R(q).
     """
-    return _binary(2, "q", q, "rotvec_body", rotvec_body, 3)
+    return _binary(9, "q", q, "rotvec_body", rotvec_body, 3)

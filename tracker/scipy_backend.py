@@ -28,7 +28,7 @@ def run_scipy(
         raise ParameterError("integrator", integrator, "a tracker integrator for Brownian runs")
     qo = 9 if model == dyn.INERTIAL else 3
     xo = 3 if model == dyn.INERTIAL else 0
-    R = np.empty((3, 3))
+    fb = np.zeros(dyn.FB_SIZE)
     N, n = Y0.shape
     out = np.full((N, len(t_save), n), np.nan)
     status = np.zeros(N, dtype=np.int64)
@@ -47,7 +47,9 @@ def run_scipy(
         dy = np.empty(n)
         if not np.all(np.isfinite(uf)):
             raise _Outside(t)
-        dyn.rates(model, y, uf, G, P, dy, R)
+        fb[dyn.FB_UF : dyn.FB_UF + 3] = uf
+        fb[dyn.FB_G : dyn.FB_G + 9] = G.ravel()
+        dyn.rates(model, y, fb, P, dy)
         return dy
 
     for c in range(N):
