@@ -1,0 +1,154 @@
+"""One step of each integrator (compiled, inlined into the driver of :mod:`tracker.kernels`).
+
+Each stepper takes the state ``y`` at ``t`` with its rate ``f0``, the step ``h``, writes the
+new state into ``y1`` (and, if adaptive, the local error estimate into ``err``), and returns
+the status of its right-hand-side evaluations (``OUTSIDE`` if a stage left the domain).
+``yi`` and ``K`` are scratch.
+
+- :func:`euler_step`: explicit Euler for the position, the exact exponential map for the
+  quaternion (with ``omega = 2 conj(q) (x) dq/dt``); with Brownian increments this is
+  Euler-Maruyama. Stable for ``h < 2 tau_min`` on the inertial model.
+- :func:`rk4_step`: classical RK4 (stable for ``h < 2.785 tau_min``).
+- :func:`dopri5_step`: Dormand-Prince 5(4).
+- :func:`rosenbrock_step`: the linearly implicit methods of :mod:`tracker.tableaus`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .dynamics import OUTSIDE, rhs
+
+
+@njit(cache=True, inline="always")
+def exp_map(q, th, o):
+    """``q[o:o+4] <- q (x) exp(th / 2)``: rotate the body by the body-frame vector ``th``."""
+    phi = np.sqrt(th[0] ** 2 + th[1] ** 2 + th[2] ** 2)
+    if phi == 0.0:
+        return
+    s = np.sin(0.5 * phi) / phi
+    b0, b1, b2, bw = s * th[0], s * th[1], s * th[2], np.cos(0.5 * phi)
+    e1, e2, e3, et = q[o], q[o + 1], q[o + 2], q[o + 3]
+    # Hamilton product (vector, scalar): (et b + bw e + e x b, et bw - e . b)
+    q[o] = et * b0 + bw * e1 + (e2 * b2 - e3 * b1)
+    q[o + 1] = et * b1 + bw * e2 + (e3 * b0 - e1 * b2)
+    q[o + 2] = et * b2 + bw * e3 + (e1 * b1 - e2 * b0)
+    q[o + 3] = et * bw - (e1 * b0 + e2 * b1 + e3 * b2)
+
+
+@njit(cache=True, inline="always")
+def omega_from_rate(y, f, o, out):
+    """Body angular velocity ``2 conj(q) (x) dq/dt`` (vector part) into ``out[0:3]``."""
+    e1, e2, e3, et = y[o], y[o + 1], y[o + 2], y[o + 3]
+    d1, d2, d3, dt = f[o], f[o + 1], f[o + 2], f[o + 3]
+    out[0] = 2.0 * (et * d1 - dt * e1 - (e2 * d3 - e3 * d2))
+    out[1] = 2.0 * (et * d2 - dt * e2 - (e3 * d1 - e1 * d3))
+    out[2] = 2.0 * (et * d3 - dt * e3 - (e1 * d2 - e2 * d1))
+
+
+@njit(cache=True, inline="always")
+def euler_step(y, f0, h, qo, y1, yi):
+    for i in range(y.shape[0]):
+        y1[i] = y[i] + h * f0[i]
+    omega_from_rate(y, f0, qo, yi)
+    for i in range(4):
+        y1[qo + i] = y[qo + i]
+    for i in range(3):
+        yi[i] *= h
+    exp_map(y1, yi, qo)
+    return 0
+
+
+@njit(cache=True, inline="always")
+def rk4_step(model, t, y, f0, h, y1, yi, K, P, kind, prm, loc, fb, ib):
+    n = y.shape[0]
+    status = 0
+    for i in range(n):
+        K[0, i] = f0[i]
+    for st in range(1, 4):
+        c = 0.5 if st < 3 else 1.0
+        for i in range(n):
+            yi[i] = y[i] + c * h * K[st - 1, i]
+        status |= rhs(model, t + c * h, yi, K[st], P, kind, prm, loc, fb, ib)
+    for i in range(n):
+        y1[i] = y[i] + h / 6.0 * (K[0, i] + 2 * K[1, i] + 2 * K[2, i] + K[3, i])
+    return status
+
+
+@njit(cache=True, inline="always")
+def dopri5_step(model, t, y, f0, h, y1, yi, err, K, da, de, P, kind, prm, loc, fb, ib):
+    n = y.shape[0]
+    status = 0
+    for i in range(n):
+        K[0, i] = f0[i]
+    for st in range(1, 7):
+        for i in range(n):
+            acc = 0.0
+            for j in range(st):
+                acc += da[st, j] * K[j, i]
+            yi[i] = y[i] + h * acc
+        status |= rhs(model, t, yi, K[st], P, kind, prm, loc, fb, ib)
+    for i in range(n):
+        y1[i] = yi[i]  # the stage-7 point is the 5th-order solution (FSAL)
+        acc = 0.0
+        for j in range(7):
+            acc += de[j] * K[j, i]
+        err[i] = h * acc
+    return status
+
+
+@njit(cache=True)
+def jacobian(model, t, y, f0, J, ysc, P, kind, prm, loc, fb, ib):
+    """Forward-difference Jacobian (backward where the forward point leaves the domain)."""
+    n = y.shape[0]
+    yj = y.copy()
+    fj = np.empty(n)
+    for j in range(n):
+        d = 1.5e-8 * max(abs(y[j]), ysc[j])
+        yj[j] = y[j] + d
+        if rhs(model, t, yj, fj, P, kind, prm, loc, fb, ib) == OUTSIDE:
+            yj[j] = y[j] - d
+            rhs(model, t, yj, fj, P, kind, prm, loc, fb, ib)
+            d = -d
+        for i in range(n):
+            J[i, j] = (fj[i] - f0[i]) / d
+        yj[j] = y[j]
+
+
+@njit(cache=True)
+def rosenbrock_step(model, t, y, f0, h, J, y1, yi, err, K, tab, P, kind, prm, loc, fb, ib):
+    """``(I/(h gamma) - J) k_i = f(y + sum a_ij k_j) + sum (c_ij/h) k_j``; ``y1 = y + sum m_j
+    k_j``, ``err = sum e_j k_j`` (see :mod:`tracker.tableaus`)."""
+    ta, tc, tm, te, tal, tnf, tg = tab
+    n = y.shape[0]
+    s = int(tg[2])
+    M = -J.copy()
+    for i in range(n):
+        M[i, i] += 1.0 / (h * tg[0])
+    Minv = np.linalg.inv(M)
+    fi = f0.copy()
+    status = 0
+    for st in range(s):
+        if st > 0 and tnf[st] != 0.0:
+            for i in range(n):
+                acc = 0.0
+                for j in range(st):
+                    acc += ta[st, j] * K[j, i]
+                yi[i] = y[i] + acc
+            status |= rhs(model, t + tal[st] * h, yi, fi, P, kind, prm, loc, fb, ib)
+        for i in range(n):
+            acc = fi[i]
+            for j in range(st):
+                acc += tc[st, j] / h * K[j, i]
+            yi[i] = acc
+        K[st, :] = Minv @ yi
+    for i in range(n):
+        a1 = 0.0
+        a2 = 0.0
+        for j in range(s):
+            a1 += tm[j] * K[j, i]
+            a2 += te[j] * K[j, i]
+        y1[i] = y[i] + a1
+        err[i] = a2
+    return status
