@@ -9,7 +9,7 @@ import numpy as np
 from flowfem.errors import ParameterError
 
 from . import dynamics as dyn
-from .quaternion import nb_quat_from_orientation as quat_from_orientation
+from .quaternion import quat_from_orientation
 from .shape import CellShape
 
 
@@ -78,7 +78,7 @@ class Cells:
         return self.positions.shape[0]
 
     def quaternions(self) -> np.ndarray:
-        return np.array([quat_from_orientation(p) for p in self.orientations])
+        return np.atleast_2d(quat_from_orientation(self.orientations))
 
     def initial_state(self, model: int, flow) -> np.ndarray:
         q = self.quaternions()

@@ -33,7 +33,8 @@ def _rates(model, out, P, kind, prm, loc, vel, omg):
 
 
 def orientation_of(q):
-    """Symmetry axis ``R(q)[1, :]`` (eq. 4) of quaternions ``(..., 4)``."""
+    """Symmetry axis ``R(q)[1, :]`` (eq. 4) of quaternions ``(..., 4)``; unlike
+    :func:`tracker.quaternion.orientation` it passes NaN rows (stopped cells) through."""
     e1, e2, e3, et = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
     return np.stack(
         [2 * (e2 * e1 - e3 * et), 1 - 2 * (e3 * e3 + e1 * e1), 2 * (e2 * e3 + e1 * et)], axis=-1
