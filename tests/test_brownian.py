@@ -160,8 +160,8 @@ def step_bias(Dr: np.ndarray, dt: float, axis: int) -> float:
 # The per-cell sd of a correlation e_i(t) . e_i(0) is 1/sqrt(3) = 0.577 once the axis is
 # uniformly distributed and less before (0.455 at t = 4 s for the symmetry axis: variance
 # (1 + 2 exp(-6 D t))/3 - exp(-4 D t)); size with 0.58. The smallest wrong implementation
-# to catch is a variance off by sqrt(2) (sqrt(D dt) vs sqrt(2 D dt) on one of two axes gives a
-# rate off by ~25 %, i.e. exp(-2 D t) off by > 0.04 at t >= 1 s): size for 0.04.
+# to catch is a variance off by a factor 2 on one of the two transverse axes (sqrt(D dt) for
+# sqrt(2 D dt)): the rate is then off by 25 %, exp(-2 D t) by > 0.04 at t >= 1 s. Size for 0.04.
 ROT_DELTA = 0.04
 N_ROT = sample_size(0.58, ROT_DELTA)  # 7,798 cells
 DT_ROT = 0.02  # D_par dt = 0.01, D_perp dt = 0.002: see the bias check
@@ -246,8 +246,9 @@ def test_rotation_bias_formula_against_exact_step():
 # ------------------------------------------------------------------------------------------
 # (c) reproducibility
 # ------------------------------------------------------------------------------------------
-def _small_run(seed, n=4):
-    cells = Cells(np.zeros((n, 3)), random_directions(n, seed=1), SHAPE)
+def _small_run(seed, n=4, same_orientation=False):
+    p = np.tile([0.3, 0.9, 0.1], (n, 1)) if same_orientation else random_directions(n, seed=1)
+    cells = Cells(np.zeros((n, 3)), p, SHAPE)
     return simulate(
         Quiescent(),
         cells,
@@ -278,9 +279,10 @@ def test_different_seeds_differ_for_every_cell():
 
 
 def test_cells_have_independent_streams():
-    a = _small_run(5, n=6)
-    final = a.position[:, -1]
-    assert len({tuple(row) for row in final}) == a.n_cells
+    """Identical cells from one seed: every cell must still get its own noise."""
+    a = _small_run(5, n=6, same_orientation=True)
+    for arr in (a.position[:, -1], a.quaternion[:, -1]):
+        assert len({tuple(row) for row in arr}) == a.n_cells
 
 
 def test_generator_seed():

@@ -108,15 +108,14 @@ class Cells:
         G = np.asarray(flow.gradient(self.positions), dtype=float)
         return max(float(np.abs(u).max()), 1e-9), max(float(np.abs(G).max()), 1e-3)
 
-    def scales(self, model: int, flow) -> np.ndarray:
-        """Component scales for the error norm: a, flow speed, shear rate, 1."""
+    def scales(self, model: int, U: float, rate: float) -> np.ndarray:
+        """Component scales for the error norm: a, flow speed U, shear rate, 1."""
         a = self.shape.a
-        U, rate = self.flow_scales(flow)
         if model == dyn.OVERDAMPED:
             return np.array([a, a, a, 1.0, 1.0, 1.0, 1.0])
         return np.array([U, U, U, a, a, a, rate, rate, rate, 1.0, 1.0, 1.0, 1.0])
 
-    def initial_step(self, model: int, flow, t_end: float) -> float:
+    def initial_step(self, model: int, U: float, rate: float, t_end: float) -> float:
         """A safe first step: a tenth of the fastest relaxation (inertial) or 1 % of the
         flow's time scales (overdamped); the controller adapts it at once."""
         if model == dyn.INERTIAL:
@@ -125,7 +124,6 @@ class Cells:
                 self.shape.rotational_relaxation_times().min(),
             )
             return min(0.1 * tau, t_end)
-        U, rate = self.flow_scales(flow)
         return min(1e-2 / rate, 1e-2 * self.shape.a / U, 1e-2 * t_end)
 
     def seeds(self, seed) -> np.ndarray:

@@ -25,7 +25,8 @@ def error_norm(e, y0, y1, rtol, atol, ysc, w):
 @njit(cache=True, inline="always")
 def propose_step(h, err, order):
     """``(accepted, h_new)``: accept if ``err <= 1``; ``h_new = h * clip(0.9 err^(-1/order),
-    0.2, 5)`` (no growth after a rejection)."""
+    0.2, 5)``. The driver caps the step after an accepted retry at the retried size (no growth
+    right after a rejection, Hairer & Wanner II.4)."""
     if err > 1.0:
         return False, h * max(FAC_MIN, SAFETY * err ** (-1.0 / order))
     if err == 0.0:

@@ -75,6 +75,12 @@ def analytic_point(kind, prm, x0, x1, x2, out, o):
     return False
 
 
+@njit(cache=True)
+def _analytic_batch(kind, prm, pts, buf, inside):
+    for n in range(pts.shape[0]):
+        inside[n] = analytic_point(kind, prm, pts[n, 0], pts[n, 1], pts[n, 2], buf[n], 0)
+
+
 class AnalyticFlow:
     """Base class: Python evaluation through the same compiled kernel."""
 
@@ -87,16 +93,12 @@ class AnalyticFlow:
         return self.kind, self.params(), None
 
     def _eval(self, points):
-        pts = check_points("points", points)
-        u = np.empty((len(pts), 3))
-        G = np.empty((len(pts), 3, 3))
-        inside = np.empty(len(pts), dtype=bool)
-        prm = self.params()
-        buf = np.zeros(12)
-        for n in range(len(pts)):
-            inside[n] = analytic_point(self.kind, prm, pts[n, 0], pts[n, 1], pts[n, 2], buf, 0)
-            u[n] = buf[:3]
-            G[n] = buf[3:].reshape(3, 3)
+        pts = np.ascontiguousarray(check_points("points", points))
+        buf = np.empty((len(pts), 12))
+        inside = np.empty(len(pts), dtype=np.bool_)
+        _analytic_batch(self.kind, self.params(), pts, buf, inside)
+        u = buf[:, :3].copy()
+        G = buf[:, 3:].reshape(-1, 3, 3).copy()
         u[~inside] = np.nan
         G[~inside] = np.nan
         return u, G, inside

@@ -104,6 +104,7 @@ def integrate_cell(
     stats[2] += 1
     h = h0
     need_jac = True
+    rejected_last = False
     steps = 0
     order = tg[1] if method >= RODAS4 else 5.0
     while t < t_end:
@@ -158,8 +159,10 @@ def integrate_cell(
             if not accepted:
                 stats[1] += 1
                 h = h_new
+                rejected_last = True
                 continue
-            h_next = h_new
+            h_next = min(h_new, hh) if rejected_last else h_new
+            rejected_last = False
         else:
             h_next = h
         # accept

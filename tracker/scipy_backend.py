@@ -53,26 +53,33 @@ def run_scipy(
         return dy
 
     for c in range(N):
-        try:
-            sol = solve_ivp(
-                f,
-                (0.0, t_end),
-                Y0[c],
-                method=NAMES[integrator],
-                t_eval=t_save,
-                rtol=rtol,
-                atol=atol_vec,
-            )
-            out[c, : sol.y.shape[1]] = sol.y.T
-            status[c] = 1 if sol.status == 0 else 5
-            t_final[c] = sol.t[-1] if len(sol.t) else 0.0
+        # segment by segment between save times: a cell that leaves the domain keeps the
+        # samples before it and its last accepted state
+        y = Y0[c].copy()
+        out[c, 0] = y
+        status[c] = 1
+        for k in range(1, len(t_save)):
+            try:
+                sol = solve_ivp(
+                    f,
+                    (t_save[k - 1], t_save[k]),
+                    y,
+                    method=NAMES[integrator],
+                    rtol=rtol,
+                    atol=atol_vec,
+                )
+            except _Outside:
+                status[c] = 2
+                break
             counts["rhs_evals"] += int(sol.nfev)
             counts["jacobians"] += int(getattr(sol, "njev", 0))
-        except _Outside as e:
-            status[c] = 2
-            t_final[c] = e.t
-        q = out[c, :, qo : qo + 4]
-        out[c, :, qo : qo + 4] = q / np.linalg.norm(q, axis=1, keepdims=True)
+            if sol.status != 0:
+                status[c] = 4  # solve_ivp gave up: the step size became too small
+                break
+            y = sol.y[:, -1].copy()
+            y[qo : qo + 4] /= np.linalg.norm(y[qo : qo + 4])
+            out[c, k] = y
+            t_final[c] = t_save[k]
         for k in range(len(t_save)):
             y = out[c, k]
             if np.isfinite(y[0]):

@@ -109,7 +109,9 @@ def simulate(
     seed : int or numpy.random.Generator, optional
         Seeds of the per-cell random streams (same seed, same trajectories).
     save_every : float, optional
-        Save interval (s); default 100 samples over ``[0, t_end]``.
+        Save interval (s); default about 100 samples over ``[0, t_end]`` (a multiple of
+        ``dt`` for fixed steps). Steps are shortened to land on save times, so with a fixed
+        step ``save_every`` should be a multiple of ``dt``.
     physics : Physics, optional
         Switches for drag, F_PG, gravity and the gravity vector.
     fluid : Fluid, optional
@@ -158,12 +160,12 @@ def simulate(
     if (bt or br) and not fixed:
         hmax = min(hmax, dt)
     if save_every is None:
-        t_save = np.linspace(0.0, t_end, 101)
-    else:
-        save_every = check_positive("save_every", save_every, unit="s")
-        t_save = np.arange(0.0, t_end * (1 + 1e-12), save_every)
-        if t_save[-1] < t_end * (1 - 1e-12):
-            t_save = np.append(t_save, t_end)
+        # about 100 samples; with a fixed step, a whole number of steps per sample
+        save_every = t_end / 100 if dt is None else dt * max(1, math.ceil(t_end / 100 / dt))
+    save_every = check_positive("save_every", save_every, unit="s")
+    t_save = np.arange(0.0, t_end * (1 + 1e-12), save_every)
+    if t_save[-1] < t_end * (1 - 1e-12):
+        t_save = np.append(t_save, t_end)
     Y0 = cells.initial_state(m, flow)
     D = np.zeros(6)
     sh = cells.shape
@@ -172,7 +174,8 @@ def simulate(
     if br:
         D[3:] = sh.rotational_diffusivities(fluid)
     seeds = cells.seeds(seed) if (bt or br) else -np.ones(cells.n, dtype=np.int64)
-    scales = cells.scales(m, flow)
+    U, rate = cells.flow_scales(flow)
+    scales = cells.scales(m, U, rate)
     w = np.ones(Y0.shape[1])
     if m == dyn.INERTIAL and not error_fast:
         w[0:3] = 0.0
@@ -191,7 +194,7 @@ def simulate(
             "one of scipy's " + ", ".join(SCIPY_METHODS) + " for a flow without a compiled kernel",
         )
     kind, prm, loc = kern
-    h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, flow, t_end))
+    h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
     tab, dtab = _tables(method)
     N, n = Y0.shape
     out = np.full((N, len(t_save), n), np.nan)
