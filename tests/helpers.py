@@ -23,3 +23,19 @@ def duct_l2_error(sol, width, height, flow_rate, mu):
 
     e2 = err2.assemble(bq, ux=u[0], uy=u[1], uz=u[2])
     return float(np.sqrt(e2 / norm2.assemble(bq)))
+
+
+def small_sieve():
+    """A sieve trap small enough for the test suite (1 um aperture, 10 um high)."""
+    from flowfem.geometry import UM, sieve_trap
+
+    return sieve_trap(
+        chamber_radius=25 * UM,
+        height=10 * UM,
+        channel_width=12 * UM,
+        channel_length=10 * UM,
+        sieve_width=16 * UM,
+        sieve_depth=8 * UM,
+        wall_thickness=2 * UM,
+        aperture_width=1.0 * UM,
+    )

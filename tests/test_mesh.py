@@ -1,6 +1,7 @@
 import meshio
 import numpy as np
 import pytest
+from helpers import small_sieve
 
 from flowfem.errors import GeometryError, ParameterError
 from flowfem.geometry import (
@@ -152,18 +153,7 @@ def test_default_sizes_put_four_elements_across_the_gap(tmp_path):
         dm.mesh, (cx - 0.5 * UM, cx + 0.5 * UM), (cy + 4 * UM, cy + 4 * UM + G)
     )
     assert n > 20 and G / h >= 4.0
-    from flowfem.geometry import sieve_trap
-
-    lay = sieve_trap(
-        chamber_radius=25 * UM,
-        height=10 * UM,
-        channel_width=12 * UM,
-        channel_length=10 * UM,
-        sieve_width=16 * UM,
-        sieve_depth=8 * UM,
-        wall_thickness=2 * UM,
-        aperture_width=1.0 * UM,
-    )
+    lay = small_sieve()
     dm = build_mesh(lay, MeshSizes(h_max=4 * UM), cache_dir=tmp_path)
     xc, yc = lay.params["sieve_center"]
     g = lay.params["aperture_width"]

@@ -3,11 +3,11 @@ and the AMG solver against the direct one."""
 
 import numpy as np
 import pytest
-from helpers import duct_l2_error
+from helpers import duct_l2_error, small_sieve
 
 from flowfem.analytic import duct_pressure_gradient, duct_velocity
 from flowfem.errors import ParameterError, SolverError
-from flowfem.geometry import UM, post_array, sieve_trap, straight_channel
+from flowfem.geometry import UM, post_array, straight_channel
 from flowfem.mesh import MeshSizes, build_mesh
 from flowfem.stokes import MU_WATER, solve_stokes
 
@@ -108,16 +108,7 @@ def test_amg_equals_direct():
             n_posts=2,
             height=6 * UM,
         ),
-        sieve_trap(
-            chamber_radius=25 * UM,
-            height=10 * UM,
-            channel_width=12 * UM,
-            channel_length=10 * UM,
-            sieve_width=16 * UM,
-            sieve_depth=8 * UM,
-            wall_thickness=2 * UM,
-            aperture_width=1.0 * UM,
-        ),
+        small_sieve(),
     ],
     ids=["posts_circular", "posts_oval", "sieve"],
 )

@@ -44,12 +44,9 @@ def orientation_of(q):
 def assemble_result(
     out, t_save, model, P, kind, prm, loc, status, t_final, stats, wall, settings, final
 ):
-    qo = 9 if model == dyn.INERTIAL else 3
-    xo = 3 if model == dyn.INERTIAL else 0
     vel = np.full(out.shape[:2] + (3,), np.nan)
     omg = np.full(out.shape[:2] + (3,), np.nan)
     _rates(model, out, P, kind, prm, loc, vel, omg)
-    q = out[:, :, qo : qo + 4]
     st = {
         "accepted": int(stats[:, 0].sum()),
         "rejected": int(stats[:, 1].sum()),
@@ -58,6 +55,14 @@ def assemble_result(
         "per_cell": stats,
         "wall_time": wall,
     }
+    return result_from_states(out, t_save, model, vel, omg, status, t_final, st, settings, final)
+
+
+def result_from_states(out, t_save, model, vel, omg, status, t_final, stats, settings, final):
+    """A :class:`Result` from raw states ``out`` (N, T, n) and the final states (N, n)."""
+    qo = 9 if model == dyn.INERTIAL else 3
+    xo = 3 if model == dyn.INERTIAL else 0
+    q = out[:, :, qo : qo + 4]
     return Result(
         t=t_save,
         position=out[:, :, xo : xo + 3],
@@ -67,7 +72,7 @@ def assemble_result(
         angular_velocity=omg,
         status=status,
         t_final=t_final,
-        stats=st,
+        stats=stats,
         settings=settings,
         final_position=final[:, xo : xo + 3].copy(),
         final_orientation=orientation_of(final[:, qo : qo + 4]),

@@ -13,8 +13,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import dynamics as dyn
-from .post import orientation_of
-from .result import Result
+from .post import result_from_states
 
 NAMES = {"radau": "Radau", "bdf": "BDF", "lsoda": "LSODA", "rk45": "RK45"}
 
@@ -29,6 +28,7 @@ def run_scipy(
     qo = 9 if model == dyn.INERTIAL else 3
     xo = 3 if model == dyn.INERTIAL else 0
     fb = np.zeros(dyn.FB_SIZE)
+    omega = np.zeros(3)
     N, n = Y0.shape
     out = np.full((N, len(t_save), n), np.nan)
     status = np.zeros(N, dtype=np.int64)
@@ -49,7 +49,7 @@ def run_scipy(
             raise _Outside(t)
         fb[dyn.FB_UF : dyn.FB_UF + 3] = uf
         fb[dyn.FB_G : dyn.FB_G + 9] = G.ravel()
-        dyn.rates(model, y, fb, P, dy)
+        omega[:] = dyn.rates(model, y, fb, P, dy)
         return dy
 
     for c in range(N):
@@ -85,26 +85,14 @@ def run_scipy(
             if np.isfinite(y[0]):
                 dy = f(t_save[k], y)
                 vel[c, k] = y[0:3] if model == dyn.INERTIAL else dy[0:3]
-                if model == dyn.INERTIAL:
-                    omg[c, k] = y[6:9]
+                omg[c, k] = omega
     counts["wall_time"] = time.perf_counter() - t_start
-    q = out[:, :, qo : qo + 4]
     ok = np.isfinite(out[:, :, 0])
     last = np.where(ok.any(axis=1), ok.shape[1] - 1 - np.argmax(ok[:, ::-1], axis=1), 0)
     final = out[np.arange(N), last]
-    return Result(
-        t=t_save,
-        position=out[:, :, xo : xo + 3],
-        velocity=vel,
-        orientation=orientation_of(q),
-        quaternion=q,
-        angular_velocity=omg,
-        status=status,
-        t_final=t_final,
-        stats=counts,
-        settings=dict(integrator=integrator, rtol=rtol, atol=atol),
-        final_position=final[:, xo : xo + 3],
-        final_orientation=orientation_of(final[:, qo : qo + 4]),
+    settings = dict(integrator=integrator, rtol=rtol, atol=atol)
+    return result_from_states(
+        out, t_save, model, vel, omg, status, t_final, counts, settings, final
     )
 
 
