@@ -44,6 +44,7 @@ reproduce: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_stokes.py
 	$(PY) benchmarks/bench_field.py
+	$(PY) benchmarks/bench_tracker.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
