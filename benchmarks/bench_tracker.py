@@ -14,7 +14,8 @@
     Wall times are the best of ``--repeat`` calls after a warm-up call (numba compilation
     excluded).
 (b) Throughput in cell-steps per second (accepted steps summed over cells / wall time) for
-    N = 1, 100, 1e4 cells in analytic shear (overdamped; rk4 with a fixed dt and dopri5), and
+    N = 1, 100, 1e4 cells in analytic shear (overdamped; euler and rk4 with a fixed dt, and
+    dopri5), and
     for N = 1, 100 in a flowfem FEM field of a straight channel.
 
 Targets printed next to the measurements: overdamped >= 3e6 cell-steps/s per core at N = 1e4
@@ -348,7 +349,12 @@ def throughput(quick: bool, repeat: int) -> float:
     best_rate = {}
     for flow_name, flow, cells, t_end, h in cases:
         n = cells.n
-        for name, kw in (("rk4", dict(dt=h)), ("dopri5", dict(rtol=1e-6, atol=1e-6))):
+        methods = (
+            ("euler", dict(dt=h)),  # the Euler-Maruyama scheme without its noise
+            ("rk4", dict(dt=h)),
+            ("dopri5", dict(rtol=1e-6, atol=1e-6)),
+        )
+        for name, kw in methods:
 
             def go(flow=flow, name=name, kw=kw, cells=cells, t_end=t_end):
                 return simulate(
