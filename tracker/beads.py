@@ -7,9 +7,10 @@ Bead centres follow Fig. 1C's parametrisation of the spheroid,
 on semi-axes inset by the bead radius, ``a' = a - r_b`` and ``b' = b - r_b``, so that the beads'
 outer surfaces reach the cell's surface along the sampled directions. The grid: 8 rings at
 ``nu_k = -90 + (k + 1/2) 180/8`` degrees (the poles themselves are skipped: every sigma maps to
-the same point there) with 4 beads each at ``sigma = 90 j + 45 (k mod 2)`` degrees (staggered
-between rings). The paper's cell (a = 0.5 um, b = 2 um) has r_b = 0.285 um; other shapes
-scale it as ``r_b = 0.57 min(a, b)``.
+the same point there) with 4 beads each at ``sigma = 90 j`` degrees. The grid is symmetric
+fore and aft (rings at +-nu share their sigma), so a cell lying on a flat wall rests level; a
+staggered grid tilted a settled rod by 1.4 degrees. The paper's cell (a = 0.5 um, b = 2 um)
+has r_b = 0.285 um; other shapes scale it as ``r_b = 0.57 min(a, b)``.
 
 Eq. 7: between a bead k of cell i and a bead m of cell j closer than the bead diameter
 ``d_b``, a spring of stiffness ``k_p = 3.2e-4 N/m`` pushes them apart,
@@ -83,7 +84,7 @@ class BeadModel:
         for k in range(self.n_rings):
             nu = math.radians(-90 + (k + 0.5) * 180 / self.n_rings)
             for j in range(self.per_ring):
-                sg = math.radians(360 * j / self.per_ring + (180 / self.per_ring) * (k % 2))
+                sg = math.radians(360 * j / self.per_ring)
                 out.append(
                     (
                         a1 * math.sin(sg) * math.cos(nu),

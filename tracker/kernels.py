@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .contacts import LYING, STANDING, resolve_walls
 from .control import error_norm, propose_step
 from .dynamics import INERTIAL, OUTSIDE, rhs, rotation, workspace
 from .steppers import dopri5_step, euler_step, exp_map, jacobian, rk4_step, rosenbrock_step
@@ -69,13 +70,16 @@ def integrate_cell(
     fb,
     ib,
     D,
+    con,
     seed,
     out,
     stats,
 ):
     """Integrate one cell from ``t0`` to ``t_end`` in place; save at ``t_save`` into ``out``.
 
-    ``stats`` += [accepted, rejected, rhs evaluations, jacobians]. Returns
+    ``stats`` += [accepted, rejected, rhs evaluations, jacobians, steps ending in lying
+    contact, in standing contact]. ``con`` = (beads, [r_b, tol, b_half, pi a mu], tip mask,
+    wall kinds, wall parameters); no walls (empty kinds): no contact handling. Returns
     ``(status, t_reached)``; fixed-step methods use ``h0`` as their step.
     """
     n = y.shape[0]
@@ -175,6 +179,15 @@ def integrate_cell(
             y[qo + i] /= qn
         if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
             _brownian(model, y, hh, D)
+        if con[3].shape[0] > 0:
+            beads, cp, tips, wkinds, wparams = con
+            mode, _ = resolve_walls(
+                model, y, P, beads, cp[0], tips, wkinds, wparams, cp[1], cp[2], cp[3]
+            )
+            if mode == LYING:
+                stats[4] += 1
+            elif mode == STANDING:
+                stats[5] += 1
         if last and k < ns:
             out[k, :] = y
             k += 1
@@ -209,6 +222,7 @@ def integrate_batch(
     prm,
     loc,
     D,
+    con,
     seeds,
     out,
     stats,
@@ -243,6 +257,7 @@ def integrate_batch(
             fb,
             ib,
             D,
+            con,
             seeds[c],
             out[c],
             stats[c],

@@ -52,6 +52,8 @@ def assemble_result(
         "rejected": int(stats[:, 1].sum()),
         "rhs_evals": int(stats[:, 2].sum()),
         "jacobians": int(stats[:, 3].sum()),
+        "contact_steps_lying": int(stats[:, 4].sum()),
+        "contact_steps_standing": int(stats[:, 5].sum()),
         "per_cell": stats,
         "wall_time": wall,
     }

@@ -20,6 +20,7 @@ from . import dynamics as dyn
 from . import kernels as K
 from . import tableaus
 from .cells import Cells
+from .contacts import contact_data
 from .flows import kernel_of
 from .params import Physics, model_vector
 from .result import Result
@@ -79,6 +80,8 @@ def simulate(
     fluid: Fluid | None = None,
     max_steps: int = 10_000_000,
     error_fast: bool = False,
+    walls=None,
+    contact_tol: float = 1e-4,
 ) -> Result:
     """Track ``cells`` through ``flow`` from t = 0 to ``t_end``.
 
@@ -121,6 +124,10 @@ def simulate(
     error_fast : bool
         Include u_p and omega in the inertial model's error norm (off: their fast relaxation
         would set the step at tight tolerances).
+    walls : tracker.walls.Walls, optional
+        Walls the cells must not pass (bead model, :mod:`tracker.contacts`); default none.
+    contact_tol : float
+        Allowed bead overlap after the contact projection, as a fraction of ``a``.
     """
     t0 = time.perf_counter()
     if not isinstance(cells, Cells):
@@ -196,9 +203,24 @@ def simulate(
     kind, prm, loc = kern
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
     tab, dtab = _tables(method)
+    con = contact_data(cells.shape, walls, P, contact_tol)
+    if walls is not None:
+        # no step may carry a cell further than a quarter bead radius (no tunnelling)
+        sh = cells.shape
+        v_g = (sh.mass - sh.displaced_fluid_mass(fluid)) * float(np.linalg.norm(physics.g))
+        drag = np.pi * sh.a * fluid.viscosity * sh.drag_coefficients.min()
+        h_wall = 0.25 * con[1][0] / (U + physics.gravity * v_g / drag)
+        if fixed and dt > h_wall:
+            raise ParameterError(
+                "dt",
+                dt,
+                f"<= {h_wall:.3g} s with walls: a step may carry a "
+                "cell at most a quarter bead radius",
+            )
+        hmax = min(hmax, h_wall)
     N, n = Y0.shape
     out = np.full((N, len(t_save), n), np.nan)
-    stats = np.zeros((N, 4), dtype=np.int64)
+    stats = np.zeros((N, 6), dtype=np.int64)
     status = np.zeros(N, dtype=np.int64)
     t_final = np.zeros(N)
     Y = Y0.copy()
@@ -223,6 +245,7 @@ def simulate(
         prm,
         loc,
         D,
+        con,
         seeds,
         out,
         stats,

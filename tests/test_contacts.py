@@ -1,0 +1,184 @@
+"""Cells against walls: no penetration, settling to lying, standing/lying modes, bumping."""
+
+import math
+
+import numpy as np
+import pytest
+
+from tracker import Cells, CellShape, Physics, simulate
+from tracker.beads import BeadModel
+from tracker.flows import Quiescent, Uniform
+from tracker.walls import CircularPost, EllipticalPost, PlaneWall, Walls
+
+UM = 1e-6
+U = 1e-3  # m/s
+
+
+def bead_gaps(res, shape, walls):
+    """Signed gap (bead-surface to wall) of every bead at every saved state (m)."""
+    bm = BeadModel(shape)
+    x = res.position.reshape(-1, 3)
+    q = res.quaternion.reshape(-1, 4)
+    ok = np.all(np.isfinite(x), axis=1)
+    x, q = x[ok], q[ok]
+    body = bm.body_positions()
+    e1, e2, e3, et = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    R = np.stack(
+        [
+            np.stack(
+                [1 - 2 * (e2**2 + e3**2), 2 * (e1 * e2 + e3 * et), 2 * (e1 * e3 - e2 * et)], -1
+            ),
+            np.stack(
+                [2 * (e2 * e1 - e3 * et), 1 - 2 * (e3**2 + e1**2), 2 * (e2 * e3 + e1 * et)], -1
+            ),
+            np.stack(
+                [2 * (e3 * e1 + e2 * et), 2 * (e3 * e2 - e1 * et), 1 - 2 * (e1**2 + e2**2)], -1
+            ),
+        ],
+        1,
+    )
+    beads = x[:, None, :] + np.einsum("kj,nji->nki", body, R)
+    d = walls.signed_distance(beads.reshape(-1, 3)).reshape(beads.shape[:2])
+    return d - bm.bead_radius
+
+
+def approaches(wall_name, n, rng):
+    """n cells 0.5-3 um (surface) from the wall, moving towards it with random axes."""
+    if wall_name == "plane":
+        walls = Walls(PlaneWall((0, 0, 0), (0, 0, 1)))
+        x = (
+            np.column_stack(
+                [rng.uniform(-5, 5, n), rng.uniform(-5, 5, n), rng.uniform(3.0, 5.5, n)]
+            )
+            * UM
+        )
+        flow = Uniform((0.3 * U, 0.0, -U))
+    elif wall_name == "circle":
+        walls = Walls(CircularPost((0, 0), 4 * UM))
+        x = (
+            np.column_stack([rng.uniform(-11, -7, n), rng.uniform(-4, 4, n), rng.uniform(0, 10, n)])
+            * UM
+        )
+        flow = Uniform((U, 0.0, 0.0))
+    else:
+        walls = Walls(EllipticalPost((0, 0), 5 * UM, 2.5 * UM, 0.6))
+        x = (
+            np.column_stack([rng.uniform(-12, -8, n), rng.uniform(-4, 4, n), rng.uniform(0, 10, n)])
+            * UM
+        )
+        flow = Uniform((U, 0.0, 0.0))
+    return walls, flow, x, rng.normal(size=(n, 3))
+
+
+@pytest.mark.parametrize("model", ["overdamped", "inertial"])
+@pytest.mark.parametrize("beta", [0.5, 1.0, 2.0, 4.0])
+@pytest.mark.parametrize("wall_name", ["plane", "circle", "ellipse"])
+def test_no_penetration(wall_name, beta, model):
+    """12 overdamped combinations x 780 + 12 inertial x 60 = 10,080 >= 1e4 seeded approaches;
+    the bead gaps are checked after every other step (overdamped) or every 1 % of the run."""
+    rng = np.random.default_rng(hash((wall_name, beta, model)) % 2**32)
+    n = 780 if model == "overdamped" else 60  # the inertial model's steps are ~20x dearer
+    walls, flow, x, p = approaches(wall_name, n, rng)
+    shape = CellShape(beta=beta)
+    t_end = 12 * UM / U
+    kw = dict(physics=Physics.none(), walls=walls)
+    if model == "overdamped":
+        res = simulate(
+            flow,
+            Cells(x, p, shape),
+            t_end,
+            integrator="euler",
+            dt=t_end / 400,
+            save_every=t_end / 200,
+            **kw,
+        )
+    else:
+        res = simulate(
+            flow,
+            Cells(x, p, shape),
+            t_end,
+            model="inertial",
+            rtol=1e-6,
+            save_every=t_end / 100,
+            **kw,
+        )
+    assert np.all(res.status == 1)
+    gaps = bead_gaps(res, shape, walls)
+    assert gaps.min() >= -1e-3 * shape.a
+    assert res.stats["contact_steps_lying"] + res.stats["contact_steps_standing"] > 0
+
+
+def test_settling_cell_ends_lying_on_the_floor():
+    shape = CellShape(beta=4.0)
+    walls = Walls(PlaneWall((0, 0, 0), (0, 0, 1)))
+    p0 = (math.cos(math.radians(30)), 0.0, -math.sin(math.radians(30)))
+    cells = Cells.single((0, 0, 4 * UM), p0, shape)
+    res = simulate(
+        Quiescent(),
+        cells,
+        0.5,
+        integrator="euler",
+        dt=1e-4,
+        physics=Physics(g=(0, 0, -2000.0)),
+        walls=walls,
+    )
+    p = res.final_orientation[0]
+    assert abs(math.degrees(math.asin(abs(p[2])))) < 1.0
+    # it rests on its beads: the centre stands between r_b + a' cos(45) cos(11.25) (two beads
+    # of a ring at +-45 degrees below) and a (one bead straight down), a' = a - r_b
+    bm = BeadModel(shape)
+    low = bm.bead_radius + (shape.a - bm.bead_radius) * math.cos(math.pi / 4) * math.cos(
+        math.radians(11.25)
+    )
+    assert low * (1 - 1e-3) <= res.final_position[0, 2] <= shape.a * (1 + 1e-3)
+
+
+def test_tip_first_stands_and_tilts_side_on_lies():
+    shape = CellShape(beta=4.0)
+    walls = Walls(PlaneWall((0, 0, 0), (0, 0, 1)))
+    tilt = math.radians(5)
+    cells = Cells.single((0, 0, 3 * UM), (math.sin(tilt), 0, -math.cos(tilt)), shape)
+    res = simulate(
+        Uniform((0, 0, -U)),
+        cells,
+        0.02,
+        integrator="euler",
+        dt=2e-5,
+        physics=Physics.none(),
+        walls=walls,
+    )
+    assert res.stats["contact_steps_standing"] > 0
+    p = res.final_orientation[0]
+    assert math.acos(abs(p[2])) > 3 * tilt  # the wall's push on the tip turned it over
+    side = Cells.single((0, 0, 1.5 * UM), (1, 0, 0.02), shape)
+    res = simulate(
+        Uniform((U, 0, -0.2 * U)),
+        side,
+        0.01,
+        integrator="euler",
+        dt=2e-5,
+        physics=Physics.none(),
+        walls=walls,
+    )
+    assert res.stats["contact_steps_lying"] > 0 and res.stats["contact_steps_standing"] == 0
+
+
+def test_sphere_bumps_around_a_post_by_its_radius():
+    R = 4 * UM
+    shape = CellShape(beta=1.0)
+    walls = Walls(CircularPost((0, 0), R))
+    y0 = np.array([0.5, 1.5, 2.5]) * UM  # streamlines that would hit the post
+    x = np.column_stack([np.full(3, -10 * UM), y0, np.full(3, 5 * UM)])
+    res = simulate(
+        Uniform((U, 0, 0)),
+        Cells(x, np.tile([1.0, 0, 0], (3, 1)), shape),
+        0.02,
+        integrator="euler",
+        dt=2e-5,
+        physics=Physics.none(),
+        walls=walls,
+    )
+    y_final = res.final_position[:, 1]
+    offset = y_final - R  # distance of the centre's new streamline from the post's side
+    # the bead union reaches the sphere's surface along the bead directions only
+    assert np.all((offset > 0.8 * shape.a) & (offset < 1.02 * shape.a)), offset / shape.a
