@@ -2,16 +2,12 @@
 
 After every accepted step the driver calls :func:`resolve_walls`. A bead ``k`` of radius
 ``r_b`` whose centre is at signed wall distance ``h_k`` overlaps the wall by
-``g_k = h_k - r_b < 0``. The deepest overlap is removed by the displacement a contact force
-along the wall's inward normal ``n`` would cause in Stokes flow,
-
-    dx = lam M_t n,      dtheta = lam M_r (r_c x n),
-    lam = -g / (n . M_t n + (r_c x n) . M_r (r_c x n)),
-
-with the translational and rotational mobilities ``M_t = R^T diag(1/(pi a mu K_ii)) R`` and
-``M_r = R^T diag(1/C_i) R`` of the spheroid and ``r_c`` the contact point relative to the
-centre; the first-order gap change is then exactly ``-g``. Repeated on the deepest bead until
-no bead overlaps by more than ``tol`` (a final pure translation guarantees it). A tip pushed
+``g_k = h_k - r_b < 0``. Overlaps are removed by the displacement contact forces along the
+walls' inward normals ``n_k`` would cause in Stokes flow: a translation ``dx = M_t F`` and a
+rotation ``dtheta = M_r T`` with the spheroid's mobilities ``M_t = R^T diag(1/(pi a mu K_ii))
+R`` and ``M_r = R^T diag(1/C_i) R``, sized so that every overlap closes to first order with
+the least mobility-weighted motion (see :func:`resolve_walls`); repeated until no bead
+overlaps by more than ``tol`` (a final pure translation guarantees it). A tip pushed
 into a wall therefore tilts (the lever arm gives a torque), a cell lying on a wall slides:
 the overdamped counterpart of the paper's eq. 18-22, which it replaces for both models. For
 the inertial model the inward normal velocity is also removed (eq. 18, 20).
@@ -74,74 +70,89 @@ def resolve_walls(model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_hal
     ``beads`` (nb, 3) body-frame bead centres, ``tip_mask`` (nb,) 1 for tip beads,
     ``wkinds``/``wparams`` the walls (see :mod:`tracker.walls`), ``b_half`` the largest
     distance of a bead centre from the cell's centre, ``cdrag = pi a mu``.
+
+    All overlapping beads are treated at once: with ``B = J M^(1/2)`` (``J`` the rows
+    ``[n_k, r_k x n_k]`` in body coordinates, ``M`` the diagonal body-frame mobility), the
+    generalised displacement ``xi = M^(1/2) eta`` with ``(B^T B + eps I) eta = -B^T g`` closes
+    every overlap to first order with the least mobility-weighted motion; three passes, then
+    a pure translation removes whatever is left.
     """
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
     d0, _, _, _, _ = wall_point(wkinds, wparams, y[xo], y[xo + 1], y[xo + 2])
     if d0 - b_half - r_b > tol:
         return NO_CONTACT, d0 - b_half - r_b
+    nb = beads.shape[0]
     R = np.empty((3, 3))
+    gaps = np.empty(nb)
+    nrm = np.empty((nb, 3))
+    sq = np.empty(6)  # square roots of the body-frame mobilities
+    b2 = P[BETA] * P[BETA]
+    sq[0] = sq[2] = np.sqrt(1.0 / (cdrag * P[K11]))
+    sq[1] = np.sqrt(1.0 / (cdrag * P[K22]))
+    sq[3] = sq[5] = np.sqrt(1.0 / ((b2 + 1.0) * P[P1]))
+    sq[4] = np.sqrt(1.0 / P[P2])
     mode = NO_CONTACT
     first_gap = np.inf
-    nb = beads.shape[0]
-    mt = np.array([1.0 / (cdrag * P[K11]), 1.0 / (cdrag * P[K22]), 1.0 / (cdrag * P[K11])])
-    b2 = P[BETA] * P[BETA]
-    mr = np.array([1.0 / ((b2 + 1.0) * P[P1]), 1.0 / P[P2], 1.0 / ((b2 + 1.0) * P[P1])])
-    for it in range(12):
+    BtB = np.empty((6, 6))
+    Btg = np.empty(6)
+    row = np.empty(6)
+    th = np.empty(3)
+    for it in range(4):
         rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
         worst = np.inf
         wk = -1
-        wn0 = wn1 = wn2 = 0.0
         for k in range(nb):
             bx = y[xo] + R[0, 0] * beads[k, 0] + R[1, 0] * beads[k, 1] + R[2, 0] * beads[k, 2]
             by = y[xo + 1] + R[0, 1] * beads[k, 0] + R[1, 1] * beads[k, 1] + R[2, 1] * beads[k, 2]
             bz = y[xo + 2] + R[0, 2] * beads[k, 0] + R[1, 2] * beads[k, 1] + R[2, 2] * beads[k, 2]
-            d, n0, n1, n2, _ = wall_point(wkinds, wparams, bx, by, bz)
-            g = d - r_b
-            if g < worst:
-                worst, wk, wn0, wn1, wn2 = g, k, n0, n1, n2
+            d, nrm[k, 0], nrm[k, 1], nrm[k, 2], _ = wall_point(wkinds, wparams, bx, by, bz)
+            gaps[k] = d - r_b
+            if gaps[k] < worst:
+                worst, wk = gaps[k], k
         if it == 0:
             first_gap = worst
         if worst >= -tol:
             break
         if mode != STANDING:
             mode = STANDING if tip_mask[wk] else LYING
-        # lever arm of the contact point (bead centre minus r_b n), global frame
-        rc0 = R[0, 0] * beads[wk, 0] + R[1, 0] * beads[wk, 1] + R[2, 0] * beads[wk, 2] - r_b * wn0
-        rc1 = R[0, 1] * beads[wk, 0] + R[1, 1] * beads[wk, 1] + R[2, 1] * beads[wk, 2] - r_b * wn1
-        rc2 = R[0, 2] * beads[wk, 0] + R[1, 2] * beads[wk, 1] + R[2, 2] * beads[wk, 2] - r_b * wn2
-        c0 = rc1 * wn2 - rc2 * wn1
-        c1 = rc2 * wn0 - rc0 * wn2
-        c2 = rc0 * wn1 - rc1 * wn0
-        # body-frame components of n and of r_c x n
-        nb0 = R[0, 0] * wn0 + R[0, 1] * wn1 + R[0, 2] * wn2
-        nb1 = R[1, 0] * wn0 + R[1, 1] * wn1 + R[1, 2] * wn2
-        nb2 = R[2, 0] * wn0 + R[2, 1] * wn1 + R[2, 2] * wn2
-        cb0 = R[0, 0] * c0 + R[0, 1] * c1 + R[0, 2] * c2
-        cb1 = R[1, 0] * c0 + R[1, 1] * c1 + R[1, 2] * c2
-        cb2 = R[2, 0] * c0 + R[2, 1] * c1 + R[2, 2] * c2
-        last = it == 11
-        denom = mt[0] * nb0 * nb0 + mt[1] * nb1 * nb1 + mt[2] * nb2 * nb2
-        if not last:
-            denom += mr[0] * cb0 * cb0 + mr[1] * cb1 * cb1 + mr[2] * cb2 * cb2
-        lam = -worst / denom
-        if last:  # guarantee: a pure translation removes the remaining overlap
-            y[xo] += -worst * wn0
-            y[xo + 1] += -worst * wn1
-            y[xo + 2] += -worst * wn2
+        if it == 3:  # guarantee: a pure translation removes the remaining overlap
+            for i in range(3):
+                y[xo + i] -= worst * nrm[wk, i]
             break
-        t0, t1, t2 = lam * mt[0] * nb0, lam * mt[1] * nb1, lam * mt[2] * nb2
+        BtB[:, :] = 0.0
+        Btg[:] = 0.0
+        for k in range(nb):
+            if gaps[k] >= -tol:
+                continue
+            n0, n1, n2 = nrm[k, 0], nrm[k, 1], nrm[k, 2]
+            # lever arm of the contact point (bead centre minus r_b n), global frame
+            rc0 = R[0, 0] * beads[k, 0] + R[1, 0] * beads[k, 1] + R[2, 0] * beads[k, 2] - r_b * n0
+            rc1 = R[0, 1] * beads[k, 0] + R[1, 1] * beads[k, 1] + R[2, 1] * beads[k, 2] - r_b * n1
+            rc2 = R[0, 2] * beads[k, 0] + R[1, 2] * beads[k, 1] + R[2, 2] * beads[k, 2] - r_b * n2
+            c0, c1, c2 = rc1 * n2 - rc2 * n1, rc2 * n0 - rc0 * n2, rc0 * n1 - rc1 * n0
+            for i in range(3):  # body-frame n and r_c x n, scaled by sqrt(M)
+                row[i] = sq[i] * (R[i, 0] * n0 + R[i, 1] * n1 + R[i, 2] * n2)
+                row[3 + i] = sq[3 + i] * (R[i, 0] * c0 + R[i, 1] * c1 + R[i, 2] * c2)
+            for i in range(6):
+                Btg[i] += row[i] * gaps[k]
+                for j in range(6):
+                    BtB[i, j] += row[i] * row[j]
+        eps = 1e-10 * (BtB[0, 0] + BtB[1, 1] + BtB[2, 2] + BtB[3, 3] + BtB[4, 4] + BtB[5, 5])
+        for i in range(6):
+            BtB[i, i] += eps
+        eta = np.linalg.solve(BtB, -Btg)
+        t0, t1, t2 = sq[0] * eta[0], sq[1] * eta[1], sq[2] * eta[2]
         y[xo] += R[0, 0] * t0 + R[1, 0] * t1 + R[2, 0] * t2
         y[xo + 1] += R[0, 1] * t0 + R[1, 1] * t1 + R[2, 1] * t2
         y[xo + 2] += R[0, 2] * t0 + R[1, 2] * t1 + R[2, 2] * t2
-        th = np.array([lam * mr[0] * cb0, lam * mr[1] * cb1, lam * mr[2] * cb2])
+        th[0], th[1], th[2] = sq[3] * eta[3], sq[4] * eta[4], sq[5] * eta[5]
         exp_map(y, th, qo)
         if model == INERTIAL:  # eq. 18, 20: no velocity into the wall
-            un = y[0] * wn0 + y[1] * wn1 + y[2] * wn2
+            un = y[0] * nrm[wk, 0] + y[1] * nrm[wk, 1] + y[2] * nrm[wk, 2]
             if un < 0.0:
-                y[0] -= un * wn0
-                y[1] -= un * wn1
-                y[2] -= un * wn2
+                for i in range(3):
+                    y[i] -= un * nrm[wk, i]
     qn = np.sqrt(y[qo] ** 2 + y[qo + 1] ** 2 + y[qo + 2] ** 2 + y[qo + 3] ** 2)
     for i in range(4):
         y[qo + i] /= qn
