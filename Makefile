@@ -11,7 +11,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: test test-all reproduce bench lint format syslibs clean
+.PHONY: test test-all reproduce bench lint format syslibs clean clean-numba
 
 syslibs:
 	@missing=""; for lib in libGLU.so.1 libGL.so.1 libXcursor.so.1 libXft.so.2 libXinerama.so.1 libgomp.so.1; do \
@@ -54,5 +54,10 @@ format: $(STAMP)
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
-clean:
+# numba's on-disk cache does not notice edits to a jitted function's callees in other modules:
+# after editing tracker/ or flowfem/ kernels, run `make clean-numba`
+clean-numba:
+	find flowfem tracker -name "*.nbi" -delete -o -name "*.nbc" -delete
+
+clean: clean-numba
 	rm -rf $(VENV) outputs .pytest_cache

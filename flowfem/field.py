@@ -103,6 +103,15 @@ class FlowField:
         return cls(**fieldio.arrays_from_skfem(mesh, velocity, pressure, ports), metadata=metadata)
 
     @property
+    def wall_kernel_args(self):
+        """Arguments of :func:`flowfem.walls.wall_kernel` after ``points`` (triangles, normals,
+        bins, scratch), or None without walls; for compiled consumers."""
+        if self._walls is None:
+            return None
+        w = self._walls
+        return (w.tp, w.normals, *w.grid, w._stamp, w._counter)
+
+    @property
     def kernel_args(self):
         """Arguments of :func:`flowfem.p2eval.locate_eval_kernel` (``loc``), for compiled
         consumers such as the tracker: read-only by convention."""

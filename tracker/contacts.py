@@ -21,6 +21,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flowfem.locate import locate_range
+from flowfem.walls import wall_kernel
+
 from .dynamics import BETA, INERTIAL, K11, K22, MU, P1, P2, rotation4
 from .steppers import exp_map
 from .walls import N_PARAMS as N_WALL_PARAMS
@@ -33,7 +36,7 @@ def contact_data(shape, walls, P, tol):
     """The ``con`` tuple of :func:`tracker.kernels.integrate_cell` (empty walls: off)."""
     from .beads import BeadModel
 
-    if walls is None:
+    if walls is None or walls == "field":
         kinds, params = np.zeros(0, np.int64), np.zeros((0, N_WALL_PARAMS))
     else:
         if not hasattr(walls, "kernel"):
@@ -64,7 +67,48 @@ def contact_data(shape, walls, P, tol):
 
 
 @njit(cache=True)
-def resolve_walls(model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_half, cdrag):
+def fem_wall_point(wfem, loc, ib, x, y, z, reach):
+    """Signed distance to the nearest FEM wall triangle and the normal into the fluid.
+
+    The sign comes from the closest point's face normal when it lies inside a triangle, else
+    from locating the point in the mesh (walking from the cell's last element, ``ib[0]``). A
+    point outside the mesh but farther than ``reach`` from every wall has left through a port
+    (inlet/outlet), not into a wall: it counts as clear of the walls."""
+    tp, tn, glo, ginvh, gdims, bstart, belems, stamp, counter = wfem
+    pts = np.empty((1, 3))
+    pts[0, 0], pts[0, 1], pts[0, 2] = x, y, z
+    d = np.empty(1)
+    n = np.empty((1, 3))
+    tri = np.empty(1, np.int64)
+    face = np.empty(1, np.bool_)
+    wall_kernel(pts, tp, tn, glo, ginvh, gdims, bstart, belems, stamp, counter, d, n, tri, face)
+    if face[0]:
+        t = tri[0]
+        dd = (
+            (x - tp[t, 0, 0]) * tn[t, 0]
+            + (y - tp[t, 0, 1]) * tn[t, 1]
+            + (z - tp[t, 0, 2]) * tn[t, 2]
+        )
+        return dd, n[0, 0], n[0, 1], n[0, 2], t
+    e = np.empty(1, np.int64)
+    code = locate_range(pts, ib[0:1], True, 0, 1, loc, e, ib[1:4])
+    if (code == 0 and e[0] >= 0) or d[0] > reach:
+        return d[0], n[0, 0], n[0, 1], n[0, 2], tri[0]
+    return -d[0], -n[0, 0], -n[0, 1], -n[0, 2], tri[0]
+
+
+@njit(cache=True, inline="always")
+def any_wall_point(wkinds, wparams, wfem, loc, ib, x, y, z, reach):
+    """Analytic walls (``wfem`` None: the FEM branch is pruned at compile time) or FEM walls."""
+    if wfem is None:
+        return wall_point(wkinds, wparams, x, y, z)
+    return fem_wall_point(wfem, loc, ib, x, y, z, reach)
+
+
+@njit(cache=True)
+def resolve_walls(
+    model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_half, cdrag, wfem, loc, ib
+):
     """Project the cell in ``y`` out of the walls; returns ``(mode, min_gap_before)``.
 
     ``beads`` (nb, 3) body-frame bead centres, ``tip_mask`` (nb,) 1 for tip beads,
@@ -72,14 +116,17 @@ def resolve_walls(model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_hal
     distance of a bead centre from the cell's centre, ``cdrag = pi a mu``.
 
     All overlapping beads are treated at once: with ``B = J M^(1/2)`` (``J`` the rows
-    ``[n_k, r_k x n_k]`` in body coordinates, ``M`` the diagonal body-frame mobility), the
-    generalised displacement ``xi = M^(1/2) eta`` with ``(B^T B + eps I) eta = -B^T g`` closes
-    every overlap to first order with the least mobility-weighted motion; three passes, then
-    a pure translation removes whatever is left.
+    ``[n_k, r_k x n_k]`` in body coordinates, ``M`` the diagonal body-frame mobility), contact
+    impulses ``lam >= 0`` solve ``(B B^T) lam = -g`` on an active set (beads that would need a
+    pull are released) and the generalised displacement is ``xi = M^(1/2) B^T lam``: every
+    pushing contact closes to first order, with the motion contact forces would cause. Three
+    passes, then a pure translation removes whatever is left.
     """
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
-    d0, _, _, _, _ = wall_point(wkinds, wparams, y[xo], y[xo + 1], y[xo + 2])
+    d0, _, _, _, _ = any_wall_point(
+        wkinds, wparams, wfem, loc, ib, y[xo], y[xo + 1], y[xo + 2], b_half + r_b
+    )
     if d0 - b_half - r_b > tol:
         return NO_CONTACT, d0 - b_half - r_b
     nb = beads.shape[0]
@@ -94,9 +141,8 @@ def resolve_walls(model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_hal
     sq[4] = np.sqrt(1.0 / P[P2])
     mode = NO_CONTACT
     first_gap = np.inf
-    BtB = np.empty((6, 6))
-    Btg = np.empty(6)
-    row = np.empty(6)
+    B = np.empty((nb, 6))
+    gs = np.empty(nb)
     th = np.empty(3)
     for it in range(4):
         rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
@@ -106,7 +152,9 @@ def resolve_walls(model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_hal
             bx = y[xo] + R[0, 0] * beads[k, 0] + R[1, 0] * beads[k, 1] + R[2, 0] * beads[k, 2]
             by = y[xo + 1] + R[0, 1] * beads[k, 0] + R[1, 1] * beads[k, 1] + R[2, 1] * beads[k, 2]
             bz = y[xo + 2] + R[0, 2] * beads[k, 0] + R[1, 2] * beads[k, 1] + R[2, 2] * beads[k, 2]
-            d, nrm[k, 0], nrm[k, 1], nrm[k, 2], _ = wall_point(wkinds, wparams, bx, by, bz)
+            d, nrm[k, 0], nrm[k, 1], nrm[k, 2], _ = any_wall_point(
+                wkinds, wparams, wfem, loc, ib, bx, by, bz, r_b
+            )
             gaps[k] = d - r_b
             if gaps[k] < worst:
                 worst, wk = gaps[k], k
@@ -120,8 +168,7 @@ def resolve_walls(model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_hal
             for i in range(3):
                 y[xo + i] -= worst * nrm[wk, i]
             break
-        BtB[:, :] = 0.0
-        Btg[:] = 0.0
+        m = 0
         for k in range(nb):
             if gaps[k] >= -tol:
                 continue
@@ -132,16 +179,25 @@ def resolve_walls(model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_hal
             rc2 = R[0, 2] * beads[k, 0] + R[1, 2] * beads[k, 1] + R[2, 2] * beads[k, 2] - r_b * n2
             c0, c1, c2 = rc1 * n2 - rc2 * n1, rc2 * n0 - rc0 * n2, rc0 * n1 - rc1 * n0
             for i in range(3):  # body-frame n and r_c x n, scaled by sqrt(M)
-                row[i] = sq[i] * (R[i, 0] * n0 + R[i, 1] * n1 + R[i, 2] * n2)
-                row[3 + i] = sq[3 + i] * (R[i, 0] * c0 + R[i, 1] * c1 + R[i, 2] * c2)
-            for i in range(6):
-                Btg[i] += row[i] * gaps[k]
-                for j in range(6):
-                    BtB[i, j] += row[i] * row[j]
-        eps = 1e-10 * (BtB[0, 0] + BtB[1, 1] + BtB[2, 2] + BtB[3, 3] + BtB[4, 4] + BtB[5, 5])
-        for i in range(6):
-            BtB[i, i] += eps
-        eta = np.linalg.solve(BtB, -Btg)
+                B[m, i] = sq[i] * (R[i, 0] * n0 + R[i, 1] * n1 + R[i, 2] * n2)
+                B[m, 3 + i] = sq[3 + i] * (R[i, 0] * c0 + R[i, 1] * c1 + R[i, 2] * c2)
+            gs[m] = gaps[k]
+            m += 1
+        # contact impulses lam >= 0 (active set): (B B^T) lam = -g on the active beads; a bead
+        # that would need a pull (lam < 0) is released, as a unilateral contact must be
+        active = np.ones(m, np.bool_)
+        eta = np.zeros(6)
+        for _ in range(m):
+            idx = np.flatnonzero(active)
+            Ba = B[idx]
+            G = Ba @ Ba.T
+            G += (1e-10 * np.trace(G) + 1e-300) * np.eye(idx.shape[0])
+            lam = np.linalg.solve(G, -gs[idx])
+            j = np.argmin(lam)
+            if lam[j] >= 0.0 or idx.shape[0] == 1:
+                eta = Ba.T @ np.maximum(lam, 0.0)
+                break
+            active[idx[j]] = False
         t0, t1, t2 = sq[0] * eta[0], sq[1] * eta[1], sq[2] * eta[2]
         y[xo] += R[0, 0] * t0 + R[1, 0] * t1 + R[2, 0] * t2
         y[xo + 1] += R[0, 1] * t0 + R[1, 1] * t1 + R[2, 1] * t2

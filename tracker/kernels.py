@@ -71,6 +71,7 @@ def integrate_cell(
     ib,
     D,
     con,
+    wfem,
     seed,
     out,
     stats,
@@ -79,7 +80,8 @@ def integrate_cell(
 
     ``stats`` += [accepted, rejected, rhs evaluations, jacobians, steps ending in lying
     contact, in standing contact]. ``con`` = (beads, [r_b, tol, b_half, pi a mu], tip mask,
-    wall kinds, wall parameters); no walls (empty kinds): no contact handling. Returns
+    wall kinds, wall parameters); ``wfem`` the FEM field's wall arrays or None; no walls
+    (empty kinds, ``wfem`` None): no contact handling. Returns
     ``(status, t_reached)``; fixed-step methods use ``h0`` as their step.
     """
     n = y.shape[0]
@@ -93,6 +95,12 @@ def integrate_cell(
     ns = t_save.shape[0]
     k = 0
     t = t0
+    contacts = wfem is not None or con[3].shape[0] > 0
+    if contacts:  # a cell seeded overlapping a wall is moved out first
+        beads, cp, tips, wkinds, wparams = con
+        resolve_walls(
+            model, y, P, beads, cp[0], tips, wkinds, wparams, cp[1], cp[2], cp[3], wfem, loc, ib
+        )
     while k < ns and t_save[k] <= t0:
         out[k, :] = y
         k += 1
@@ -179,10 +187,9 @@ def integrate_cell(
             y[qo + i] /= qn
         if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
             _brownian(model, y, hh, D)
-        if con[3].shape[0] > 0:
-            beads, cp, tips, wkinds, wparams = con
+        if contacts:
             mode, _ = resolve_walls(
-                model, y, P, beads, cp[0], tips, wkinds, wparams, cp[1], cp[2], cp[3]
+                model, y, P, beads, cp[0], tips, wkinds, wparams, cp[1], cp[2], cp[3], wfem, loc, ib
             )
             if mode == LYING:
                 stats[4] += 1
@@ -223,6 +230,7 @@ def integrate_batch(
     loc,
     D,
     con,
+    wfem,
     seeds,
     out,
     stats,
@@ -258,6 +266,7 @@ def integrate_batch(
             ib,
             D,
             con,
+            wfem,
             seeds[c],
             out[c],
             stats[c],

@@ -124,8 +124,10 @@ def simulate(
     error_fast : bool
         Include u_p and omega in the inertial model's error norm (off: their fast relaxation
         would set the step at tight tolerances).
-    walls : tracker.walls.Walls, optional
-        Walls the cells must not pass (bead model, :mod:`tracker.contacts`); default none.
+    walls : tracker.walls.Walls or "field", optional
+        Walls the cells must not pass (bead model, :mod:`tracker.contacts`): analytic walls,
+        or ``"field"`` for a :class:`flowfem.field.FlowField`'s own wall triangles (posts,
+        sieves, floor, ceiling, side walls); default none.
     contact_tol : float
         Allowed bead overlap after the contact projection, as a fraction of ``a``.
     """
@@ -204,6 +206,15 @@ def simulate(
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
     tab, dtab = _tables(method)
     con = contact_data(cells.shape, walls, P, contact_tol)
+    wfem = None
+    if isinstance(walls, str):
+        if walls != "field" or not hasattr(flow, "wall_kernel_args") or loc is None:
+            raise ParameterError(
+                "walls", walls, "a tracker.walls wall set, or 'field' for a FlowField's own walls"
+            )
+        wfem = flow.wall_kernel_args
+        if wfem is None:
+            raise ParameterError("walls", "'field'", "a FlowField with wall triangles")
     if walls is not None:
         # no step may carry a cell further than a quarter bead radius (no tunnelling)
         sh = cells.shape
@@ -246,6 +257,7 @@ def simulate(
         loc,
         D,
         con,
+        wfem,
         seeds,
         out,
         stats,
