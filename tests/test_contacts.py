@@ -182,3 +182,40 @@ def test_sphere_bumps_around_a_post_by_its_radius():
     offset = y_final - R  # distance of the centre's new streamline from the post's side
     # the bead union reaches the sphere's surface along the bead directions only
     assert np.all((offset > 0.8 * shape.a) & (offset < 1.02 * shape.a)), offset / shape.a
+
+
+def test_cell_is_trapped_in_a_constriction_narrower_than_itself():
+    """Two posts leave a 0.6 um gap (the cell is 1 um thick): the cell stops there and is
+    deposited; without the rule it stays held (status done) at the same place."""
+    from tracker import Deposition
+
+    R = 4 * UM
+    walls = Walls(CircularPost((0, -R - 0.3 * UM), R), CircularPost((0, R + 0.3 * UM), R))
+    shape = CellShape(beta=2.0)
+    cells = Cells.single((-8 * UM, 0.0, 5 * UM), (1, 0, 0), shape)
+    kw = dict(integrator="euler", dt=2e-5, physics=Physics.none(), walls=walls)
+    res = simulate(
+        Uniform((U, 0, 0)), cells, 0.05, deposition=Deposition(speed=1e-5, duration=2e-3), **kw
+    )
+    assert res.status_names == ["deposited"]
+    x_dep = res.final_position[0]
+    assert x_dep[0] < -0.5 * UM and res.t_final[0] < 0.05  # held upstream of the gap
+    held = simulate(Uniform((U, 0, 0)), cells, 0.05, **kw)
+    assert held.status_names == ["done"]
+    # it wedges a little further (the bead union is not the smooth ellipsoid), then stops:
+    # over the last 10 % of the run it moves less than 1 % of what the flow would carry it
+    assert held.final_position[0, 0] < 0 and np.linalg.norm(held.final_position[0] - x_dep) < (
+        0.5 * UM
+    )
+    x = held.position[0, :, 0]
+    assert abs(x[-1] - x[-11]) < 0.01 * U * 0.005
+
+
+@pytest.mark.parametrize("kw, name", [({"speed": 0.0}, "speed"), ({"duration": -1.0}, "duration")])
+def test_bad_deposition_thresholds(kw, name):
+    from flowfem.errors import ParameterError
+    from tracker import Deposition
+
+    with pytest.raises(ParameterError) as e:
+        Deposition(**kw)
+    assert name in str(e.value) and "must be" in str(e.value)

@@ -6,9 +6,10 @@ validation live in :mod:`tracker.flows`.
 """
 
 from .cells import Cells
+from .contacts import Deposition
 from .params import Physics
 from .result import Result
 from .shape import CellShape, Fluid
 from .simulate import simulate
 
-__all__ = ["CellShape", "Cells", "Fluid", "Physics", "Result", "simulate"]
+__all__ = ["CellShape", "Cells", "Deposition", "Fluid", "Physics", "Result", "simulate"]

@@ -18,6 +18,8 @@ Contact modes (Fig. 2): a contact at a bead of the outermost rings (nearest a po
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numba import njit
 
@@ -32,7 +34,25 @@ from .walls import wall_point
 NO_CONTACT, LYING, STANDING = 0, 1, 2
 
 
-def contact_data(shape, walls, P, tol):
+@dataclass(frozen=True)
+class Deposition:
+    """Rule that turns a moving cell into a deposited (trapped) one: in wall contact and
+    slower than ``speed`` (m/s) for ``duration`` (s) without a break.
+
+    A deposited cell stops with status ``deposited`` at its final position.
+    """
+
+    speed: float = 1e-6
+    duration: float = 1e-3
+
+    def __post_init__(self):
+        from flowfem.errors import check_positive
+
+        check_positive("Deposition speed", self.speed, unit="m/s")
+        check_positive("Deposition duration", self.duration, unit="s")
+
+
+def contact_data(shape, walls, P, tol, deposition=None):
     """The ``con`` tuple of :func:`tracker.kernels.integrate_cell` (empty walls: off)."""
     from .beads import BeadModel
 
@@ -55,6 +75,8 @@ def contact_data(shape, walls, P, tol):
             tol * shape.a,
             float(np.linalg.norm(beads, axis=1).max()),
             np.pi * shape.a * P[MU],
+            0.0 if deposition is None else deposition.speed,
+            0.0 if deposition is None else deposition.duration,
         ]
     )
     return (

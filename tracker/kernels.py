@@ -23,7 +23,7 @@ from .dynamics import INERTIAL, OUTSIDE, rhs, rotation, workspace
 from .steppers import dopri5_step, euler_step, exp_map, jacobian, rk4_step, rosenbrock_step
 
 EULER, RK4, DOPRI5, RODAS4, ROS_NR = 0, 1, 2, 3, 4
-S_DONE, S_OUTSIDE, S_MAX_STEPS, S_UNDERFLOW, S_NONFINITE = 1, 2, 3, 4, 5
+S_DONE, S_OUTSIDE, S_MAX_STEPS, S_UNDERFLOW, S_NONFINITE, S_DEPOSITED = 1, 2, 3, 4, 5, 6
 
 
 @njit(cache=True)
@@ -96,6 +96,8 @@ def integrate_cell(
     k = 0
     t = t0
     contacts = wfem is not None or con[3].shape[0] > 0
+    dep_t = 0.0
+    xo = 3 if model == INERTIAL else 0
     if contacts:  # a cell seeded overlapping a wall is moved out first
         beads, cp, tips, wkinds, wparams = con
         resolve_walls(
@@ -181,6 +183,7 @@ def integrate_cell(
         steps += 1
         stats[0] += 1
         t = target if last else t + hh
+        xp0, xp1, xp2 = y[xo], y[xo + 1], y[xo + 2]  # position before the step
         y[:] = y1
         qn = np.sqrt(y[qo] ** 2 + y[qo + 1] ** 2 + y[qo + 2] ** 2 + y[qo + 3] ** 2)
         for i in range(4):
@@ -195,6 +198,15 @@ def integrate_cell(
                 stats[4] += 1
             elif mode == STANDING:
                 stats[5] += 1
+            if cp[5] > 0.0:  # deposition: in contact and slow for cp[5] seconds
+                moved = np.sqrt(
+                    (y[xo] - xp0) ** 2 + (y[xo + 1] - xp1) ** 2 + (y[xo + 2] - xp2) ** 2
+                )
+                dep_t = dep_t + hh if (mode != 0 and moved < cp[4] * hh) else 0.0
+                if dep_t >= cp[5]:
+                    if last and k < ns:
+                        out[k, :] = y
+                    return S_DEPOSITED, t
         if last and k < ns:
             out[k, :] = y
             k += 1

@@ -13,6 +13,7 @@ STATUS_NAMES = {
     3: "max_steps",
     4: "step_underflow",
     5: "nonfinite",
+    6: "deposited",
 }
 STATUS_ADVICE = {
     1: "reached t_end",
@@ -20,6 +21,8 @@ STATUS_ADVICE = {
     3: "hit max_steps: raise max_steps, loosen rtol, or use a stiff integrator (rodas4)",
     4: "the step size underflowed: the problem is too stiff for this method; use rodas4",
     5: "the state became non-finite: the step is beyond the method's stability limit",
+    6: "deposited (trapped): in wall contact and slower than the Deposition rule for its "
+    "duration; see final_position",
 }
 
 

@@ -20,7 +20,7 @@ from . import dynamics as dyn
 from . import kernels as K
 from . import tableaus
 from .cells import Cells
-from .contacts import contact_data
+from .contacts import Deposition, contact_data
 from .flows import kernel_of
 from .params import Physics, model_vector
 from .result import Result
@@ -82,6 +82,7 @@ def simulate(
     error_fast: bool = False,
     walls=None,
     contact_tol: float = 1e-4,
+    deposition=None,
 ) -> Result:
     """Track ``cells`` through ``flow`` from t = 0 to ``t_end``.
 
@@ -130,6 +131,8 @@ def simulate(
         sieves, floor, ceiling, side walls); default none.
     contact_tol : float
         Allowed bead overlap after the contact projection, as a fraction of ``a``.
+    deposition : Deposition, optional
+        Rule that stops a cell held against a wall (status ``deposited``).
     """
     t0 = time.perf_counter()
     if not isinstance(cells, Cells):
@@ -205,7 +208,11 @@ def simulate(
     kind, prm, loc = kern
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
     tab, dtab = _tables(method)
-    con = contact_data(cells.shape, walls, P, contact_tol)
+    if deposition is not None and not isinstance(deposition, Deposition):
+        raise ParameterError("deposition", type(deposition).__name__, "a tracker.Deposition")
+    if deposition is not None and walls is None:
+        raise ParameterError("deposition", deposition, "given together with walls")
+    con = contact_data(cells.shape, walls, P, contact_tol, deposition)
     wfem = None
     if isinstance(walls, str):
         if walls != "field" or not hasattr(flow, "wall_kernel_args") or loc is None:
