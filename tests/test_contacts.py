@@ -193,7 +193,7 @@ def test_cell_is_trapped_in_a_constriction_narrower_than_itself():
     walls = Walls(CircularPost((0, -R - 0.3 * UM), R), CircularPost((0, R + 0.3 * UM), R))
     shape = CellShape(beta=2.0)
     cells = Cells.single((-8 * UM, 0.0, 5 * UM), (1, 0, 0), shape)
-    kw = dict(integrator="euler", dt=2e-5, physics=Physics.none(), walls=walls)
+    kw = dict(integrator="euler", dt=1e-5, physics=Physics.none(), walls=walls)
     res = simulate(
         Uniform((U, 0, 0)), cells, 0.05, deposition=Deposition(speed=1e-5, duration=2e-3), **kw
     )
@@ -219,3 +219,40 @@ def test_bad_deposition_thresholds(kw, name):
     with pytest.raises(ParameterError) as e:
         Deposition(**kw)
     assert name in str(e.value) and "must be" in str(e.value)
+
+
+def test_second_cell_stops_behind_a_deposited_one():
+    """The first cell is deposited in the constriction; the second meets it through the bead
+    springs (eq. 7) and stops behind it, overlapping no more than the springs' equilibrium
+    under the drag that pushes it (F = pi a mu K U over the touching pairs)."""
+    from tracker import Deposition
+    from tracker.beads import BeadModel, spring_contact
+    from tracker.quaternion import quat_from_orientation
+
+    R = 4 * UM
+    walls = Walls(CircularPost((0, -R - 0.3 * UM), R), CircularPost((0, R + 0.3 * UM), R))
+    shape = CellShape(beta=2.0)
+    x = np.array([[-8 * UM, 0.0, 5 * UM], [-16 * UM, 0.2 * UM, 5 * UM]])
+    cells = Cells(x, np.array([[1.0, 0, 0], [1.0, 0.05, 0]]), shape)
+    res = simulate(
+        Uniform((U, 0, 0)),
+        cells,
+        0.08,
+        integrator="euler",
+        dt=1e-5,
+        physics=Physics.none(),
+        walls=walls,
+        deposition=Deposition(speed=1e-5, duration=2e-3),
+    )
+    assert res.status_names[0] == "deposited"
+    assert res.status_names[1] in ("deposited", "done")
+    assert res.final_position[1, 0] < res.final_position[0, 0] - shape.b  # behind it
+    bm = BeadModel(shape)
+    xa = bm.world_positions(res.final_position[1], quat_from_orientation(res.final_orientation[1]))
+    xb = bm.world_positions(res.final_position[0], quat_from_orientation(res.final_orientation[0]))
+    _, _, pairs, worst = spring_contact(
+        xa, bm.bead_radius, xb, bm.bead_radius, bm.stiffness, res.final_position[1]
+    )
+    assert pairs >= 1  # they touch
+    drag = math.pi * shape.a * 8.88e-4 * shape.drag_coefficients[1] * U
+    assert worst <= drag / bm.stiffness * 1.05

@@ -26,6 +26,7 @@ from numba import njit
 from flowfem.locate import locate_range
 from flowfem.walls import wall_kernel
 
+from .beads import K_P, spring_contact
 from .dynamics import BETA, INERTIAL, K11, K22, MU, P1, P2, rotation4
 from .steppers import exp_map
 from .walls import N_PARAMS as N_WALL_PARAMS
@@ -36,20 +37,24 @@ NO_CONTACT, LYING, STANDING = 0, 1, 2
 
 @dataclass(frozen=True)
 class Deposition:
-    """Rule that turns a moving cell into a deposited (trapped) one: in wall contact and
-    slower than ``speed`` (m/s) for ``duration`` (s) without a break.
+    """Rule that turns a moving cell into a deposited (trapped) one: in contact (with a wall
+    or a deposited cell) and slower than ``speed`` (m/s) for ``duration`` (s) without a break.
 
-    A deposited cell stops with status ``deposited`` at its final position.
+    A deposited cell stops with status ``deposited``; from then on its 32 beads push later
+    cells through the eq. 7 springs of ``stiffness`` k_p (cells are run in order, so cell i
+    meets the cells deposited before it, from their deposition times on).
     """
 
     speed: float = 1e-6
     duration: float = 1e-3
+    stiffness: float = K_P
 
     def __post_init__(self):
         from flowfem.errors import check_positive
 
         check_positive("Deposition speed", self.speed, unit="m/s")
         check_positive("Deposition duration", self.duration, unit="s")
+        check_positive("Deposition stiffness", self.stiffness, unit="N/m")
 
 
 def contact_data(shape, walls, P, tol, deposition=None):
@@ -77,6 +82,7 @@ def contact_data(shape, walls, P, tol, deposition=None):
             np.pi * shape.a * P[MU],
             0.0 if deposition is None else deposition.speed,
             0.0 if deposition is None else deposition.duration,
+            K_P if deposition is None else deposition.stiffness,
         ]
     )
     return (
@@ -235,3 +241,54 @@ def resolve_walls(
     for i in range(4):
         y[qo + i] /= qn
     return mode, first_gap
+
+
+@njit(cache=True)
+def bead_world(model, y, beads, out):
+    """Bead centres of the cell in ``y`` in the global frame, into ``out`` (nb, 3)."""
+    xo = 3 if model == INERTIAL else 0
+    qo = 9 if model == INERTIAL else 3
+    R = np.empty((3, 3))
+    rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
+    for k in range(beads.shape[0]):
+        for i in range(3):
+            out[k, i] = (
+                y[xo + i] + R[0, i] * beads[k, 0] + R[1, i] * beads[k, 1] + R[2, i] * beads[k, 2]
+            )
+
+
+@njit(cache=True)
+def push_by_deposited(model, y, P, beads, r_b, k_p, obs, obs_t, n_obs, t, h, cdrag):
+    """Eq. 7 springs from the beads of cells deposited before ``t``, applied over the step
+    ``h`` as the overdamped displacement ``h M_t F``, rotation ``h M_r T``. Returns the
+    number of overlapping bead pairs."""
+    xo = 3 if model == INERTIAL else 0
+    qo = 9 if model == INERTIAL else 3
+    xa = np.empty((beads.shape[0], 3))
+    bead_world(model, y, beads, xa)
+    F = np.zeros(3)
+    T = np.zeros(3)
+    pairs = 0
+    for o in range(n_obs):
+        if obs_t[o] > t:
+            continue
+        f, tq, npair, _ = spring_contact(xa, r_b, obs[o], r_b, k_p, y[xo : xo + 3])
+        F += f
+        T += tq
+        pairs += npair
+    if pairs == 0:
+        return 0
+    R = np.empty((3, 3))
+    rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
+    b2 = P[BETA] * P[BETA]
+    mt = (1.0 / (cdrag * P[K11]), 1.0 / (cdrag * P[K22]), 1.0 / (cdrag * P[K11]))
+    mr = (1.0 / ((b2 + 1.0) * P[P1]), 1.0 / P[P2], 1.0 / ((b2 + 1.0) * P[P1]))
+    th = np.empty(3)
+    for i in range(3):
+        fb = R[i, 0] * F[0] + R[i, 1] * F[1] + R[i, 2] * F[2]
+        tb = R[i, 0] * T[0] + R[i, 1] * T[1] + R[i, 2] * T[2]
+        th[i] = h * mr[i] * tb
+        for j in range(3):
+            y[xo + j] += h * mt[i] * fb * R[i, j]
+    exp_map(y, th, qo)
+    return pairs

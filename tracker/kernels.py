@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .contacts import LYING, STANDING, resolve_walls
+from .contacts import LYING, STANDING, bead_world, push_by_deposited, resolve_walls
 from .control import error_norm, propose_step
 from .dynamics import INERTIAL, OUTSIDE, rhs, rotation, workspace
 from .steppers import dopri5_step, euler_step, exp_map, jacobian, rk4_step, rosenbrock_step
@@ -72,6 +72,7 @@ def integrate_cell(
     D,
     con,
     wfem,
+    dep,
     seed,
     out,
     stats,
@@ -199,13 +200,22 @@ def integrate_cell(
             elif mode == STANDING:
                 stats[5] += 1
             if cp[5] > 0.0:  # deposition: in contact and slow for cp[5] seconds
+                obs, obs_t, n_obs = dep
+                pairs = push_by_deposited(
+                    model, y, P, beads, cp[0], cp[6], obs, obs_t, n_obs[0], t, hh, cp[3]
+                )
                 moved = np.sqrt(
                     (y[xo] - xp0) ** 2 + (y[xo + 1] - xp1) ** 2 + (y[xo + 2] - xp2) ** 2
                 )
-                dep_t = dep_t + hh if (mode != 0 and moved < cp[4] * hh) else 0.0
+                touching = mode != 0 or pairs > 0
+                dep_t = dep_t + hh if (touching and moved < cp[4] * hh) else 0.0
                 if dep_t >= cp[5]:
                     if last and k < ns:
                         out[k, :] = y
+                    if n_obs[0] < obs.shape[0]:
+                        bead_world(model, y, beads, obs[n_obs[0]])
+                        obs_t[n_obs[0]] = t
+                        n_obs[0] += 1
                     return S_DEPOSITED, t
         if last and k < ns:
             out[k, :] = y
@@ -249,7 +259,10 @@ def integrate_batch(
     status,
     t_final,
 ):
-    """:func:`integrate_cell` for every row of ``Y`` (N, n); per-cell outputs."""
+    """:func:`integrate_cell` for every row of ``Y`` (N, n); per-cell outputs. Cells run in
+    order; deposited cells become obstacles for the cells after them."""
+    nb = con[0].shape[0]
+    dep = (np.empty((Y.shape[0], nb, 3)), np.empty(Y.shape[0]), np.zeros(1, np.int64))
     for c in range(Y.shape[0]):
         fb, ib = workspace()
         y = Y[c].copy()
@@ -279,6 +292,7 @@ def integrate_batch(
             D,
             con,
             wfem,
+            dep,
             seeds[c],
             out[c],
             stats[c],

@@ -235,6 +235,15 @@ def simulate(
                 f"<= {h_wall:.3g} s with walls: a step may carry a "
                 "cell at most a quarter bead radius",
             )
+        if deposition is not None:  # explicit spring steps: h k_p M_t < 1/2
+            h_wall = min(h_wall, 0.5 * drag / deposition.stiffness)
+            if fixed and dt > h_wall:
+                raise ParameterError(
+                    "dt",
+                    dt,
+                    f"<= {h_wall:.3g} s with deposited-cell springs "
+                    "(explicit stability of the eq. 7 springs)",
+                )
         hmax = min(hmax, h_wall)
     N, n = Y0.shape
     out = np.full((N, len(t_save), n), np.nan)
