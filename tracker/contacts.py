@@ -94,6 +94,17 @@ def contact_data(shape, walls, P, tol, deposition=None):
     )
 
 
+@njit(cache=True, inline="always")
+def body_mobilities(P, cdrag, out):
+    """Body-frame mobilities into ``out`` (6,): translation ``1/(pi a mu K_ii)`` along x1, x2,
+    x3, then rotation ``1/C_i`` (``C_perp = (beta^2 + 1) P1``, ``C_par = P2``, eq. 12)."""
+    b2 = P[BETA] * P[BETA]
+    out[0] = out[2] = 1.0 / (cdrag * P[K11])
+    out[1] = 1.0 / (cdrag * P[K22])
+    out[3] = out[5] = 1.0 / ((b2 + 1.0) * P[P1])
+    out[4] = 1.0 / P[P2]
+
+
 @njit(cache=True)
 def fem_wall_point(wfem, loc, ib, x, y, z, reach):
     """Signed distance to the nearest FEM wall triangle and the normal into the fluid.
@@ -162,11 +173,9 @@ def resolve_walls(
     gaps = np.empty(nb)
     nrm = np.empty((nb, 3))
     sq = np.empty(6)  # square roots of the body-frame mobilities
-    b2 = P[BETA] * P[BETA]
-    sq[0] = sq[2] = np.sqrt(1.0 / (cdrag * P[K11]))
-    sq[1] = np.sqrt(1.0 / (cdrag * P[K22]))
-    sq[3] = sq[5] = np.sqrt(1.0 / ((b2 + 1.0) * P[P1]))
-    sq[4] = np.sqrt(1.0 / P[P2])
+    body_mobilities(P, cdrag, sq)
+    for i in range(6):
+        sq[i] = np.sqrt(sq[i])
     mode = NO_CONTACT
     first_gap = np.inf
     B = np.empty((nb, 6))
@@ -262,6 +271,8 @@ def push_by_deposited(model, y, P, beads, r_b, k_p, obs, obs_t, n_obs, t, h, cdr
     """Eq. 7 springs from the beads of cells deposited before ``t``, applied over the step
     ``h`` as the overdamped displacement ``h M_t F``, rotation ``h M_r T``. Returns the
     number of overlapping bead pairs."""
+    if n_obs == 0:
+        return 0
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
     xa = np.empty((beads.shape[0], 3))
@@ -280,15 +291,14 @@ def push_by_deposited(model, y, P, beads, r_b, k_p, obs, obs_t, n_obs, t, h, cdr
         return 0
     R = np.empty((3, 3))
     rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
-    b2 = P[BETA] * P[BETA]
-    mt = (1.0 / (cdrag * P[K11]), 1.0 / (cdrag * P[K22]), 1.0 / (cdrag * P[K11]))
-    mr = (1.0 / ((b2 + 1.0) * P[P1]), 1.0 / P[P2], 1.0 / ((b2 + 1.0) * P[P1]))
+    mob = np.empty(6)
+    body_mobilities(P, cdrag, mob)
     th = np.empty(3)
     for i in range(3):
         fb = R[i, 0] * F[0] + R[i, 1] * F[1] + R[i, 2] * F[2]
         tb = R[i, 0] * T[0] + R[i, 1] * T[1] + R[i, 2] * T[2]
-        th[i] = h * mr[i] * tb
+        th[i] = h * mob[3 + i] * tb
         for j in range(3):
-            y[xo + j] += h * mt[i] * fb * R[i, j]
+            y[xo + j] += h * mob[i] * fb * R[i, j]
     exp_map(y, th, qo)
     return pairs

@@ -252,8 +252,6 @@ def rotational_resistance(a, beta, mu):
     -------
     C_perp, C_par : float or numpy.ndarray
     """
-    a, beta, mu, (alpha0, beta0, _, _) = _dimensional(a, beta, mu)
-    c = np.pi * mu * a**3 * beta / 3.0
-    c_perp = 16.0 * c * (beta**2 + 1.0) / (beta**2 * beta0 + alpha0)
-    c_par = 16.0 * c / alpha0
-    return _out(c_perp), _out(c_par)
+    p1, p2, _ = torque_prefactors(a, beta, mu)
+    beta = np.asarray(beta, dtype=float)
+    return _out((beta**2 + 1.0) * np.asarray(p1)), _out(np.asarray(p2))
