@@ -96,11 +96,17 @@ class FlowField:
         pressure : array_like
             ``(Nv,)`` P1 pressure at the mesh vertices (Pa).
         ports : sequence of str
-            Boundary names that are not walls; every other boundary is a wall.
+            Boundary names that are not walls; every other boundary is a wall. Their bounding
+            boxes go into ``metadata["ports"]`` (``{name: {"lo", "hi"}}``, m), which lets the
+            tracker say through which port a cell left.
         metadata : dict, optional
             See :class:`FlowField`.
         """
-        return cls(**fieldio.arrays_from_skfem(mesh, velocity, pressure, ports), metadata=metadata)
+        arrays = fieldio.arrays_from_skfem(mesh, velocity, pressure, ports)
+        meta = dict(metadata or {}) if isinstance(metadata, dict) or metadata is None else metadata
+        if isinstance(meta, dict) and "ports" not in meta:
+            meta["ports"] = fieldio.port_boxes(mesh, ports)
+        return cls(**arrays, metadata=meta)
 
     @property
     def wall_kernel_args(self):
@@ -110,6 +116,18 @@ class FlowField:
             return None
         w = self._walls
         return (w.tp, w.normals, *w.grid, w._stamp, w._counter)
+
+    @property
+    def wall_clearance_args(self):
+        """``(distances, lo, inv_spacing)`` of :func:`flowfem.clearance.clearance_grid`, built
+        on first use (one wall query per voxel) and kept; None without walls."""
+        if self._walls is None:
+            return None
+        if getattr(self, "_clearance", None) is None:
+            from .clearance import clearance_grid
+
+            self._clearance = clearance_grid(self)
+        return self._clearance
 
     @property
     def kernel_args(self):

@@ -166,6 +166,18 @@ def arrays_from_skfem(mesh, velocity, pressure, ports):
     }
 
 
+def port_boxes(mesh, ports):
+    """``{name: {"lo": [x, y, z], "hi": [...]}}``: bounding boxes (m) of the port facets."""
+    ports = (ports,) if isinstance(ports, str) else tuple(ports)
+    bnd = dict(mesh.boundaries or {})
+    out = {}
+    for name in ports:
+        if name in bnd and len(bnd[name]):
+            pts = mesh.p[:, np.unique(mesh.facets[:, np.asarray(bnd[name], dtype=np.int64)])]
+            out[name] = {"lo": pts.min(axis=1).tolist(), "hi": pts.max(axis=1).tolist()}
+    return out
+
+
 def _json_default(obj):
     if isinstance(obj, np.generic):
         return obj.item()

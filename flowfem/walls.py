@@ -175,6 +175,58 @@ def wall_kernel(
             out_n[n, 0], out_n[n, 1], out_n[n, 2] = (px - bqx) / d, (py - bqy) / d, (pz - bqz) / d
 
 
+@njit(cache=True)
+def wall_candidates(
+    px, py, pz, rho, tp, tn, glo, ginvh, gdims, bstart, belems, stamp, counter, out
+):
+    """Indices of the wall triangles within ``rho`` of ``p`` into ``out``; returns their
+    number, or ``-1`` if more than ``out.shape[0]`` (a neighbour list for repeated queries
+    near one point: see :func:`tracker.wall_projection.resolve_walls`)."""
+    hx, hy, hz = 1.0 / ginvh[0], 1.0 / ginvh[1], 1.0 / ginvh[2]
+    nx, ny, nz = gdims[0], gdims[1], gdims[2]
+    counter[0] += 1
+    mark = counter[0]
+    r2 = rho * rho
+    m = 0
+    for ix in range(_bin(px - rho, glo[0], ginvh[0], nx), _bin(px + rho, glo[0], ginvh[0], nx) + 1):
+        gx = _gap2(px, glo[0] + ix * hx, hx)
+        for iy in range(
+            _bin(py - rho, glo[1], ginvh[1], ny), _bin(py + rho, glo[1], ginvh[1], ny) + 1
+        ):
+            gxy = gx + _gap2(py, glo[1] + iy * hy, hy)
+            for iz in range(
+                _bin(pz - rho, glo[2], ginvh[2], nz), _bin(pz + rho, glo[2], ginvh[2], nz) + 1
+            ):
+                if gxy + _gap2(pz, glo[2] + iz * hz, hz) > r2:
+                    continue
+                b = (ix * ny + iy) * nz + iz
+                for k in range(bstart[b], bstart[b + 1]):
+                    t = belems[k]
+                    if stamp[t] == mark:
+                        continue
+                    stamp[t] = mark
+                    qx, qy, qz, _ = closest_on_triangle(
+                        px,
+                        py,
+                        pz,
+                        tp[t, 0, 0],
+                        tp[t, 0, 1],
+                        tp[t, 0, 2],
+                        tp[t, 1, 0],
+                        tp[t, 1, 1],
+                        tp[t, 1, 2],
+                        tp[t, 2, 0],
+                        tp[t, 2, 1],
+                        tp[t, 2, 2],
+                    )
+                    if (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2 <= r2:
+                        if m == out.shape[0]:
+                            return -1
+                        out[m] = t
+                        m += 1
+    return m
+
+
 def inward_normals(vertices, tets, neigh, tris, name="wall_facets"):
     """Unit normals of boundary triangles ``tris`` ``(T, 3)`` pointing into the mesh.
 

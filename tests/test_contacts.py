@@ -150,6 +150,12 @@ def test_tip_first_stands_and_tilts_side_on_lies():
     assert res.stats["contact_steps_standing"] > 0
     p = res.final_orientation[0]
     assert math.acos(abs(p[2])) > 3 * tilt  # the wall's push on the tip turned it over
+    # the live per-save record: moving before it reaches the wall, then standing
+    c = res.contact[0]
+    assert c[0] == 0 and c[1] == 0 and 2 in c
+    first = int(np.argmax(c > 0))
+    tip_gap = res.position[0, first - 1, 2] - shape.b
+    assert 0 < tip_gap < 2 * U * (res.t[1] - res.t[0])  # it touched in the following interval
     side = Cells.single((0, 0, 1.5 * UM), (1, 0, 0.02), shape)
     res = simulate(
         Uniform((U, 0, -0.2 * U)),
@@ -161,6 +167,7 @@ def test_tip_first_stands_and_tilts_side_on_lies():
         walls=walls,
     )
     assert res.stats["contact_steps_lying"] > 0 and res.stats["contact_steps_standing"] == 0
+    assert set(np.unique(res.contact)) <= {0, 1} and res.in_contact[0, -1]
 
 
 def test_sphere_bumps_around_a_post_by_its_radius():
@@ -256,3 +263,40 @@ def test_second_cell_stops_behind_a_deposited_one():
     assert pairs >= 1  # they touch
     drag = math.pi * shape.a * 8.88e-4 * shape.drag_coefficients[1] * U
     assert worst <= drag / bm.stiffness * 1.05
+
+
+def test_paper_rule_eq18_22_on_a_flat_wall():
+    """The paper's rule (contact="paper", inertial model): on a flat wall every overlapping
+    bead shares the wall normal, so the eq. 21 shift by 1.5 x the deepest overlap clears all
+    of them: no saved state overlaps. A tip driven into the wall registers standing."""
+    rng = np.random.default_rng(11)
+    walls, flow, x, p = approaches("plane", 40, rng)
+    shape = CellShape(beta=4.0)
+    t_end = 12 * UM / U
+    res = simulate(
+        flow,
+        Cells(x, p, shape),
+        t_end,
+        model="inertial",
+        rtol=1e-6,
+        save_every=t_end / 100,
+        physics=Physics.none(),
+        walls=walls,
+        contact="paper",
+    )
+    assert np.all(res.status == 1)
+    assert bead_gaps(res, shape, walls).min() >= -1e-9 * shape.a
+    assert res.stats["contact_steps_standing"] > 0 and res.stats["contact_steps_lying"] > 0
+    # the cells end on the wall, not above it: eq. 20 removed their inward velocity only
+    assert np.all(res.final_position[:, 2] < shape.b + 0.1 * UM)
+
+
+def test_paper_rule_needs_the_inertial_model():
+    from flowfem.errors import ParameterError
+
+    cells = Cells.single((0, 0, 3 * UM), (1, 0, 0), CellShape(beta=2.0))
+    walls = Walls(PlaneWall((0, 0, 0), (0, 0, 1)))
+    with pytest.raises(ParameterError, match="contact = 'paper'.*inertial"):
+        simulate(Uniform((U, 0, 0)), cells, 1e-3, walls=walls, contact="paper")
+    with pytest.raises(ParameterError, match="contact = 'exact'.*'projection' or 'paper'"):
+        simulate(Uniform((U, 0, 0)), cells, 1e-3, walls=walls, contact="exact")

@@ -44,7 +44,7 @@ def test_cells_never_enter_posts_or_floor(posts_field):
         save_every=2.5e-4,
         physics=Physics(g=(0, 0, -200.0)),
     )
-    assert set(res.status_names) <= {"done", "outside"}
+    assert set(res.status_names) <= {"done", "exited"}
     assert res.stats["contact_steps_lying"] + res.stats["contact_steps_standing"] > 0
     bm = BeadModel(shape)
     body = bm.body_positions()
@@ -56,3 +56,39 @@ def test_cells_never_enter_posts_or_floor(posts_field):
     beads = beads[(beads[:, 0] > 0) & (beads[:, 0] < L)]  # beyond the ports is not a wall
     d, _, _ = field.wall_distance(beads, signed=True)
     assert d.min() - bm.bead_radius >= -1e-3 * shape.a
+
+
+def test_exit_status_names_the_port(posts_field):
+    """Cells carried through the array leave through the outlet: status ``exited`` with the
+    port named; a cell sinking through the floor without walls is ``outside`` (not a port)."""
+    lay, field = posts_field
+    _, _, L, W = lay.bbox()
+    x = np.array([[4 * UM, 0.5 * W, 3 * UM], [4 * UM, 0.5 * W + 2 * UM, 3 * UM]])
+    cells = Cells(x, np.array([[1.0, 0, 0], [0, 1.0, 0]]), CellShape(beta=2.0))
+    u_mean = 0.02e-9 / 60 / (W * lay.height)
+    res = simulate(field, cells, 20 * L / u_mean, rtol=1e-5, walls="field", physics=Physics.none())
+    assert res.status_names == ["exited", "exited"]
+    assert res.exit_port == ["outlet", "outlet"]
+    assert np.all(res.final_position[:, 0] > L - 2 * UM)
+    sink = simulate(
+        field, cells, 20 * L / u_mean, rtol=1e-5, physics=Physics(g=(0, 0, -1e6))
+    )  # no walls: nothing stops it, it leaves through the floor
+    assert sink.status_names == ["outside", "outside"] and sink.exit_port == [None, None]
+    assert np.all(sink.final_position[:, 2] < 0.5 * UM)
+
+
+def test_clearance_voxels_bound_the_wall_distance(posts_field):
+    """The voxel bound that lets the wall projection skip exact queries never exceeds the
+    exact signed distance (else a bead could be skipped while touching a wall)."""
+    from flowfem.clearance import clearance_bound
+
+    lay, field = posts_field
+    vox, lo, invh = field.wall_clearance_args
+    hi_, lo_ = field.bounds[1], field.bounds[0]
+    rng = np.random.default_rng(3)
+    x = lo_ + rng.random((4000, 3)) * (hi_ - lo_)
+    d, _, _ = field.wall_distance(x, signed=True)
+    lb = np.array([clearance_bound(vox, lo, invh, *p) for p in x])
+    assert np.all(lb <= d + 1e-15)
+    inside = d > 0
+    assert np.mean(lb[inside] > 0) > 0.3  # and it is informative

@@ -60,13 +60,14 @@ def test_fem_field_trajectory_matches_duct_series(duct_field):
 
 
 def test_cell_leaving_the_field_is_flagged(duct_field):
-    """A cell carried to the outlet stops with status 'outside' and keeps its trajectory."""
+    """A cell carried to the outlet stops with status 'exited' (port named) and keeps its
+    trajectory."""
     cells = Cells.single((150 * UM, 40 * UM, 10 * UM), (1, 0, 0), CellShape())
     res = simulate(duct_field, cells, 1.0, physics=Physics.none(), rtol=1e-6, save_every=0.01)
-    assert res.status_names == ["outside"]
+    assert res.status_names == ["exited"] and res.exit_port == ["outlet"]
     assert res.final_position[0, 0] > 195 * UM  # its last point inside, at the outlet
     assert 0 < res.t_final[0] < 1.0
-    assert "left the flow domain" in res.summary()
+    assert "left through a port" in res.summary()
 
 
 @pytest.mark.parametrize("method", ["radau", "lsoda", "bdf"])

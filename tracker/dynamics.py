@@ -17,8 +17,10 @@ State vectors (SI units):
   (``T_H = 0``) Jeffery's angular velocity ``omega_1 = w_1 + lam d_1``, ``omega_2 = w_2``,
   ``omega_3 = w_3 - lam d_3`` with ``lam = (beta^2 - 1)/(beta^2 + 1)``.
 
-Valid for Stokes flow around the cell (particle Reynolds number << 1) and free-space drag
-(no wall corrections). Body axis x2 is the symmetry axis; ``q = (eps1, eps2, eps3, eta)``.
+Valid for Stokes flow around the cell (particle Reynolds number << 1) and free-space drag;
+optional near-wall corrections (``P[SW_WALL]``, :mod:`tracker.near_wall`) scale the mobility
+by the factors the driver stores in the workspace. Body axis x2 is the symmetry axis;
+``q = (eps1, eps2, eps3, eta)``.
 """
 
 from __future__ import annotations
@@ -32,13 +34,15 @@ from .flows import KIND_FEM, analytic_point
 
 # indices into the model parameter vector P
 A, BETA, MU, MP, MF, I11, I22, K11, K22, P1, P2, P3, GX, GY, GZ = range(15)
-SW_DRAG, SW_PG, SW_GRAV, LAM = 15, 16, 17, 18
-N_PARAMS = 19
+SW_DRAG, SW_PG, SW_GRAV, LAM, SW_WALL = 15, 16, 17, 18, 19
+N_PARAMS = 20
 INERTIAL, OVERDAMPED = 0, 1
 N_STATE = (13, 7)
 OK, OUTSIDE = 0, 1
 # layout of the float scratch array ``fb`` of a workspace
 FB_PTS, FB_UB, FB_GB, FB_UF, FB_G = 0, 3, 6, 16, 19
+# near-wall factors (tracker.near_wall): 1/sqrt(f_par), 1/sqrt(f_perp), wall normal, drift
+FB_W = 28
 FB_SIZE = 40
 
 
@@ -49,7 +53,20 @@ def workspace():
     stats). Two arrays only: every array argument costs reference counting per call."""
     ib = np.zeros(8, np.int64)
     ib[0] = -1
-    return np.zeros(FB_SIZE), ib
+    fb = np.zeros(FB_SIZE)
+    fb[FB_W], fb[FB_W + 1] = 1.0, 1.0  # no wall correction until one is computed
+    return fb, ib
+
+
+@njit(cache=True, inline="always")
+def wall_c(fb, v0, v1, v2, inverse):
+    """``C v`` (or ``C^-1 v``), ``C = P_par / sqrt(f_par) + P_perp / sqrt(f_perp)``."""
+    cp, cn = fb[FB_W], fb[FB_W + 1]
+    if inverse:
+        cp, cn = 1.0 / cp, 1.0 / cn
+    n0, n1, n2 = fb[FB_W + 2], fb[FB_W + 3], fb[FB_W + 4]
+    k = (cn - cp) * (v0 * n0 + v1 * n1 + v2 * n2)
+    return cp * v0 + k * n0, cp * v1 + k * n1, cp * v2 + k * n2
 
 
 @njit(cache=True)
@@ -173,12 +190,19 @@ def rates(model, y, fb, P, dy):
     if model == INERTIAL:
         if P[SW_DRAG] != 0.0:  # F_H = pi a mu R^T K^ R (u_f - u_p), eq. 1, 3
             s0, s1, s2 = u0 - vx, u1 - vy, u2 - vz
+            if P[SW_WALL] != 0.0:  # near-wall resistance C^-1 R C^-1
+                s0, s1, s2 = wall_c(fb, s0, s1, s2, True)
             c0 = P[K11] * (r00 * s0 + r01 * s1 + r02 * s2)
             c1 = P[K22] * (r10 * s0 + r11 * s1 + r12 * s2)
             c2 = P[K11] * (r20 * s0 + r21 * s1 + r22 * s2)
-            F0 += cdrag * (r00 * c0 + r10 * c1 + r20 * c2)
-            F1 += cdrag * (r01 * c0 + r11 * c1 + r21 * c2)
-            F2 += cdrag * (r02 * c0 + r12 * c1 + r22 * c2)
+            h0 = cdrag * (r00 * c0 + r10 * c1 + r20 * c2)
+            h1 = cdrag * (r01 * c0 + r11 * c1 + r21 * c2)
+            h2 = cdrag * (r02 * c0 + r12 * c1 + r22 * c2)
+            if P[SW_WALL] != 0.0:
+                h0, h1, h2 = wall_c(fb, h0, h1, h2, True)
+            F0 += h0
+            F1 += h1
+            F2 += h2
         dy[0], dy[1], dy[2] = F0 / P[MP], F1 / P[MP], F2 / P[MP]
         dy[3], dy[4], dy[5] = vx, vy, vz
         o0, o1, o2 = y[6], y[7], y[8]
@@ -191,13 +215,20 @@ def rates(model, y, fb, P, dy):
         dy[7] = T2 / i2
         dy[8] = ((i1 - i2) * o0 * o1 + T3) / i1
     else:
-        # force balance: u_p = u_f + R^T K^-1 R F / (pi a mu)
+        # force balance: u_p = u_f + R^T K^-1 R F / (pi a mu) (near a wall: C M C F)
+        if P[SW_WALL] != 0.0:
+            F0, F1, F2 = wall_c(fb, F0, F1, F2, False)
         c0 = (r00 * F0 + r01 * F1 + r02 * F2) / (cdrag * P[K11])
         c1 = (r10 * F0 + r11 * F1 + r12 * F2) / (cdrag * P[K22])
         c2 = (r20 * F0 + r21 * F1 + r22 * F2) / (cdrag * P[K11])
-        dy[0] = vx + r00 * c0 + r10 * c1 + r20 * c2
-        dy[1] = vy + r01 * c0 + r11 * c1 + r21 * c2
-        dy[2] = vz + r02 * c0 + r12 * c1 + r22 * c2
+        m0 = r00 * c0 + r10 * c1 + r20 * c2
+        m1 = r01 * c0 + r11 * c1 + r21 * c2
+        m2 = r02 * c0 + r12 * c1 + r22 * c2
+        if P[SW_WALL] != 0.0:
+            m0, m1, m2 = wall_c(fb, m0, m1, m2, False)
+        dy[0] = vx + m0
+        dy[1] = vy + m1
+        dy[2] = vz + m2
         o0 = w1 + P[LAM] * d1  # torque balance of eq. 12: Jeffery's angular velocity
         o1 = w2
         o2 = w3 - P[LAM] * d3

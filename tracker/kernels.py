@@ -17,18 +17,22 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .contacts import LYING, STANDING, bead_world, push_by_deposited, resolve_walls
+from .contacts import LYING, STANDING, bead_world, push_by_deposited
 from .control import error_norm, propose_step
-from .dynamics import INERTIAL, OUTSIDE, rhs, rotation, workspace
+from .dynamics import FB_W, INERTIAL, OUTSIDE, SW_WALL, rhs, rotation, wall_c, workspace
+from .near_wall import update_wall_factors
+from .paper_contact import paper_walls
 from .steppers import dopri5_step, euler_step, exp_map, jacobian, rk4_step, rosenbrock_step
+from .wall_projection import contact_workspace, resolve_walls, walls_clear
 
 EULER, RK4, DOPRI5, RODAS4, ROS_NR = 0, 1, 2, 3, 4
 S_DONE, S_OUTSIDE, S_MAX_STEPS, S_UNDERFLOW, S_NONFINITE, S_DEPOSITED = 1, 2, 3, 4, 5, 6
 
 
 @njit(cache=True)
-def _brownian(model, y, h, D):
-    """Body-frame Brownian translation and rotation over ``h`` (D: Dt1..3, Dr1..3)."""
+def _brownian(model, y, h, D, P, fb):
+    """Body-frame Brownian translation and rotation over ``h`` (D: Dt1..3, Dr1..3); near a
+    wall (``P[SW_WALL]``) the displacement is ``C`` times the free one plus the Ito drift."""
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
     R = np.empty((3, 3))
@@ -37,8 +41,18 @@ def _brownian(model, y, h, D):
         db = np.empty(3)
         for i in range(3):
             db[i] = np.sqrt(2.0 * D[i] * h) * np.random.standard_normal()  # noqa: NPY002
-        for i in range(3):
-            y[xo + i] += R[0, i] * db[0] + R[1, i] * db[1] + R[2, i] * db[2]
+        g0 = R[0, 0] * db[0] + R[1, 0] * db[1] + R[2, 0] * db[2]
+        g1 = R[0, 1] * db[0] + R[1, 1] * db[1] + R[2, 1] * db[2]
+        g2 = R[0, 2] * db[0] + R[1, 2] * db[1] + R[2, 2] * db[2]
+        if P[SW_WALL] != 0.0:
+            g0, g1, g2 = wall_c(fb, g0, g1, g2, False)
+            v = fb[FB_W + 5] * h
+            g0 += v * fb[FB_W + 2]
+            g1 += v * fb[FB_W + 3]
+            g2 += v * fb[FB_W + 4]
+        y[xo] += g0
+        y[xo + 1] += g1
+        y[xo + 2] += g2
     if D[3] > 0.0 or D[4] > 0.0:
         th = np.empty(3)
         for i in range(3):
@@ -75,12 +89,15 @@ def integrate_cell(
     dep,
     seed,
     out,
+    cmode,
     stats,
 ):
     """Integrate one cell from ``t0`` to ``t_end`` in place; save at ``t_save`` into ``out``.
 
     ``stats`` += [accepted, rejected, rhs evaluations, jacobians, steps ending in lying
-    contact, in standing contact]. ``con`` = (beads, [r_b, tol, b_half, pi a mu], tip mask,
+    contact, in standing contact]; ``cmode[k]`` the strongest contact mode (0 none, 1 lying,
+    2 standing) since the save before save ``k``. ``con`` = (beads, [r_b, tol, b_half,
+    pi a mu, deposition speed, duration, stiffness, paper rule], tip mask,
     wall kinds, wall parameters); ``wfem`` the FEM field's wall arrays or None; no walls
     (empty kinds, ``wfem`` None): no contact handling. Returns
     ``(status, t_reached)``; fixed-step methods use ``h0`` as their step.
@@ -101,12 +118,30 @@ def integrate_cell(
     xo = 3 if model == INERTIAL else 0
     if contacts:  # a cell seeded overlapping a wall is moved out first
         beads, cp, tips, wkinds, wparams = con
+        cws = contact_workspace(beads.shape[0])
         resolve_walls(
-            model, y, P, beads, cp[0], tips, wkinds, wparams, cp[1], cp[2], cp[3], wfem, loc, ib
+            model,
+            y,
+            P,
+            beads,
+            cp[0],
+            tips,
+            wkinds,
+            wparams,
+            cp[1],
+            cp[2],
+            cp[3],
+            wfem,
+            loc,
+            ib,
+            cws,
         )
+        if P[SW_WALL] != 0.0:
+            update_wall_factors(model, y, P, wkinds, wparams, wfem, loc, ib, cws, fb, D)
     while k < ns and t_save[k] <= t0:
         out[k, :] = y
         k += 1
+    seg_mode = 0  # contact mode since the last save (max: standing > lying > none)
     f0 = np.empty(n)
     y1 = np.empty(n)
     err = np.empty(n)
@@ -190,11 +225,34 @@ def integrate_cell(
         for i in range(4):
             y[qo + i] /= qn
         if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
-            _brownian(model, y, hh, D)
+            _brownian(model, y, hh, D, P, fb)
         if contacts:
-            mode, _ = resolve_walls(
-                model, y, P, beads, cp[0], tips, wkinds, wparams, cp[1], cp[2], cp[3], wfem, loc, ib
-            )
+            mode = 0
+            if model == INERTIAL and cp[7] > 0.0:  # the paper's eq. 18-22
+                mode, _ = paper_walls(
+                    y, P, beads, cp[0], tips, wkinds, wparams, cp[2], wfem, loc, ib, cws
+                )
+            elif not walls_clear(model, y, cws, cp[2]):
+                mode, _ = resolve_walls(
+                    model,
+                    y,
+                    P,
+                    beads,
+                    cp[0],
+                    tips,
+                    wkinds,
+                    wparams,
+                    cp[1],
+                    cp[2],
+                    cp[3],
+                    wfem,
+                    loc,
+                    ib,
+                    cws,
+                )
+            seg_mode = max(seg_mode, mode)
+            if P[SW_WALL] != 0.0:
+                update_wall_factors(model, y, P, wkinds, wparams, wfem, loc, ib, cws, fb, D)
             if mode == LYING:
                 stats[4] += 1
             elif mode == STANDING:
@@ -212,6 +270,7 @@ def integrate_cell(
                 if dep_t >= cp[5]:
                     if last and k < ns:
                         out[k, :] = y
+                        cmode[k] = seg_mode
                     if n_obs[0] < obs.shape[0]:
                         bead_world(model, y, beads, obs[n_obs[0]])
                         obs_t[n_obs[0]] = t
@@ -219,6 +278,8 @@ def integrate_cell(
                     return S_DEPOSITED, t
         if last and k < ns:
             out[k, :] = y
+            cmode[k] = seg_mode
+            seg_mode = 0
             k += 1
         if rhs(model, t, y, f0, P, kind, prm, loc, fb, ib) == OUTSIDE:
             return S_OUTSIDE, t
@@ -255,6 +316,7 @@ def integrate_batch(
     wfem,
     seeds,
     out,
+    modes,
     stats,
     status,
     t_final,
@@ -295,6 +357,7 @@ def integrate_batch(
             dep,
             seeds[c],
             out[c],
+            modes[c],
             stats[c],
         )
         Y[c, :] = y

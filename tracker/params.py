@@ -28,12 +28,16 @@ class Physics:
         Buoyant weight ``(m_p - m_f) g``.
     g : (float, float, float)
         Gravity vector (m/s^2); default ``(0, 0, -9.80665)`` (the floor is z = 0).
+    near_wall : bool
+        Near-wall hydrodynamic corrections of drag and diffusion (:mod:`tracker.near_wall`);
+        off by default, as in the paper (free-space drag). Needs ``walls`` in ``simulate``.
     """
 
     drag: bool = True
     pressure_gradient: bool = True
     gravity: bool = True
     g: tuple = (0.0, 0.0, -G_EARTH)
+    near_wall: bool = False
 
     def __post_init__(self):
         g = np.asarray(self.g, dtype=float)
@@ -62,4 +66,5 @@ def model_vector(shape: CellShape, fluid: Fluid, physics: Physics) -> np.ndarray
     P[dyn.SW_PG] = float(physics.pressure_gradient)
     P[dyn.SW_GRAV] = float(physics.gravity)
     P[dyn.LAM] = (b2 - 1.0) / (b2 + 1.0)
+    P[dyn.SW_WALL] = float(physics.near_wall)
     return P

@@ -6,7 +6,37 @@ import numpy as np
 from numba import njit
 
 from . import dynamics as dyn
-from .result import Result
+from .result import S_EXITED, S_OUTSIDE, Result
+
+
+def label_exits(res, flow):
+    """Outside -> ``exited`` for cells whose last point inside is nearer a port of ``flow``
+    (from its metadata, see :meth:`flowfem.field.FlowField.from_skfem`) than any wall;
+    fills ``res.exit_port`` (port name, or None)."""
+    ports = (getattr(flow, "metadata", None) or {}).get("ports") or {}
+    res.exit_port = [None] * res.n_cells
+    idx = np.flatnonzero(res.status == S_OUTSIDE)
+    if not ports or len(idx) == 0:
+        return res
+    x = res.final_position[idx]
+    names = list(ports)
+    dport = np.stack(
+        [
+            np.linalg.norm(
+                x - np.clip(x, ports[k]["lo"], ports[k]["hi"]), axis=1
+            )  # distance to the port's bounding box
+            for k in names
+        ],
+        axis=1,
+    )
+    walls = getattr(flow, "wall_kernel_args", None) is not None
+    dwall = flow.wall_distance(x)[0] if walls else np.full(len(x), np.inf)
+    near = np.argmin(dport, axis=1)
+    for j, c in enumerate(idx):
+        if dport[j, near[j]] <= dwall[j]:
+            res.status[c] = S_EXITED
+            res.exit_port[c] = names[near[j]]
+    return res
 
 
 @njit(cache=True)
@@ -42,7 +72,7 @@ def orientation_of(q):
 
 
 def assemble_result(
-    out, t_save, model, P, kind, prm, loc, status, t_final, stats, wall, settings, final
+    out, t_save, model, P, kind, prm, loc, status, t_final, stats, wall, settings, final, modes
 ):
     vel = np.full(out.shape[:2] + (3,), np.nan)
     omg = np.full(out.shape[:2] + (3,), np.nan)
@@ -57,11 +87,16 @@ def assemble_result(
         "per_cell": stats,
         "wall_time": wall,
     }
-    return result_from_states(out, t_save, model, vel, omg, status, t_final, st, settings, final)
+    return result_from_states(
+        out, t_save, model, vel, omg, status, t_final, st, settings, final, modes
+    )
 
 
-def result_from_states(out, t_save, model, vel, omg, status, t_final, stats, settings, final):
-    """A :class:`Result` from raw states ``out`` (N, T, n) and the final states (N, n)."""
+def result_from_states(
+    out, t_save, model, vel, omg, status, t_final, stats, settings, final, modes=None
+):
+    """A :class:`Result` from raw states ``out`` (N, T, n), the final states (N, n) and the
+    contact modes at the saves (N, T) (None: no contact handling, all 0)."""
     qo = 9 if model == dyn.INERTIAL else 3
     xo = 3 if model == dyn.INERTIAL else 0
     q = out[:, :, qo : qo + 4]
@@ -78,4 +113,5 @@ def result_from_states(out, t_save, model, vel, omg, status, t_final, stats, set
         settings=settings,
         final_position=final[:, xo : xo + 3].copy(),
         final_orientation=orientation_of(final[:, qo : qo + 4]),
+        contact=(np.zeros(out.shape[:2], np.int8) if modes is None else modes.astype(np.int8)),
     )

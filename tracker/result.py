@@ -14,15 +14,20 @@ STATUS_NAMES = {
     4: "step_underflow",
     5: "nonfinite",
     6: "deposited",
+    7: "exited",
 }
+S_DONE, S_OUTSIDE, S_MAX_STEPS, S_UNDERFLOW, S_NONFINITE, S_DEPOSITED, S_EXITED = range(1, 8)
+CONTACT_NAMES = ("moving", "lying", "standing")
 STATUS_ADVICE = {
     1: "reached t_end",
-    2: "the cell's centre left the flow domain (outlet or wall); see t_final",
+    2: "the cell's centre left the flow domain, not through a port (out of domain); see "
+    "t_final and final_position",
     3: "hit max_steps: raise max_steps, loosen rtol, or use a stiff integrator (rodas4)",
     4: "the step size underflowed: the problem is too stiff for this method; use rodas4",
     5: "the state became non-finite: the step is beyond the method's stability limit",
     6: "deposited (trapped): in wall contact and slower than the Deposition rule for its "
     "duration; see final_position",
+    7: "left through a port of the device: see exit_port (the port's name) and t_final",
 }
 
 
@@ -46,6 +51,11 @@ class Result:
         Time each cell reached.
     final_position, final_orientation : (N, 3) arrays
         State at ``t_final`` (for a cell that left the domain: its last point inside).
+    contact : (N, T) int8 array
+        Contact mode over the interval ending at each save: 0 moving (no wall contact), 1
+        lying, 2 standing (the strongest seen; :data:`CONTACT_NAMES`).
+    exit_port : list
+        Per cell, the name of the port it left through (status ``exited``), else None.
     stats : dict
         ``accepted``, ``rejected``, ``rhs_evals``, ``jacobians`` (totals and per cell),
         ``wall_time`` (s).
@@ -63,6 +73,8 @@ class Result:
     settings: dict = field(default_factory=dict)
     final_position: np.ndarray | None = None
     final_orientation: np.ndarray | None = None
+    contact: np.ndarray | None = None
+    exit_port: list | None = None
 
     @property
     def n_cells(self) -> int:
@@ -71,6 +83,11 @@ class Result:
     @property
     def status_names(self) -> list[str]:
         return [STATUS_NAMES[int(s)] for s in self.status]
+
+    @property
+    def in_contact(self) -> np.ndarray:
+        """(N, T) bool: in wall contact (lying or standing) over the interval to each save."""
+        return self.contact > 0
 
     @property
     def ok(self) -> bool:

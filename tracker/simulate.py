@@ -83,6 +83,7 @@ def simulate(
     walls=None,
     contact_tol: float = 1e-4,
     deposition=None,
+    contact: str = "projection",
 ) -> Result:
     """Track ``cells`` through ``flow`` from t = 0 to ``t_end``.
 
@@ -126,13 +127,17 @@ def simulate(
         Include u_p and omega in the inertial model's error norm (off: their fast relaxation
         would set the step at tight tolerances).
     walls : tracker.walls.Walls or "field", optional
-        Walls the cells must not pass (bead model, :mod:`tracker.contacts`): analytic walls,
+        Walls the cells must not pass (bead model, :mod:`tracker.wall_projection`): analytic walls,
         or ``"field"`` for a :class:`flowfem.field.FlowField`'s own wall triangles (posts,
         sieves, floor, ceiling, side walls); default none.
     contact_tol : float
         Allowed bead overlap after the contact projection, as a fraction of ``a``.
     deposition : Deposition, optional
         Rule that stops a cell held against a wall (status ``deposited``).
+    contact : {"projection", "paper"}
+        Wall rule: the mobility-weighted projection (default, both models, no overlap beyond
+        ``contact_tol``) or the paper's eq. 18-22 (inertial model only, for comparison; see
+        :mod:`tracker.paper_contact`).
     """
     t0 = time.perf_counter()
     if not isinstance(cells, Cells):
@@ -193,11 +198,13 @@ def simulate(
         w[0:3] = 0.0
         w[6:9] = 0.0
     if integrator in SCIPY_METHODS:
+        from .post import label_exits
         from .scipy_backend import run_scipy
 
-        return run_scipy(
+        res = run_scipy(
             flow, cells, Y0, m, P, t_save, t_end, integrator, rtol, atol, scales, w, D, seeds, t0
         )
+        return label_exits(res, flow)
     kern = kernel_of(flow)
     if kern is None:
         raise ParameterError(
@@ -212,7 +219,21 @@ def simulate(
         raise ParameterError("deposition", type(deposition).__name__, "a tracker.Deposition")
     if deposition is not None and walls is None:
         raise ParameterError("deposition", deposition, "given together with walls")
-    con = contact_data(cells.shape, walls, P, contact_tol, deposition)
+    if physics.near_wall and walls is None:
+        raise ParameterError(
+            "physics.near_wall",
+            True,
+            "used together with walls (the corrections need the distance to the nearest wall)",
+        )
+    if contact not in ("projection", "paper"):
+        raise ParameterError("contact", contact, "'projection' or 'paper'")
+    if contact == "paper" and (m != dyn.INERTIAL or walls is None):
+        raise ParameterError(
+            "contact",
+            contact,
+            "'paper' only with model='inertial' and walls (eq. 18-22 act on the cell's velocity)",
+        )
+    con = contact_data(cells.shape, walls, P, contact_tol, deposition, contact == "paper")
     wfem = None
     if isinstance(walls, str):
         if walls != "field" or not hasattr(flow, "wall_kernel_args") or loc is None:
@@ -222,6 +243,7 @@ def simulate(
         wfem = flow.wall_kernel_args
         if wfem is None:
             raise ParameterError("walls", "'field'", "a FlowField with wall triangles")
+        wfem = wfem + flow.wall_clearance_args
     if walls is not None:
         # no step may carry a cell further than a quarter bead radius (no tunnelling)
         sh = cells.shape
@@ -248,6 +270,7 @@ def simulate(
     N, n = Y0.shape
     out = np.full((N, len(t_save), n), np.nan)
     stats = np.zeros((N, 6), dtype=np.int64)
+    modes = np.zeros((N, len(t_save)), dtype=np.int64)
     status = np.zeros(N, dtype=np.int64)
     t_final = np.zeros(N)
     Y = Y0.copy()
@@ -276,13 +299,14 @@ def simulate(
         wfem,
         seeds,
         out,
+        modes,
         stats,
         status,
         t_final,
     )
-    from .post import assemble_result
+    from .post import assemble_result, label_exits
 
-    return assemble_result(
+    res = assemble_result(
         out,
         t_save,
         m,
@@ -296,4 +320,10 @@ def simulate(
         time.perf_counter() - t0,
         dict(model=model, integrator=integrator, rtol=rtol, atol=atol, dt=dt, brownian=(bt, br)),
         Y,
+        modes,
     )
+    if physics.near_wall and m == dyn.OVERDAMPED and len(t_save) > 1:
+        # the post-hoc RHS knows no wall factors: velocities from the saved path instead
+        res.velocity = np.gradient(res.position, t_save, axis=1)
+        res.settings["velocity"] = "finite differences of the saved positions (near_wall)"
+    return label_exits(res, flow)
