@@ -300,3 +300,27 @@ def test_paper_rule_needs_the_inertial_model():
         simulate(Uniform((U, 0, 0)), cells, 1e-3, walls=walls, contact="paper")
     with pytest.raises(ParameterError, match="contact = 'exact'.*'projection' or 'paper'"):
         simulate(Uniform((U, 0, 0)), cells, 1e-3, walls=walls, contact="exact")
+
+
+def test_deposition_region_limits_where_cells_are_deposited():
+    """The same constriction: a region around it deposits the cell, a region elsewhere does
+    not (the cell stays held, status done); a malformed region is refused."""
+    from flowfem.errors import ParameterError
+    from tracker import Deposition
+
+    R = 4 * UM
+    walls = Walls(CircularPost((0, -R - 0.3 * UM), R), CircularPost((0, R + 0.3 * UM), R))
+    cells = Cells.single((-8 * UM, 0.0, 5 * UM), (1, 0, 0), CellShape(beta=2.0))
+    kw = dict(integrator="euler", dt=1e-5, physics=Physics.none(), walls=walls)
+    here = ((-3 * UM, -1 * UM, 0.0), (1 * UM, 1 * UM, 10 * UM))
+    there = ((-12 * UM, -1 * UM, 0.0), (-6 * UM, 1 * UM, 10 * UM))
+    a = simulate(
+        Uniform((U, 0, 0)), cells, 0.05, deposition=Deposition(1e-5, 2e-3, region=here), **kw
+    )
+    b = simulate(
+        Uniform((U, 0, 0)), cells, 0.05, deposition=Deposition(1e-5, 2e-3, region=there), **kw
+    )
+    assert a.status_names == ["deposited"] and b.status_names == ["done"]
+    assert abs(b.final_position[0, 0] - a.final_position[0, 0]) < 0.5 * UM  # held there too
+    with pytest.raises(ParameterError, match="Deposition region"):
+        Deposition(region=((0, 0, 0), (0, 1e-6, 1e-6)))

@@ -27,12 +27,16 @@ class Deposition:
 
     A deposited cell stops with status ``deposited``; from then on its 32 beads push later
     cells through the eq. 7 springs of ``stiffness`` k_p (cells are run in order, so cell i
-    meets the cells deposited before it, from their deposition times on).
+    meets the cells deposited before it, from their deposition times on). ``region``
+    ``((x0, y0, z0), (x1, y1, z1))`` (m) restricts deposition to cells whose centre is in
+    that box (for example around a sieve's aperture, so that cells resting on the floor
+    elsewhere keep moving); default everywhere.
     """
 
     speed: float = 1e-6
     duration: float = 1e-3
     stiffness: float = K_P
+    region: tuple | None = None
 
     def __post_init__(self):
         from flowfem.errors import check_positive
@@ -40,6 +44,22 @@ class Deposition:
         check_positive("Deposition speed", self.speed, unit="m/s")
         check_positive("Deposition duration", self.duration, unit="s")
         check_positive("Deposition stiffness", self.stiffness, unit="N/m")
+        if self.region is not None:
+            from flowfem.errors import ParameterError
+
+            r = np.asarray(self.region, dtype=float)
+            if r.shape != (2, 3) or not np.all(np.isfinite(r)) or np.any(r[1] <= r[0]):
+                raise ParameterError(
+                    "Deposition region",
+                    self.region,
+                    "((x0, y0, z0), (x1, y1, z1)) in m with x0 < x1, y0 < y1, z0 < z1",
+                )
+
+    def box(self):
+        """``(6,)`` lower then upper corner (m); +-inf without a region."""
+        if self.region is None:
+            return np.array([-np.inf] * 3 + [np.inf] * 3)
+        return np.asarray(self.region, dtype=float).reshape(6)
 
 
 def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False):
@@ -70,6 +90,7 @@ def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False):
             0.0 if deposition is None else deposition.duration,
             K_P if deposition is None else deposition.stiffness,
             1.0 if paper_rule else 0.0,
+            *(Deposition().box() if deposition is None else deposition.box()),
         ]
     )
     return (

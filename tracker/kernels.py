@@ -266,7 +266,11 @@ def integrate_cell(
                     (y[xo] - xp0) ** 2 + (y[xo + 1] - xp1) ** 2 + (y[xo + 2] - xp2) ** 2
                 )
                 touching = mode != 0 or pairs > 0
-                dep_t = dep_t + hh if (touching and moved < cp[4] * hh) else 0.0
+                inside = True  # the Deposition region, cp[8:11] to cp[11:14]
+                for i in range(3):
+                    if y[xo + i] < cp[8 + i] or y[xo + i] > cp[11 + i]:
+                        inside = False
+                dep_t = dep_t + hh if (touching and inside and moved < cp[4] * hh) else 0.0
                 if dep_t >= cp[5]:
                     if last and k < ns:
                         out[k, :] = y
