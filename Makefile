@@ -40,6 +40,7 @@ test-all: $(STAMP)
 
 reproduce: $(STAMP)
 	$(PY) -m flowfem.demo --out outputs/demo
+	$(PY) -m paper_figures.fig1c_beads --out outputs/figures
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_stokes.py

@@ -276,12 +276,9 @@ def resolve_walls(
     if walls_clear(model, y, ws, b_half):  # every bead provably clear: nothing to do
         return NO_CONTACT, st[ST_MIN] - st[ST_ACC]
     nb = beads.shape[0]
-    body_mobilities(P, cdrag, sq)
-    for i in range(6):
-        sq[i] = np.sqrt(sq[i])
     mode = NO_CONTACT
     first_gap = np.inf
-    eta = np.zeros(6)
+    eta = np.empty(0)  # allocated at the first overlap
     for it in range(4):
         rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
         worst, wk = bead_gaps(model, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws)
@@ -289,6 +286,11 @@ def resolve_walls(
             first_gap = worst
         if worst >= -tol:
             break
+        if mode == NO_CONTACT:  # first overlap: the mobilities are needed from here on
+            body_mobilities(P, cdrag, sq)
+            for i in range(6):
+                sq[i] = np.sqrt(sq[i])
+            eta = np.zeros(6)
         if mode != STANDING:
             mode = STANDING if tip_mask[wk] else LYING
         if it == 3:  # guarantee: a pure translation removes the remaining overlap

@@ -1,0 +1,18 @@
+"""The figure scripts write their data and a plot from it."""
+
+import json
+
+import numpy as np
+
+from paper_figures import fig1c_beads
+
+
+def test_fig1c_writes_beads_inside_the_cell(tmp_path):
+    fig1c_beads.main(["--out", str(tmp_path)])
+    d = json.loads((tmp_path / "fig1c_beads.json").read_text())
+    x = np.asarray(d["beads_um"])
+    assert x.shape == (32, 3) and d["bead_radius_um"] == 0.285
+    inside = (x[:, 0] ** 2 + x[:, 2] ** 2) / d["a_um"] ** 2 + x[:, 1] ** 2 / d["b_um"] ** 2
+    assert np.all(inside < 1.0)
+    assert 0 < d["union_volume_um3"] < d["ellipsoid_volume_um3"]
+    assert (tmp_path / "fig1c_beads.png").stat().st_size > 10_000
