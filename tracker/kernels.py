@@ -232,7 +232,7 @@ def integrate_cell(
                 mode, _ = paper_walls(
                     y, P, beads, cp[0], tips, wkinds, wparams, cp[2], wfem, loc, ib, cws
                 )
-            elif not walls_clear(model, y, cws, cp[2]):
+            elif not walls_clear(model, y, cws, cp[2], beads):
                 mode, _ = resolve_walls(
                     model,
                     y,

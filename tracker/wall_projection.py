@@ -243,12 +243,38 @@ def bead_gaps(model, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws):
 
 
 @njit(cache=True, inline="always")
-def walls_clear(model, y, ws, b_half):
+def walls_clear(model, y, ws, b_half, beads):
     """Account for the cell's motion since the last call; True if every bead is provably
-    clear of the walls (then :func:`resolve_walls` has nothing to do)."""
+    clear of the walls (then :func:`resolve_walls` has nothing to do).
+
+    Beads whose accumulated bound has run out are first re-checked against their own net
+    motion since their last query (no wall query): only if one of them may touch is the
+    projection called. Few arrays are touched here: a call of the projection passes ~50
+    arrays, whose reference counting costs about 1 us."""
     st = ws[1]
     _track(model, y, st, b_half)
-    return st[ST_MIN] - st[ST_ACC] > 0.0
+    acc = st[ST_ACC]
+    if st[ST_MIN] - acc > 0.0:
+        return True
+    lbq, R, g0, p0 = ws[0], ws[7], ws[21], ws[22]
+    xo = 3 if model == INERTIAL else 0
+    qo = 9 if model == INERTIAL else 3
+    rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
+    mn = np.inf
+    for k in range(beads.shape[0]):
+        if lbq[k] - acc <= 0.0:
+            bx = y[xo] + R[0, 0] * beads[k, 0] + R[1, 0] * beads[k, 1] + R[2, 0] * beads[k, 2]
+            by = y[xo + 1] + R[0, 1] * beads[k, 0] + R[1, 1] * beads[k, 1] + R[2, 1] * beads[k, 2]
+            bz = y[xo + 2] + R[0, 2] * beads[k, 0] + R[1, 2] * beads[k, 1] + R[2, 2] * beads[k, 2]
+            net = g0[k] - np.sqrt(
+                (bx - p0[k, 0]) ** 2 + (by - p0[k, 1]) ** 2 + (bz - p0[k, 2]) ** 2
+            )
+            if net <= 0.0:
+                return False  # this bead needs a wall query
+            lbq[k] = net + acc
+        mn = min(mn, lbq[k])
+    st[ST_MIN] = mn
+    return True
 
 
 @njit(cache=True)
@@ -273,7 +299,7 @@ def resolve_walls(
     lbq, st, gaps, nrm, B, gs, lam, R, sq, qp, qd, qn, qt, qf, qe, act, G = ws[:17]
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
-    if walls_clear(model, y, ws, b_half):  # every bead provably clear: nothing to do
+    if walls_clear(model, y, ws, b_half, beads):  # every bead provably clear: nothing to do
         return NO_CONTACT, st[ST_MIN] - st[ST_ACC]
     nb = beads.shape[0]
     mode = NO_CONTACT
