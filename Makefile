@@ -41,6 +41,7 @@ test-all: $(STAMP)
 reproduce: $(STAMP)
 	$(PY) -m flowfem.demo --out outputs/demo
 	$(PY) -m paper_figures.fig1c_beads --out outputs/figures
+	$(PY) -m paper_figures.fig2_contacts --out outputs/figures
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_stokes.py

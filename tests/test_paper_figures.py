@@ -16,3 +16,19 @@ def test_fig1c_writes_beads_inside_the_cell(tmp_path):
     assert np.all(inside < 1.0)
     assert 0 < d["union_volume_um3"] < d["ellipsoid_volume_um3"]
     assert (tmp_path / "fig1c_beads.png").stat().st_size > 10_000
+
+
+def test_fig2_records_standing_none_and_lying(tmp_path):
+    from paper_figures import fig2_contacts
+
+    fig2_contacts.main(["--out", str(tmp_path)])
+    d = json.loads((tmp_path / "fig2_contacts.json").read_text())
+    modes = [c["mode"] for c in d["cases"]]
+    assert modes == ["standing", "moving", "lying"]
+    a = d["a_um"]
+    gaps = [c["min_bead_gap_um"] for c in d["cases"]]
+    assert gaps[0] >= -1e-3 * a and gaps[2] >= -1e-3 * a  # touching, not overlapping
+    assert gaps[0] < 0.05 * a and gaps[2] < 0.05 * a and gaps[1] > a
+    standing_axis = np.asarray(d["cases"][0]["axis"])
+    assert abs(standing_axis[2]) > 0.5  # a standing cell points into the wall
+    assert (tmp_path / "fig2_contacts.png").stat().st_size > 10_000
