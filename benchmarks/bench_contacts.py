@@ -16,7 +16,7 @@ Then the paper's eq. 18-22 rule against the default projection (inertial model, 
 approaches to a plane, a circular and an elliptical post): how often a saved state has a
 bead overlapping a wall by more than 1e-3 a, and the deepest overlap.
 
-Usage: ``python benchmarks/bench_contacts.py [--cells 200] [--t-end 0.01]``
+Usage: ``python benchmarks/bench_contacts.py [--cells 400] [--t-end 0.01] [--json out.json]``
 """
 
 from __future__ import annotations
@@ -49,11 +49,25 @@ def timed(flow, cells, t_end, reps=3, **kw):
     return best, res
 
 
+ROWS = []  # every printed row, for --json
+
+
 def row(scene, method, walls, wall, res, base):
     acc = int(res.stats["accepted"])
     us = wall / max(acc, 1) * 1e6
     cs = int(res.stats.get("contact_steps_lying", 0) + res.stats.get("contact_steps_standing", 0))
     ratio = us / base if base else 1.0
+    ROWS.append(
+        dict(
+            scene=scene,
+            method=method,
+            walls=walls,
+            us_per_step=us,
+            ratio=ratio,
+            steps=acc,
+            contact_fraction=cs / max(acc, 1),
+        )
+    )
     print(f"{scene:>8} {method:>8} {walls:>14} {us:10.3f} {ratio:6.2f} {acc:9d} {cs / acc:8.1%}")
     return us
 
@@ -83,6 +97,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--cells", type=int, default=400)
     ap.add_argument("--t-end", type=float, default=0.01, help="s of tracking in the FEM scene")
+    ap.add_argument("--json", help="also write the rows and machine information to this file")
     a = ap.parse_args(argv)
     print(f"# {platform.processor() or platform.machine()}, beta = 4, best of 3 after a warm-up")
     print(
@@ -138,6 +153,18 @@ def main(argv=None):
             base = base or us
     print("target: a step with contacts active <= 2x a contact-free step for a cell near a wall")
     paper_vs_projection(max(a.cells // 4, 20))
+    if a.json:
+        import json
+
+        info = dict(
+            machine=platform.machine(),
+            processor=platform.processor(),
+            python=platform.python_version(),
+            cells=a.cells,
+            t_end=a.t_end,
+        )
+        with open(a.json, "w") as f:
+            json.dump(dict(info=info, rows=ROWS), f, indent=1)
 
 
 def overlaps(res, shape, walls):
