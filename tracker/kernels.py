@@ -232,7 +232,7 @@ def integrate_cell(
                 mode, _ = paper_walls(
                     y, P, beads, cp[0], tips, wkinds, wparams, cp[2], wfem, loc, ib, cws
                 )
-            elif not walls_clear(model, y, cws, cp[2], beads):
+            elif not walls_clear(model, y, cws, cp[2], beads, cp[0], wkinds, wparams, wfem):
                 mode, _ = resolve_walls(
                     model,
                     y,

@@ -37,7 +37,7 @@ DELTA_FACTOR = 1.5  # eq. 19
 @njit(cache=True)
 def paper_walls(y, P, beads, r_b, tip_mask, wkinds, wparams, b_half, wfem, loc, ib, ws):
     """Apply eq. 18-22 to the inertial state ``y`` in place; returns ``(mode, min_gap)``."""
-    if walls_clear(INERTIAL, y, ws, b_half, beads):
+    if walls_clear(INERTIAL, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):
         return NO_CONTACT, np.inf
     R = ws[7]
     rotation4(y[9], y[10], y[11], y[12], R)

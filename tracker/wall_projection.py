@@ -106,23 +106,11 @@ def fem_wall_point(wfem, loc, ib, x, y, z, reach, pts, d, n, tri, face, e):
 
 
 @njit(cache=True, inline="always")
-def fem_bead_point(wfem, loc, ib, k, x, y, z, r_b, ws):
-    """:func:`fem_wall_point` for bead ``k``, exact, through a neighbour list where valid.
-
-    ``wfem`` = the field's ``wall_kernel_args + wall_clearance_args``. A bead that the
-    clearance voxels already prove clear gets that lower bound (and no normal) instead.
-
-    A full search at ``p0`` that finds the bead in the fluid at distance ``d0 < 2 r_b`` lists
-    the triangles within ``d0 + 2 s`` (``s = min(r_b, d0) / 2``). While the bead stays within
-    ``s`` of ``p0`` its nearest triangle is in that list (the old nearest is within
-    ``d0 + s``, every unlisted one farther than ``d0 + s``) and it is still in the fluid
-    (distance ``>= d0 - s > 0``), so the few listed triangles give the exact answer."""
-    qp, qd, qn, qt, qf, qe = ws[9:15]
+def _list_point(wfem, ws, k, x, y, z):
+    """Distance and normal from bead ``k``'s neighbour list, with ``valid`` False when the
+    list does not apply (see :func:`fem_bead_point`)."""
     cand, ncand, cref, cskin = ws[17:21]
     tp, tn = wfem[0], wfem[1]
-    lbv = clearance_bound(wfem[9], wfem[10], wfem[11], x, y, z)
-    if lbv > r_b:  # the voxel bound alone shows the bead clear (no normal needed)
-        return lbv, 0.0, 0.0, 0.0
     nc = ncand[k]
     if (
         nc > 0
@@ -162,8 +150,31 @@ def fem_bead_point(wfem, loc, ib, k, x, y, z, r_b, ws):
                 bqx, bqy, bqz = qx, qy, qz
         d = np.sqrt(best)
         if bface or d == 0.0:
-            return d, tn[bt, 0], tn[bt, 1], tn[bt, 2]
-        return d, (x - bqx) / d, (y - bqy) / d, (z - bqz) / d
+            return d, tn[bt, 0], tn[bt, 1], tn[bt, 2], True
+        return d, (x - bqx) / d, (y - bqy) / d, (z - bqz) / d, True
+    return 0.0, 0.0, 0.0, 0.0, False
+
+
+@njit(cache=True, inline="always")
+def fem_bead_point(wfem, loc, ib, k, x, y, z, r_b, ws):
+    """:func:`fem_wall_point` for bead ``k``, exact, through a neighbour list where valid.
+
+    ``wfem`` = the field's ``wall_kernel_args + wall_clearance_args``. A bead that the
+    clearance voxels already prove clear gets that lower bound (and no normal) instead.
+
+    A full search at ``p0`` that finds the bead in the fluid at distance ``d0 < 2 r_b`` lists
+    the triangles within ``d0 + 2 s`` (``s = min(r_b, d0) / 2``). While the bead stays within
+    ``s`` of ``p0`` its nearest triangle is in that list (the old nearest is within
+    ``d0 + s``, every unlisted one farther than ``d0 + s``) and it is still in the fluid
+    (distance ``>= d0 - s > 0``), so the few listed triangles give the exact answer."""
+    qp, qd, qn, qt, qf, qe = ws[9:15]
+    cand, ncand, cref, cskin = ws[17:21]
+    lbv = clearance_bound(wfem[9], wfem[10], wfem[11], x, y, z)
+    if lbv > r_b:  # the voxel bound alone shows the bead clear (no normal needed)
+        return lbv, 0.0, 0.0, 0.0
+    d, n0, n1, n2, valid = _list_point(wfem, ws, k, x, y, z)
+    if valid:
+        return d, n0, n1, n2
     d, n0, n1, n2 = fem_wall_point(wfem, loc, ib, x, y, z, r_b, qp, qd, qn, qt, qf, qe)
     ncand[k] = -1
     if 0.0 < d < 4.0 * r_b:  # near contact: worth a list
@@ -243,14 +254,15 @@ def bead_gaps(model, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws):
 
 
 @njit(cache=True, inline="always")
-def walls_clear(model, y, ws, b_half, beads):
+def walls_clear(model, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):
     """Account for the cell's motion since the last call; True if every bead is provably
     clear of the walls (then :func:`resolve_walls` has nothing to do).
 
-    Beads whose accumulated bound has run out are first re-checked against their own net
-    motion since their last query (no wall query): only if one of them may touch is the
-    projection called. Few arrays are touched here: a call of the projection passes ~50
-    arrays, whose reference counting costs about 1 us."""
+    Beads whose accumulated bound has run out are re-checked here, without a call of the
+    projection (which passes ~50 arrays, whose reference counting costs about 1 us): against
+    their own net motion since their last query, then by the cheap exact tests (an analytic
+    wall; a FEM bead's clearance voxel or neighbour list). Only if one of them may touch, or
+    needs a full triangle search, is the projection called."""
     st = ws[1]
     _track(model, y, st, b_half)
     acc = st[ST_ACC]
@@ -269,8 +281,20 @@ def walls_clear(model, y, ws, b_half, beads):
             net = g0[k] - np.sqrt(
                 (bx - p0[k, 0]) ** 2 + (by - p0[k, 1]) ** 2 + (bz - p0[k, 2]) ** 2
             )
-            if net <= 0.0:
-                return False  # this bead needs a wall query
+            if net <= 0.0:  # cheap exact tests, else the projection must look
+                if wfem is None:
+                    d, _, _, _, _ = wall_point(wkinds, wparams, bx, by, bz)
+                else:
+                    d = clearance_bound(wfem[9], wfem[10], wfem[11], bx, by, bz)
+                    if d <= r_b:
+                        d, _, _, _, valid = _list_point(wfem, ws, k, bx, by, bz)
+                        if not valid:
+                            return False
+                net = d - r_b
+                if net <= 0.0:
+                    return False
+                g0[k] = net
+                p0[k, 0], p0[k, 1], p0[k, 2] = bx, by, bz
             lbq[k] = net + acc
         mn = min(mn, lbq[k])
     st[ST_MIN] = mn
@@ -299,7 +323,7 @@ def resolve_walls(
     lbq, st, gaps, nrm, B, gs, lam, R, sq, qp, qd, qn, qt, qf, qe, act, G = ws[:17]
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
-    if walls_clear(model, y, ws, b_half, beads):  # every bead provably clear: nothing to do
+    if walls_clear(model, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):  # all clear
         return NO_CONTACT, st[ST_MIN] - st[ST_ACC]
     nb = beads.shape[0]
     mode = NO_CONTACT
