@@ -103,10 +103,9 @@ class FlowField:
             See :class:`FlowField`.
         """
         arrays = fieldio.arrays_from_skfem(mesh, velocity, pressure, ports)
-        meta = dict(metadata or {}) if isinstance(metadata, dict) or metadata is None else metadata
-        if isinstance(meta, dict) and "ports" not in meta:
-            meta["ports"] = fieldio.port_boxes(mesh, ports)
-        return cls(**arrays, metadata=meta)
+        if metadata is None or isinstance(metadata, dict):  # else the constructor refuses it
+            metadata = {"ports": fieldio.port_boxes(mesh, ports), **(metadata or {})}
+        return cls(**arrays, metadata=metadata)
 
     @property
     def wall_kernel_args(self):

@@ -63,6 +63,36 @@ def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @njit(cache=True, inline="always")
+def triangle_dist2(px, py, pz, tp, tn, t):
+    """Squared distance from ``p`` to wall triangle ``t`` (vertices ``tp[t]``, normal
+    ``tn[t]``) and the closest point: ``(d2, qx, qy, qz, in_interior)``. For a closest point
+    inside the face the distance is taken to the plane (no cancellation in ``p - q``).
+    Inlined: the array arguments cost nothing per call."""
+    qx, qy, qz, face = closest_on_triangle(
+        px,
+        py,
+        pz,
+        tp[t, 0, 0],
+        tp[t, 0, 1],
+        tp[t, 0, 2],
+        tp[t, 1, 0],
+        tp[t, 1, 1],
+        tp[t, 1, 2],
+        tp[t, 2, 0],
+        tp[t, 2, 1],
+        tp[t, 2, 2],
+    )
+    if face:
+        dd = (
+            (px - tp[t, 0, 0]) * tn[t, 0]
+            + (py - tp[t, 0, 1]) * tn[t, 1]
+            + (pz - tp[t, 0, 2]) * tn[t, 2]
+        )
+        return dd * dd, qx, qy, qz, face
+    return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2, qx, qy, qz, face
+
+
+@njit(cache=True, inline="always")
 def _gap2(x, lo, h):
     """Squared distance from coordinate ``x`` to the interval ``[lo, lo + h]``."""
     if x < lo:
@@ -131,29 +161,7 @@ def wall_kernel(
                             if stamp[t] == mark:
                                 continue
                             stamp[t] = mark
-                            qx, qy, qz, face = closest_on_triangle(
-                                px,
-                                py,
-                                pz,
-                                tp[t, 0, 0],
-                                tp[t, 0, 1],
-                                tp[t, 0, 2],
-                                tp[t, 1, 0],
-                                tp[t, 1, 1],
-                                tp[t, 1, 2],
-                                tp[t, 2, 0],
-                                tp[t, 2, 1],
-                                tp[t, 2, 2],
-                            )
-                            if face:  # distance to the plane: no cancellation in p - q
-                                dd = (
-                                    (px - tp[t, 0, 0]) * tn[t, 0]
-                                    + (py - tp[t, 0, 1]) * tn[t, 1]
-                                    + (pz - tp[t, 0, 2]) * tn[t, 2]
-                                )
-                                d2 = dd * dd
-                            else:
-                                d2 = (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2
+                            d2, qx, qy, qz, face = triangle_dist2(px, py, pz, tp, tn, t)
                             if d2 < best2:
                                 best2, bt, bface = d2, t, face
                                 bqx, bqy, bqz = qx, qy, qz
@@ -205,21 +213,7 @@ def wall_candidates(
                     if stamp[t] == mark:
                         continue
                     stamp[t] = mark
-                    qx, qy, qz, _ = closest_on_triangle(
-                        px,
-                        py,
-                        pz,
-                        tp[t, 0, 0],
-                        tp[t, 0, 1],
-                        tp[t, 0, 2],
-                        tp[t, 1, 0],
-                        tp[t, 1, 1],
-                        tp[t, 1, 2],
-                        tp[t, 2, 0],
-                        tp[t, 2, 1],
-                        tp[t, 2, 2],
-                    )
-                    if (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2 <= r2:
+                    if triangle_dist2(px, py, pz, tp, tn, t)[0] <= r2:
                         if m == out.shape[0]:
                             return -1
                         out[m] = t

@@ -30,7 +30,7 @@ from numba import njit
 
 from flowfem.clearance import clearance_bound
 from flowfem.locate import locate_range
-from flowfem.walls import closest_on_triangle, wall_candidates, wall_kernel
+from flowfem.walls import triangle_dist2, wall_candidates, wall_kernel
 
 from .contacts import LYING, NO_CONTACT, STANDING, body_mobilities
 from .dynamics import INERTIAL, rotation4
@@ -38,7 +38,7 @@ from .steppers import exp_map
 from .walls import wall_point
 
 # layout of the pose array of a contact workspace
-ST_ACC, ST_X, ST_Q, ST_MIN = 0, 1, 4, 8
+ST_ACC, ST_X, ST_Q, ST_MIN, ST_ETA = 0, 1, 4, 8, 9
 N_CAND = 32  # capacity of a bead's list of nearby FEM wall triangles
 
 
@@ -46,11 +46,11 @@ N_CAND = 32  # capacity of a bead's list of nearby FEM wall triangles
 def contact_workspace(nb):
     """Scratch of one cell's wall projection. ``lbq``: per bead, the gap lower bound plus the
     accumulated motion bound at its query (``-inf``: query); ``st``: [accumulated motion
-    bound, last position (3), last quaternion (4), min(lbq)]; then per-bead gaps, normals,
-    constraint rows, impulses; the rotation; FEM query buffers; active-set buffers; per bead
-    a list of nearby FEM wall triangles (indices, count or -1, reference point, validity
-    radius)."""
-    st = np.zeros(9)
+    bound, last position (3), last quaternion (4), min(lbq), displacement buffer (6)]; then
+    per-bead gaps, normals, constraint rows, impulses; the rotation; FEM query buffers;
+    active-set buffers; per bead a list of nearby FEM wall triangles (indices, count or -1,
+    reference point, validity radius)."""
+    st = np.zeros(15)
     st[ST_MIN] = -np.inf
     st[ST_Q + 3] = 1.0
     return (
@@ -122,29 +122,7 @@ def _list_point(wfem, ws, k, x, y, z):
         bqx = bqy = bqz = 0.0
         for j in range(nc):
             t = cand[k, j]
-            qx, qy, qz, face = closest_on_triangle(
-                x,
-                y,
-                z,
-                tp[t, 0, 0],
-                tp[t, 0, 1],
-                tp[t, 0, 2],
-                tp[t, 1, 0],
-                tp[t, 1, 1],
-                tp[t, 1, 2],
-                tp[t, 2, 0],
-                tp[t, 2, 1],
-                tp[t, 2, 2],
-            )
-            if face:
-                pd = (
-                    (x - tp[t, 0, 0]) * tn[t, 0]
-                    + (y - tp[t, 0, 1]) * tn[t, 1]
-                    + (z - tp[t, 0, 2]) * tn[t, 2]
-                )
-                d2 = pd * pd
-            else:
-                d2 = (x - qx) ** 2 + (y - qy) ** 2 + (z - qz) ** 2
+            d2, qx, qy, qz, face = triangle_dist2(x, y, z, tp, tn, t)
             if d2 < best:
                 best, bt, bface = d2, t, face
                 bqx, bqy, bqz = qx, qy, qz
@@ -328,7 +306,7 @@ def resolve_walls(
     nb = beads.shape[0]
     mode = NO_CONTACT
     first_gap = np.inf
-    eta = np.empty(0)  # allocated at the first overlap
+    eta = st[ST_ETA : ST_ETA + 6]
     for it in range(4):
         rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
         worst, wk = bead_gaps(model, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws)
@@ -340,7 +318,6 @@ def resolve_walls(
             body_mobilities(P, cdrag, sq)
             for i in range(6):
                 sq[i] = np.sqrt(sq[i])
-            eta = np.zeros(6)
         if mode != STANDING:
             mode = STANDING if tip_mask[wk] else LYING
         if it == 3:  # guarantee: a pure translation removes the remaining overlap
