@@ -38,10 +38,21 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -q -m ""
 
+# PRESET=paper selects the cases' finer preset (longer); meshes and fields are cached
+PRESET ?= default
+FIGS := outputs/figures
+REPORT := outputs/report
 reproduce: $(STAMP)
-	$(PY) -m flowfem.demo --out outputs/demo
-	$(PY) -m paper_figures.fig1c_beads --out outputs/figures
-	$(PY) -m paper_figures.fig2_contacts --out outputs/figures
+	$(PY) -m flowfem.demo --out outputs/demo --quiet
+	$(PY) -m paper_figures.fig1c_beads --out $(FIGS)
+	$(PY) -m paper_figures.fig2_contacts --out $(FIGS)
+	$(PY) -m paper_figures.fig4_posts --out $(FIGS) --preset $(PRESET)
+	$(PY) -m paper_figures.movies --out $(FIGS) --preset $(PRESET)
+	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET)
+	$(PY) -m paper_figures.trapping --out $(REPORT) --preset $(PRESET)
+	$(PY) -m paper_figures.sorting --out $(REPORT) --preset $(PRESET)
+	$(PY) -m paper_figures.report --data $(REPORT)
+	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_stokes.py

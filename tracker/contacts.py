@@ -23,7 +23,10 @@ NO_CONTACT, LYING, STANDING = 0, 1, 2
 @dataclass(frozen=True)
 class Deposition:
     """Rule that turns a moving cell into a deposited (trapped) one: in contact (with a wall
-    or a deposited cell) and slower than ``speed`` (m/s) for ``duration`` (s) without a break.
+    or a deposited cell) without a break for ``duration`` (s), over which its centre's net
+    displacement is below ``speed * duration`` (``speed`` in m/s). The net displacement, not
+    the per-step one, is compared: a cell held in a corner jitters between the flow's push
+    and the wall's every step while going nowhere.
 
     A deposited cell stops with status ``deposited``; from then on its 32 beads push later
     cells through the eq. 7 springs of ``stiffness`` k_p (cells are run in order, so cell i
@@ -62,6 +65,17 @@ class Deposition:
         return np.asarray(self.region, dtype=float).reshape(6)
 
 
+def _spring_step(shape, P, beads, k_p):
+    """Largest stable explicit step of the eq. 7 springs, ``h k_p m < 1/2``, with ``m`` the
+    largest mobility of a bead point: translation plus rotation about the transverse axes
+    (lever arm up to the farthest bead) and about the symmetry axis (lever arm up to a)."""
+    mob = np.empty(6)
+    body_mobilities(P, np.pi * shape.a * P[MU], mob)
+    arm = float(np.linalg.norm(beads, axis=1).max())
+    m = mob[:3].max() + max(mob[3], mob[5]) * arm**2 + mob[4] * shape.a**2
+    return 0.5 / (k_p * m)
+
+
 def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False):
     """The ``con`` tuple of :func:`tracker.kernels.integrate_cell` (empty walls: off);
     ``paper_rule``: eq. 18-22 (:mod:`tracker.paper_contact`) instead of the projection."""
@@ -91,6 +105,7 @@ def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False):
             K_P if deposition is None else deposition.stiffness,
             1.0 if paper_rule else 0.0,
             *(Deposition().box() if deposition is None else deposition.box()),
+            _spring_step(shape, P, beads, K_P if deposition is None else deposition.stiffness),
         ]
     )
     return (
@@ -128,38 +143,51 @@ def bead_world(model, y, beads, out):
 
 
 @njit(cache=True)
-def push_by_deposited(model, y, P, beads, r_b, k_p, obs, obs_t, n_obs, t, h, cdrag):
+def push_by_deposited(model, y, P, beads, r_b, k_p, obs, obs_t, n_obs, t, h, cdrag, h_stable):
     """Eq. 7 springs from the beads of cells deposited before ``t``, applied over the step
     ``h`` as the overdamped displacement ``h M_t F``, rotation ``h M_r T``. Returns the
-    number of overlapping bead pairs."""
+    number of overlapping bead pairs.
+
+    ``n`` overlapping pairs act as one spring ``n k_p`` stiff, stable for explicit steps up
+    to ``h_stable / n`` (``h_stable`` the one-spring limit): a longer ``h`` is split into
+    sub-steps (forces recomputed, at most 64; the rest of ``h`` is dropped), so even two
+    cells seeded on top of each other separate instead of being flung apart, and a cell
+    pushed against a deposited one by the flow settles at the springs' true equilibrium."""
     if n_obs == 0:
         return 0
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
     xa = np.empty((beads.shape[0], 3))
-    bead_world(model, y, beads, xa)
-    F = np.zeros(3)
-    T = np.zeros(3)
-    pairs = 0
-    for o in range(n_obs):
-        if obs_t[o] > t:
-            continue
-        f, tq, npair, _ = spring_contact(xa, r_b, obs[o], r_b, k_p, y[xo : xo + 3])
-        F += f
-        T += tq
-        pairs += npair
-    if pairs == 0:
-        return 0
     R = np.empty((3, 3))
-    rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
     mob = np.empty(6)
     body_mobilities(P, cdrag, mob)
     th = np.empty(3)
-    for i in range(3):
-        fb = R[i, 0] * F[0] + R[i, 1] * F[1] + R[i, 2] * F[2]
-        tb = R[i, 0] * T[0] + R[i, 1] * T[1] + R[i, 2] * T[2]
-        th[i] = h * mob[3 + i] * tb
-        for j in range(3):
-            y[xo + j] += h * mob[i] * fb * R[i, j]
-    exp_map(y, th, qo)
-    return pairs
+    left = h
+    first = -1
+    for _ in range(64):
+        bead_world(model, y, beads, xa)
+        F = np.zeros(3)
+        T = np.zeros(3)
+        pairs = 0
+        for o in range(n_obs):
+            if obs_t[o] > t:
+                continue
+            f, tq, npair, _ = spring_contact(xa, r_b, obs[o], r_b, k_p, y[xo : xo + 3])
+            F += f
+            T += tq
+            pairs += npair
+        if first < 0:
+            first = pairs
+        if pairs == 0 or left <= 0.0:
+            break
+        hs = min(left, h_stable / pairs)
+        left -= hs
+        rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
+        for i in range(3):
+            fb = R[i, 0] * F[0] + R[i, 1] * F[1] + R[i, 2] * F[2]
+            tb = R[i, 0] * T[0] + R[i, 1] * T[1] + R[i, 2] * T[2]
+            th[i] = hs * mob[3 + i] * tb
+            for j in range(3):
+                y[xo + j] += hs * mob[i] * fb * R[i, j]
+        exp_map(y, th, qo)
+    return first

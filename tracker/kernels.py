@@ -60,6 +60,21 @@ def _brownian(model, y, h, D, P, fb):
         exp_map(y, th, qo)
 
 
+@njit(cache=True, inline="always")
+def _bead_reach(y, y1, xo, qo, b_half):
+    """Bound on any bead's motion from ``y`` to ``y1``: ``|dx| + 2 b_half sin(dphi / 2)``."""
+    dx = np.sqrt(
+        (y1[xo] - y[xo]) ** 2 + (y1[xo + 1] - y[xo + 1]) ** 2 + (y1[xo + 2] - y[xo + 2]) ** 2
+    )
+    dot = 0.0
+    nq = 0.0
+    for i in range(4):
+        dot += y[qo + i] * y1[qo + i]
+        nq += y1[qo + i] * y1[qo + i]
+    c2 = dot * dot / max(nq, 1e-300)
+    return dx + 2.0 * b_half * np.sqrt(max(0.0, 1.0 - c2))
+
+
 @njit(cache=True)
 def integrate_cell(
     method,
@@ -114,7 +129,8 @@ def integrate_cell(
     k = 0
     t = t0
     contacts = wfem is not None or con[3].shape[0] > 0
-    dep_t = 0.0
+    dep_t = -1.0  # deposition window: elapsed time (-1: not in contact), start position
+    dep_x = np.zeros(3)
     xo = 3 if model == INERTIAL else 0
     if contacts:  # a cell seeded overlapping a wall is moved out first
         beads, cp, tips, wkinds, wparams = con
@@ -204,8 +220,17 @@ def integrate_cell(
                 stats[1] += 1
                 continue
             return S_NONFINITE, t
+        reach = 0.0
+        if adaptive and contacts:  # no bead may move more than a quarter bead radius a step
+            reach = _bead_reach(y, y1, xo, qo, cp[2])
+            if reach > 0.25 * cp[0]:
+                h = 0.9 * hh * 0.25 * cp[0] / reach
+                stats[1] += 1
+                continue
         if adaptive:
             accepted, h_new = propose_step(hh, error_norm(err, y, y1, rtol, atol, ysc, w), order)
+            if accepted and reach > 0.0:
+                h_new = min(h_new, 0.9 * hh * 0.25 * cp[0] / reach)
             if not accepted:
                 stats[1] += 1
                 h = h_new
@@ -219,7 +244,6 @@ def integrate_cell(
         steps += 1
         stats[0] += 1
         t = target if last else t + hh
-        xp0, xp1, xp2 = y[xo], y[xo + 1], y[xo + 2]  # position before the step
         y[:] = y1
         qn = np.sqrt(y[qo] ** 2 + y[qo + 1] ** 2 + y[qo + 2] ** 2 + y[qo + 3] ** 2)
         for i in range(4):
@@ -260,18 +284,35 @@ def integrate_cell(
             if cp[5] > 0.0:  # deposition: in contact and slow for cp[5] seconds
                 obs, obs_t, n_obs = dep
                 pairs = push_by_deposited(
-                    model, y, P, beads, cp[0], cp[6], obs, obs_t, n_obs[0], t, hh, cp[3]
-                )
-                moved = np.sqrt(
-                    (y[xo] - xp0) ** 2 + (y[xo + 1] - xp1) ** 2 + (y[xo + 2] - xp2) ** 2
+                    model, y, P, beads, cp[0], cp[6], obs, obs_t, n_obs[0], t, hh, cp[3], cp[14]
                 )
                 touching = mode != 0 or pairs > 0
                 inside = True  # the Deposition region, cp[8:11] to cp[11:14]
                 for i in range(3):
                     if y[xo + i] < cp[8 + i] or y[xo + i] > cp[11 + i]:
                         inside = False
-                dep_t = dep_t + hh if (touching and inside and moved < cp[4] * hh) else 0.0
-                if dep_t >= cp[5]:
+                # held: in contact for a window of cp[5] s with a net displacement below
+                # cp[4] * window (a held cell may jitter between flow and wall every step)
+                held = False
+                if not (touching and inside):
+                    dep_t = -1.0
+                elif dep_t < 0.0:
+                    dep_t = 0.0
+                    for i in range(3):
+                        dep_x[i] = y[xo + i]
+                else:
+                    dep_t += hh
+                    if dep_t >= cp[5]:
+                        net = np.sqrt(
+                            (y[xo] - dep_x[0]) ** 2
+                            + (y[xo + 1] - dep_x[1]) ** 2
+                            + (y[xo + 2] - dep_x[2]) ** 2
+                        )
+                        held = net <= cp[4] * dep_t
+                        dep_t = 0.0
+                        for i in range(3):
+                            dep_x[i] = y[xo + i]
+                if held:
                     if last and k < ns:
                         out[k, :] = y
                         cmode[k] = seg_mode

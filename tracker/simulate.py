@@ -257,15 +257,11 @@ def simulate(
                 f"<= {h_wall:.3g} s with walls: a step may carry a "
                 "cell at most a quarter bead radius",
             )
-        if deposition is not None:  # explicit spring steps: h k_p M_t < 1/2
-            h_wall = min(h_wall, 0.5 * drag / deposition.stiffness)
-            if fixed and dt > h_wall:
-                raise ParameterError(
-                    "dt",
-                    dt,
-                    f"<= {h_wall:.3g} s with deposited-cell springs "
-                    "(explicit stability of the eq. 7 springs)",
-                )
+        if not fixed and not (bt or br):
+            # adaptive steps: the kernel rejects a step that moves any bead further than a
+            # quarter bead radius, so the cap follows the local speed
+            h_wall = np.inf
+        # deposited-cell springs sub-step themselves (tracker.contacts.push_by_deposited)
         hmax = min(hmax, h_wall)
     N, n = Y0.shape
     out = np.full((N, len(t_save), n), np.nan)

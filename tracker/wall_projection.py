@@ -39,7 +39,7 @@ from .walls import wall_point
 
 # layout of the pose array of a contact workspace
 ST_ACC, ST_X, ST_Q, ST_MIN, ST_ETA = 0, 1, 4, 8, 9
-N_CAND = 32  # capacity of a bead's list of nearby FEM wall triangles
+N_CAND = 160  # capacity of a bead's list of nearby FEM wall triangles
 
 
 @njit(cache=True)
@@ -341,6 +341,20 @@ def resolve_walls(
             gs[m] = gaps[k]
             m += 1
         _min_norm(B, gs, m, eta, act, G, lam, tol)
+        # A jammed cell (overlaps that no small motion closes to first order, e.g. a tip
+        # wedged in a slit) gives an ill-conditioned active set: no pass may move a bead by
+        # more than max(2 r_b, 10 x the deepest overlap) (bound |dx| + b_half |dtheta|);
+        # non-finite impulses move nothing.
+        mt = np.sqrt((sq[0] * eta[0]) ** 2 + (sq[1] * eta[1]) ** 2 + (sq[2] * eta[2]) ** 2)
+        mr = np.sqrt((sq[3] * eta[3]) ** 2 + (sq[4] * eta[4]) ** 2 + (sq[5] * eta[5]) ** 2)
+        reach = mt + b_half * mr
+        if not np.isfinite(reach):
+            for i in range(6):
+                eta[i] = 0.0
+        elif reach > max(2.0 * r_b, -10.0 * worst):
+            cap = max(2.0 * r_b, -10.0 * worst)
+            for i in range(6):
+                eta[i] *= cap / reach
         t0, t1, t2 = sq[0] * eta[0], sq[1] * eta[1], sq[2] * eta[2]
         y[xo] += R[0, 0] * t0 + R[1, 0] * t1 + R[2, 0] * t2
         y[xo + 1] += R[0, 1] * t0 + R[1, 1] * t1 + R[2, 1] * t2

@@ -1,0 +1,132 @@
+"""A case's layout, mesh and Stokes field, with the field cached by content hash.
+
+The mesh is cached by :func:`flowfem.mesh.build_mesh`; the solved field is cached here under
+``$BACTOSIM_CACHE/fields/<key>.npz``, the key hashing the mesh key, the flow rate, the
+viscosity and the solver tolerance. A rerun loads both (``CaseField.from_cache``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from flowfem.errors import ParameterError
+from flowfem.field import FlowField
+from flowfem.geometry import UM, post_array, sieve_trap, straight_channel
+from flowfem.mesh import MeshSizes, build_mesh, default_cache_dir
+from flowfem.stokes import solve_stokes
+
+log = logging.getLogger(__name__)
+BUILDERS = {
+    "sieve_trap": sieve_trap,
+    "post_array": post_array,
+    "straight_channel": straight_channel,
+}
+UL_MIN = 1e-9 / 60  # m^3/s per uL/min
+
+
+def _si(key: str, value):
+    """``chamber_radius_um = 80`` -> ``("chamber_radius", 8e-5)``; ``_deg`` -> radians."""
+    for suffix, scale in (("_um", UM), ("_deg", math.pi / 180)):
+        if key.endswith(suffix):
+            if isinstance(value, list):
+                return key[: -len(suffix)], tuple(float(v) * scale for v in value)
+            return key[: -len(suffix)], float(value) * scale
+    return key, tuple(value) if isinstance(value, list) else value
+
+
+def make_layout(case: dict):
+    """The :class:`~flowfem.geometry.Layout` of ``case['layout']``."""
+    spec = dict(case["layout"])
+    builder = BUILDERS[spec.pop("builder")]
+    kwargs = dict(_si(k, v) for k, v in spec.items())
+    kwargs.setdefault("name", case["case"]["name"])
+    if builder is post_array and "post_axes" in kwargs:
+        kwargs.setdefault("post_diameter", None)  # ellipses replace the default circle
+    try:
+        return builder(**kwargs)
+    except TypeError as e:  # an unknown builder parameter
+        import inspect
+
+        known = [p for p in inspect.signature(builder).parameters if p != "name"]
+        raise ParameterError(
+            "[layout]", str(e).split("got ")[-1], f"parameters of {builder.__name__}: {known}"
+        ) from None
+
+
+def mesh_sizes(case: dict) -> MeshSizes:
+    m = case.get("mesh", {})
+    um = lambda k: m[k] * UM if k in m else None  # noqa: E731
+    return MeshSizes(
+        h_max=um("h_max_um"), h_obstacle=um("h_obstacle_um"), grading=m.get("grading", 0.4)
+    )
+
+
+@dataclass
+class CaseField:
+    """The solved field of a case and how it was obtained."""
+
+    layout: object
+    field: FlowField
+    key: str
+    from_cache: bool
+    info: dict
+
+    def __repr__(self):
+        src = "cached" if self.from_cache else f"solved in {self.info.get('solve_s', 0):.1f} s"
+        n = self.field.n_elements
+        return f"CaseField({self.layout.name!r}, {n} tets, {src}, key={self.key[:12]})"
+
+
+def field_key(mesh_key: str, case: dict) -> str:
+    f = case["flow"]
+    spec = {
+        "mesh": mesh_key,
+        "flow_rate_ul_min": f["flow_rate_ul_min"],
+        "viscosity_pa_s": f.get("viscosity_pa_s", 8.88e-4),
+        "solver_rtol": f.get("solver_rtol", 1e-9),
+    }
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
+
+
+def case_field(case: dict, *, cache_dir=None, force: bool = False) -> CaseField:
+    """Mesh and solve ``case`` (or load both from the cache)."""
+    layout = make_layout(case)
+    t0 = time.perf_counter()
+    dm = build_mesh(layout, mesh_sizes(case), cache_dir=cache_dir, force=force)
+    t_mesh = time.perf_counter() - t0
+    key = field_key(dm.key, case)
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = folder / "fields" / f"{key[:20]}.npz"
+    if path.exists() and not force:
+        field = FlowField.load(path)
+        log.info("field %s loaded from cache %s", layout.name, path)
+        return CaseField(layout, field, key, True, {"mesh_s": t_mesh, "path": str(path)})
+    f = case["flow"]
+    t1 = time.perf_counter()
+    sol = solve_stokes(
+        dm,
+        flow_rate=f["flow_rate_ul_min"] * UL_MIN,
+        viscosity=f.get("viscosity_pa_s", 8.88e-4),
+        rtol=f.get("solver_rtol", 1e-9),
+    )
+    field = sol.field()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    field.save(path)
+    d = sol.diagnostics
+    info = {
+        "mesh_s": t_mesh,
+        "solve_s": time.perf_counter() - t1,
+        "dofs": d.n_dofs,
+        "iterations": d.iterations,
+        "mass_balance": d.mass_balance,
+        "tets": dm.quality.n_elements,
+        "path": str(path),
+    }
+    log.info("solved %s: %d DOFs in %.1f s", layout.name, d.n_dofs, info["solve_s"])
+    return CaseField(layout, field, key, False, info)

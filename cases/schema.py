@@ -1,0 +1,206 @@
+"""The case file (TOML): schema, units, validation and presets.
+
+A case file has these tables; every length key ends in its unit (``_um``), every other
+dimensional key names its unit too (``flow_rate_ul_min``, ``t_end_s``):
+
+``[case]``        name, description, figure (free text)
+``[layout]``      ``builder`` (``sieve_trap``, ``post_array``, ``straight_channel``) and that
+                  builder's parameters in um (angles in degrees)
+``[mesh]``        ``h_max_um``, ``h_obstacle_um``, ``grading``
+``[flow]``        ``flow_rate_ul_min``, ``viscosity_pa_s``, ``solver_rtol``
+``[[cells]]``     one table per cell group: ``label``, ``a_um``, ``beta``, ``density_kg_m3``
+``[seeding]``     ``mode`` (``inlet_flux`` or ``line``), ``count`` per group, ``orientation``
+                  (``flow``, ``random`` or a vector), ``inset_um``, ``z_um``, ``y_um``/``x_um``
+                  line ranges, ``concentration_cfu_ml``, ``seed``
+``[track]``       ``model``, ``integrator``, ``rtol``, ``dt_s``, ``t_end_s``, ``save_every_s``,
+                  ``brownian``, ``walls``, ``contact``, ``max_steps``
+``[physics]``     ``pressure_gradient``, ``gravity``, ``near_wall``
+``[deposition]``  ``speed_um_s``, ``duration_s``, ``region`` (``aperture`` or none),
+                  ``region_half_um``
+``[preset.<name>]`` tables of the same shape, merged over the case when that preset is chosen
+                  (``default`` is applied when no preset is named).
+
+Errors name the key (``[table].key``), the value and what is allowed; an unknown key gets
+a suggestion (closest known key).
+"""
+
+from __future__ import annotations
+
+import difflib
+import tomllib
+from pathlib import Path
+
+from flowfem.errors import ParameterError
+
+NUM = (int, float)
+# key -> (types, (lo, hi) or None, required)
+SCHEMA: dict[str, dict[str, tuple]] = {
+    "case": {
+        "name": (str, None, True),
+        "description": (str, None, False),
+        "figure": (str, None, False),
+    },
+    "layout": {"builder": (str, None, True)},  # builder parameters: checked by the builder
+    "mesh": {
+        "h_max_um": (NUM, (0.05, 100.0), False),
+        "h_obstacle_um": (NUM, (0.02, 100.0), False),
+        "grading": (NUM, (0.01, 2.0), False),
+    },
+    "flow": {
+        "flow_rate_ul_min": (NUM, (1e-6, 1e3), True),
+        "viscosity_pa_s": (NUM, (1e-5, 10.0), False),
+        "solver_rtol": (NUM, (1e-12, 1e-3), False),
+    },
+    "cells": {
+        "label": (str, None, False),
+        "a_um": (NUM, (0.05, 20.0), True),
+        "beta": (NUM, (0.05, 20.0), True),
+        "density_kg_m3": (NUM, (500.0, 3000.0), False),
+    },
+    "seeding": {
+        "mode": (str, None, True),
+        "count": (int, (1, 10_000_000), True),
+        "orientation": ((str, list), None, False),
+        "inset_um": (NUM, (0.0, 1000.0), False),
+        "z_um": ((list, *NUM), None, False),
+        "y_um": (list, None, False),
+        "x_um": (NUM, None, False),
+        "concentration_cfu_ml": (NUM, (1.0, 1e12), False),
+        "seed": (int, (0, 2**63 - 1), False),
+    },
+    "track": {
+        "model": (str, None, False),
+        "integrator": (str, None, False),
+        "rtol": (NUM, (1e-13, 0.5), False),
+        "dt_s": (NUM, (1e-12, 1.0), False),
+        "t_end_s": (NUM, (1e-9, 1e4), True),
+        "save_every_s": (NUM, (1e-12, 1e4), False),
+        "brownian": ((bool, str), None, False),
+        "walls": (str, None, False),
+        "contact": (str, None, False),
+        "max_steps": (int, (1, 10**10), False),
+    },
+    "physics": {
+        "pressure_gradient": (bool, None, False),
+        "gravity": (bool, None, False),
+        "near_wall": (bool, None, False),
+    },
+    "deposition": {
+        "speed_um_s": (NUM, (1e-6, 1e6), False),
+        "duration_s": (NUM, (1e-9, 1e3), False),
+        "region": (str, None, False),
+        "region_half_um": (NUM, (0.1, 1000.0), False),
+    },
+}
+CHOICES = {
+    ("layout", "builder"): ("sieve_trap", "post_array", "straight_channel"),
+    ("seeding", "mode"): ("inlet_flux", "line"),
+    ("track", "model"): ("overdamped", "inertial"),
+    ("track", "walls"): ("field", "none"),
+    ("track", "contact"): ("projection", "paper"),
+    ("deposition", "region"): ("aperture", "none"),
+}
+REQUIRED_TABLES = ("case", "layout", "flow", "cells", "seeding", "track")
+
+
+def _suggest(key, known):
+    near = difflib.get_close_matches(key, list(known), n=1)
+    return f" (did you mean {near[0]!r}?)" if near else ""
+
+
+def _check_table(table: str, d: dict, where: str) -> None:
+    spec = SCHEMA[table]
+    if not isinstance(d, dict):
+        raise ParameterError(f"[{table}]", type(d).__name__, "a table")
+    for key, value in d.items():
+        if table == "layout" and key != "builder":
+            continue
+        if key not in spec:
+            raise ParameterError(
+                f"[{table}].{key}",
+                value,
+                f"one of the keys {sorted(spec)}" + _suggest(key, spec),
+                hint=f"in {where}",
+            )
+        types, rng, _ = spec[key]
+        types = types if isinstance(types, tuple) else (types,)
+        if isinstance(value, bool) and bool not in types:
+            raise ParameterError(f"[{table}].{key}", value, f"a value of type {types}")
+        if not isinstance(value, types):
+            names = "/".join(t.__name__ for t in types)
+            raise ParameterError(f"[{table}].{key}", value, f"a {names}", hint=f"in {where}")
+        if rng is not None and isinstance(value, NUM) and not isinstance(value, bool):
+            if not rng[0] <= value <= rng[1]:
+                raise ParameterError(
+                    f"[{table}].{key}", value, f"in [{rng[0]:g}, {rng[1]:g}]", hint=f"in {where}"
+                )
+        choice = CHOICES.get((table, key))
+        if choice is not None and value not in choice:
+            raise ParameterError(
+                f"[{table}].{key}",
+                value,
+                f"one of {list(choice)}" + _suggest(str(value), choice),
+                hint=f"in {where}",
+            )
+
+
+def validate(raw: dict, where: str = "case") -> dict:
+    """Check ``raw`` (a parsed case, presets already merged) against :data:`SCHEMA`."""
+    for table in raw:
+        if table not in SCHEMA and table != "preset":
+            raise ParameterError(
+                f"[{table}]", "unknown table", f"one of {sorted(SCHEMA)}" + _suggest(table, SCHEMA)
+            )
+    for table in REQUIRED_TABLES:
+        if table not in raw:
+            raise ParameterError(f"[{table}]", "missing", "a table in the case file", hint=where)
+    groups = raw["cells"]
+    if not isinstance(groups, list) or not groups:
+        raise ParameterError("[[cells]]", groups, "one or more [[cells]] tables")
+    for table, d in raw.items():
+        if table == "preset":
+            continue
+        for sub in d if table == "cells" else [d]:
+            _check_table(table, sub, where)
+            for key, (_, _, required) in SCHEMA[table].items():
+                if required and key not in sub:
+                    raise ParameterError(
+                        f"[{table}].{key}", "missing", "a required key", hint=where
+                    )
+    return raw
+
+
+def merge(base: dict, over: dict) -> dict:
+    """Deep merge of ``over`` into a copy of ``base`` (tables merge, other values replace)."""
+    out = dict(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = merge(out[k], v)
+        else:
+            out[k] = v
+    return out
+
+
+def read_case(path, preset: str | None = None, overrides: dict | None = None) -> dict:
+    """Parse, apply ``preset`` (default: ``default`` if the file has it) and ``overrides``,
+    and validate a case file; returns the merged dict."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "case.toml"
+    if not path.exists():
+        raise ParameterError("case", str(path), "an existing case.toml (or a folder holding one)")
+    try:
+        raw = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as e:
+        raise ParameterError("case", str(path), f"valid TOML ({e})") from None
+    presets = raw.pop("preset", {})
+    name = preset or ("default" if "default" in presets else None)
+    if name is not None:
+        if name not in presets:
+            raise ParameterError("preset", name, f"one of {sorted(presets)} (in {path})")
+        raw = merge(raw, presets[name])
+    if overrides:
+        raw = merge(raw, overrides)
+    validate(raw, where=str(path))
+    raw["_source"] = {"path": str(path), "preset": name, "presets": sorted(presets)}
+    return raw

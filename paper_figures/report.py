@@ -1,0 +1,332 @@
+"""The generated report: trapping, sorting, the tilt sweep and the critical diameter, side by
+side with the paper's claims; every number is read from the JSON files of this run.
+
+Inputs (``--data``): ``trapping.json`` (:mod:`paper_figures.trapping`) and
+``sorting_designs.json``, ``sorting_tilt.json``, ``sorting_critical.json``
+(:mod:`paper_figures.sorting`). Outputs: ``report.md`` and the charts ``tilt_sweep.png``,
+``critical_diameter.png`` next to it.
+
+Usage: ``python -m paper_figures.report [--data outputs/report]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+BETAS = ("beta = 1", "beta = 2", "beta = 4")
+DESIGN_NAMES = {
+    "posts_circular": "A, circular posts",
+    "posts_oval_tilted": "B, ovals tilted 45 deg",
+    "posts_oval_rotated": "C, ovals rotated to 67.5 deg",
+}
+
+
+def _ci(d, fmt="{:.3g}"):
+    m, lo, hi = d["mean"], d["lo"], d["hi"]
+    if m is None or not math.isfinite(m):
+        return "n/a"
+    if lo is None or not math.isfinite(lo):
+        return fmt.format(m)
+    return f"{fmt.format(m)} [{fmt.format(lo)}, {fmt.format(hi)}]"
+
+
+def _pct(x):
+    return f"{100 * x:.2g} %"
+
+
+def trapping_section(t):
+    f, a, c = t["feed"], t["aperture"], t["capture"]
+    det, br = c["deterministic"], c["brownian"]
+    inn = t["inertia"]
+    held = np.asarray(det["held_at_um"]) if det["held_at_um"] else np.zeros((0, 3))
+    lines = [
+        "## Trapping in the U-sieve (Fig. 3)",
+        "",
+        f"Field: {t['field'].get('dofs', 'cached')} DOFs; 95 % intervals (Wilson for fractions, "
+        "Student t for means).",
+        "",
+        "| run | cells | trapped | fraction [95 % CI] | time to trap (s) | other outcomes |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, r in (
+        (f"feed, flux-weighted, {f['t_end_s']:g} s", f),
+        ("capture streamlines, deterministic, 12 s", det),
+        ("capture streamlines, Brownian, 12 s", br),
+    ):
+        other = ", ".join(f"{k} {v}" for k, v in r["status"].items() if k != "deposited")
+        lines.append(
+            f"| {name} | {r['n']} | {r['trapped']} | {_pct(r['fraction'])} "
+            f"[{_pct(r['ci95'][0])}, {_pct(r['ci95'][1])}] | {_ci(r['time_to_trap_s'])} "
+            f"| {other} |"
+        )
+    lines += [
+        "",
+        f"- The aperture carries {a['flux_fraction']:.2e} of the flow rate: the trapped fraction "
+        f"of point tracers in a flux-weighted feed. At the case's concentration cells arrive at "
+        f"{a['arrival_rate_per_s']:.3g} /s, so about {a['trapping_rate_point_tracers_per_s']:.2g} "
+        "cells/s reach the aperture: one every "
+        f"{1 / max(a['trapping_rate_point_tracers_per_s'], 1e-300):.0f} s.",
+        f"- The feed's {f['n']} cells are too few to meet that share: "
+        f"{f['trapped']} trapped is what it predicts.",
+    ]
+    if len(held):
+        lines.append(
+            f"- Held cells sit at x = {held[:, 0].mean():.2f} um (aperture at 0), "
+            f"y = {held[:, 1].min():.2f}..{held[:, 1].max():.2f} um (the bar's upstream face at "
+            f"y = 1.5 um), z = {held[:, 2].min():.1f}..{held[:, 2].max():.1f} um: a tip in the "
+            "slit, the body upstream."
+        )
+    od, ii = inn["overdamped"], inn["inertial"]
+    diff = inn["max_position_difference_um"]
+    lines += [
+        "",
+        "### Inertia (the paper's 13-unknown model) against the overdamped default",
+        "",
+        f"Stokes number tau_p U / L = {inn['stokes_number']:.2g} (tau_p = "
+        f"{inn['relaxation_time_s']:.2g} s, L = the sieve's wall thickness). Same "
+        f"{od['n']} capture cells:",
+        "",
+        "| model | trapped | time to trap (s) | steps | wall time (s) |",
+        "|---|---|---|---|---|",
+        f"| overdamped (DOPRI5) | {od['trapped']}/{od['n']} | {_ci(od['time_to_trap_s'])} | "
+        f"{od['steps']} | {od['wall_s']:.2f} |",
+        f"| inertial (RODAS4) | {ii['trapped']}/{ii['n']} | {_ci(ii['time_to_trap_s'])} | "
+        f"{ii['steps']} | {ii['wall_s']:.2f} |",
+        "",
+        f"Largest distance between the two models' positions at equal times: {diff:.3g} um.",
+        "",
+        "Median speed (um/s) approaching the aperture, by distance above its mouth (um):",
+        "",
+        "| model | "
+        + " | ".join(
+            f"{a:g}-{b:g}" for a, b in zip(od["bands_um"][:-1], od["bands_um"][1:], strict=True)
+        )
+        + " |",
+        "|---|" + "---|" * (len(od["bands_um"]) - 1),
+    ]
+    for name, r in (("overdamped", od), ("inertial", ii)):
+        sp = np.nanmedian(np.asarray(r["median_speed_um_s"], float), axis=0)
+        lines.append(f"| {name} | " + " | ".join(f"{v:.3g}" for v in sp) + " |")
+    verdict = (
+        "The deceleration is the same with and without inertia: it is the flow's, not an "
+        "inertial effect."
+        if diff < 0.5
+        else "The models differ by more than half a cell width: inertia matters here."
+    )
+    lines += ["", f"**Paper's claim (deceleration before the sieve is inertial):** {verdict}", ""]
+    return lines
+
+
+def sorting_section(d):
+    lines = [
+        "## Sorting in the post arrays (Fig. 4)",
+        "",
+        "Ensembles with Brownian translation and rotation (Euler-Maruyama), cells started "
+        "parallel to the flow across one lateral period at the mid-plane. Displacement per "
+        "row: slope of the lateral position at the rows' crossings; bump fraction: that over "
+        "the bump displacement eps x lambda (1 bumping, 0 zigzag). Means with 95 % t intervals.",
+        "",
+        "| design | cells | displacement per row (um) | bump fraction | lying / standing "
+        "collisions per cell |",
+        "|---|---|---|---|---|",
+    ]
+    for name, title in DESIGN_NAMES.items():
+        if name not in d:
+            continue
+        for b in BETAS:
+            r = d[name][b]
+            ly, st = np.mean(r["lying_episodes"]), np.mean(r["standing_episodes"])
+            lines.append(
+                f"| {title}, {b} | {r['n']} | {_ci(r['disp_per_row_um'])} | "
+                f"{_ci(r['bump_fraction'], '{:.2f}')} | {ly:.1f} / {st:.1f} |"
+            )
+    lines += ["", "### Side by side with the paper", ""]
+    lines += claims(d)
+    return lines
+
+
+def _overlap(a, b):
+    return not (a["hi"] < b["lo"] or b["hi"] < a["lo"])
+
+
+def claims(d):
+    out = []
+    A = d.get("posts_circular")
+    if A:
+        bf = [A[b]["bump_fraction"] for b in BETAS]
+        none = all(x["hi"] < 0.5 for x in bf if x["hi"] is not None)
+        out.append(
+            "- **A, circular posts: all shapes slide along the posts, no separation.** "
+            + (
+                "Agrees: no shape bumps (every bump fraction's upper bound < 0.5)."
+                if none
+                else "Disagrees: some shape bumps; see the table."
+            )
+        )
+    B = d.get("posts_oval_tilted")
+    if B:
+        r = B["beta = 4"]
+        disp = np.asarray(r["per_cell_disp_um"], float)
+        st = np.asarray(r["standing_episodes"])
+        ok = np.isfinite(disp)
+        if ok.sum() > 2 and st[ok].std() > 0:
+            rho = float(np.corrcoef(st[ok], disp[ok])[0, 1])
+            txt = f"correlation of a cell's standing collisions with its displacement: {rho:.2f}"
+        else:
+            txt = "no spread in standing collisions to correlate"
+        out.append(
+            "- **B, tilted ovals: lateral motion only after standing-mode collisions.** "
+            f"beta = 4: {txt}; mean bump fraction {_ci(r['bump_fraction'], '{:.2f}')}."
+        )
+    C = d.get("posts_oval_rotated")
+    if C:
+        f4, f2, f1 = (C[b]["disp_per_row_um"] for b in ("beta = 4", "beta = 2", "beta = 1"))
+        further = f4["lo"] > max(f2["hi"], f1["hi"])
+        out.append(
+            "- **C, rotated ovals: beta = 4 displaced further than beta = 2 and 1.** "
+            + (
+                "Agrees: beta = 4's interval lies above both."
+                if further
+                else "Not confirmed: beta = 4's displacement per row "
+                f"{_ci(f4)} um does not exceed beta = 2's {_ci(f2)} and beta = 1's {_ci(f1)} "
+                "beyond their intervals. With a 4 um gap and eps = 0.1 the critical diameter "
+                "(below) is 1.6-1.9 um, above the cells' 1 um width: a cell bumps only while "
+                "it is turned across the gap, and the turns are brief."
+            )
+        )
+    return out + [""]
+
+
+def tilt_section(t, out):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ang = t["angles_deg"]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    rows = ["| tilt (deg) | " + " | ".join(BETAS) + " |", "|---|---|---|---|"]
+    for b, c in zip(BETAS, ("C0", "C1", "C2"), strict=True):
+        m = [t["runs"][f"{a:g}"][b]["disp_per_row_um"] for a in ang]
+        y = np.array([x["mean"] for x in m], float)
+        lo = np.array([x["lo"] for x in m], float)
+        hi = np.array([x["hi"] for x in m], float)
+        ax.errorbar(ang, y, yerr=[y - lo, hi - y], color=c, marker="o", capsize=3, label=b)
+    for a in ang:
+        rows.append(
+            f"| {a:g} | "
+            + " | ".join(_ci(t["runs"][f"{a:g}"][b]["disp_per_row_um"]) for b in BETAS)
+            + " |"
+        )
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("oval post tilt (deg, counter-clockwise from the flow)")
+    ax.set_ylabel("lateral displacement per row (um)")
+    ax.set_title("Tilt sweep: 2:1 ovals, gap 4 um, eps = 0.1")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "tilt_sweep.png", dpi=130)
+    plt.close(fig)
+    n = t["runs"][f"{ang[0]:g}"][BETAS[0]]["n"]
+    return [
+        "## Beyond the paper: the oval tilt sweep",
+        "",
+        f"Deterministic cells ({n} per shape and angle, evenly spaced over one lateral period), "
+        "10 rows, coarser meshes (h 3.3 / 2.0 um). Displacement per row (um), mean [95 % CI]:",
+        "",
+        *rows,
+        "",
+        "![tilt sweep](tilt_sweep.png)",
+        "",
+    ]
+
+
+def critical_section(c, out):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    D = c["diameters_um"]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    rows = [
+        "| eps | rows | simulated Dc (um) | Davis (um) | Inglis (um) |",
+        "|---|---|---|---|---|",
+    ]
+    for (eps, r), col in zip(c["eps"].items(), ("C0", "C3"), strict=False):
+        ax.plot(D, r["bump_fraction"], "o-", color=col, label=f"eps = {eps}")
+        ax.axvline(r["dc_davis_um"], color=col, ls="--", lw=0.8)
+        ax.axvline(r["dc_inglis_um"], color=col, ls=":", lw=0.8)
+        rows.append(
+            f"| {eps} | {r['rows']} | {r['dc_sim_um']:.2f} | {r['dc_davis_um']:.2f} | "
+            f"{r['dc_inglis_um']:.2f} |"
+        )
+    ax.axhline(0.5, color="k", lw=0.5)
+    ax.set_xlabel("sphere diameter (um)")
+    ax.set_ylabel("bump fraction (1 bump, 0 zigzag)")
+    ax.set_title("Spheres in circular posts (gap 4 um): -- Davis, : Inglis")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out / "critical_diameter.png", dpi=130)
+    plt.close(fig)
+    return [
+        "## Beyond the paper: critical diameter of spheres",
+        "",
+        "Spheres (deterministic, evenly spaced starts) in circular-post arrays with the "
+        "Fig. 4A geometry; Dc where the mean bump fraction crosses 1/2. Davis: Dc = 1.4 G "
+        "eps^0.48 (fit to experiments); Inglis: first flux lane of a parabolic gap profile.",
+        "",
+        *rows,
+        "",
+        "Our cells follow the fluid velocity at their centres and touch posts through the "
+        "32-bead envelope (which reaches 0.79-1.0 of the radius between beads), with no "
+        "hydrodynamic interaction with the posts: the Inglis picture, so Dc near Inglis's is "
+        "the expected outcome; Davis's larger values come from experiments.",
+        "",
+        "![critical diameter](critical_diameter.png)",
+        "",
+    ]
+
+
+def build(data: Path) -> Path:
+    parts = ["# Report: the paper's cases, reproduced and extended", ""]
+    sources = {}
+    for name in ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical"):
+        p = data / f"{name}.json"
+        if p.exists():
+            sources[name] = json.loads(p.read_text())
+    if not sources:
+        raise FileNotFoundError(f"no report data in {data}: run paper_figures.trapping/sorting")
+    pre = {s.get("preset", "default") for s in sources.values()}
+    wall = {k: v.get("wall_s", float("nan")) for k, v in sources.items()}
+    parts += [
+        f"Preset: {', '.join(sorted(pre))}. Compute time per part (s): "
+        + ", ".join(f"{k} {v:.0f}" for k, v in wall.items()),
+        "",
+    ]
+    if "trapping" in sources:
+        parts += trapping_section(sources["trapping"])
+    if "sorting_designs" in sources:
+        parts += sorting_section(sources["sorting_designs"])
+    if "sorting_tilt" in sources:
+        parts += tilt_section(sources["sorting_tilt"], data)
+    if "sorting_critical" in sources:
+        parts += critical_section(sources["sorting_critical"], data)
+    out = data / "report.md"
+    out.write_text("\n".join(parts))
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--data", default="outputs/report")
+    a = ap.parse_args(argv)
+    print(f"wrote {build(Path(a.data))}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,107 @@
+"""Reduced versions of the paper's cases (coarse meshes, few cells) with physical outcomes:
+the sieve holds a cell at its aperture; in the circular-post array a sphere well above the
+critical diameter bumps and one well below it zigzags."""
+
+import numpy as np
+import pytest
+
+from cases import concat_results, load_case
+from cases.analysis import bump_fraction, davis_dc, displacement_per_row, inglis_dc
+from cases.sieve import aperture, aperture_flux_fraction, capture_seeds
+from flowfem.geometry import UM
+from paper_figures.sorting import period_starts, track
+from tracker import Cells, CellShape, simulate
+
+SMALL_SIEVE = {
+    "layout": {
+        "chamber_radius_um": 25.0,
+        "height_um": 8.0,
+        "channel_width_um": 10.0,
+        "channel_length_um": 15.0,
+        "sieve_width_um": 12.0,
+        "sieve_depth_um": 7.0,
+        "wall_thickness_um": 2.0,
+    },
+    "mesh": {"h_max_um": 3.0},
+    "flow": {"flow_rate_ul_min": 0.02, "solver_rtol": 1e-8},
+}
+
+
+@pytest.fixture(scope="module")
+def small_sieve():
+    case = load_case("sieve_trap", overrides=SMALL_SIEVE)
+    return case, case.field()
+
+
+def test_sieve_holds_a_cell_at_its_aperture(small_sieve):
+    case, cf = small_sieve
+    lay, fld = cf.layout, cf.field
+    ap = aperture(lay)
+    frac = aperture_flux_fraction(fld, lay)
+    assert 0 < frac < 0.05  # the 0.8 um slit carries a small share of the flow
+    x = capture_seeds(fld, lay, 3, np.random.default_rng(0))
+    assert np.allclose(x[:, 0], ap["x"], atol=2 * UM)  # the capture tube is on the axis
+    shape = case.shapes()[0][1]
+    # each cell meets the empty sieve (released together, they would arrive together)
+    kw = case.track_kwargs(lay)
+    p = np.array([0, -1.0, 0])
+    res = concat_results(
+        [simulate(fld, Cells(x[i : i + 1], p[None], shape), 20.0, **kw) for i in range(3)]
+    )
+    held = res.status_names == np.array("deposited")
+    assert held.sum() >= 2, res.status_names
+    xf = res.final_position[held]
+    # held at the mouth: centred on the slit, upstream of the bar by less than a half-length
+    assert np.all(np.abs(xf[:, 0] - ap["x"]) < ap["width"])
+    gap = xf[:, 1] - ap["y_mouth"]
+    assert np.all((gap > 0) & (gap < shape.b + shape.a)), gap / UM
+    # no bead inside a wall at the end
+    from tracker.beads import BeadModel
+    from tracker.quaternion import rotation_matrix
+
+    bm = BeadModel(shape)
+    q = np.array(
+        [res.quaternion[i][np.isfinite(res.quaternion[i, :, 0])][-1] for i in np.nonzero(held)[0]]
+    )
+    beads = xf[:, None] + np.einsum("kj,nji->nki", bm.body_positions(), rotation_matrix(q))
+    d, _, _ = fld.wall_distance(beads.reshape(-1, 3), signed=True)
+    assert d.min() - bm.bead_radius > -1e-3 * shape.a
+
+
+@pytest.fixture(scope="module")
+def small_posts():
+    case = load_case(
+        "posts_circular",
+        overrides={
+            "layout": {
+                "n_rows": 12,
+                "n_posts": 4,
+                "inlet_length_um": 12.0,
+                "outlet_length_um": 10.0,
+            },
+            "mesh": {"h_max_um": 3.3, "h_obstacle_um": 2.0},
+            "flow": {"flow_rate_ul_min": 0.05},
+        },
+    )
+    return case, case.field()
+
+
+def test_spheres_bump_above_and_zigzag_below_the_critical_diameter(small_posts):
+    case, cf = small_posts
+    lay, fld = cf.layout, cf.field
+    G, eps = lay.params["gap"], lay.params["row_shift"]
+    dc_lo, dc_hi = inglis_dc(G, eps), davis_dc(G, eps)  # 1.57 um and 1.86 um
+    fractions = {}
+    for D in (0.8 * UM, 3.0 * UM):  # well below and well above both
+        shape = CellShape(a=D / 2, beta=1.0)
+        res = track(case, fld, lay, shape, period_starts(lay, 4))
+        assert set(res.status_names) == {"exited"}, res.status_names
+        f = bump_fraction(displacement_per_row(res, lay), lay)
+        fractions[D] = f
+    assert D > 1.5 * dc_hi and 0.8 * UM < 0.6 * dc_lo
+    big, small = fractions[3.0 * UM], fractions[0.8 * UM]
+    # bumping: eps * lambda every row once locked to the posts (a start high in the period
+    # takes a row or two to lock: up to 2 of the 10 rows measured); zigzag: nothing net over
+    # a shift period
+    assert np.all((big > 0.75) & (big < 1.1)), big
+    assert np.all(np.abs(small) < 0.15), small
