@@ -43,12 +43,12 @@ PRESET ?= default
 FIGS := outputs/figures
 REPORT := outputs/report
 reproduce: $(STAMP)
-	$(PY) -m flowfem.demo --out outputs/demo --quiet
+	$(PY) -m flowfem.demo --out outputs/demo --quiet --rows 4 --posts 2 --h-max 3
 	$(PY) -m paper_figures.fig1c_beads --out $(FIGS)
 	$(PY) -m paper_figures.fig2_contacts --out $(FIGS)
 	$(PY) -m paper_figures.fig4_posts --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.movies --out $(FIGS) --preset $(PRESET)
-	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET)
+	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET) --count 24
 	$(PY) -m paper_figures.trapping --out $(REPORT) --preset $(PRESET)
 	$(PY) -m paper_figures.sorting --out $(REPORT) --preset $(PRESET)
 	$(PY) -m paper_figures.report --data $(REPORT)

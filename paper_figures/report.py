@@ -56,7 +56,7 @@ def trapping_section(t):
     for name, r in (
         (f"feed, flux-weighted, {f['t_end_s']:g} s", f),
         ("capture streamlines, deterministic, 12 s", det),
-        ("capture streamlines, Brownian, 12 s", br),
+        ("capture streamlines, Brownian, 12 s (held: < 1 um net in 0.2 s)", br),
     ):
         other = ", ".join(f"{k} {v}" for k, v in r["status"].items() if k != "deposited")
         lines.append(
@@ -292,7 +292,79 @@ def critical_section(c, out):
     ]
 
 
-def build(data: Path) -> Path:
+def figures_section(figs: Path):
+    """The figures against the paper's descriptions: the numbers from the figure scripts'
+    JSON, the visual reading written once by the developers (what is seen in the PNGs)."""
+    lines = ["## The figures against the paper's descriptions", ""]
+    f3 = figs / "fig3_sieve.json"
+    if f3.exists():
+        d = json.loads(f3.read_text())
+        lines += [
+            "Fig. 3 (`fig3_sieve.png`): "
+            f"{d['cells']} cells, outcomes {d['status_counts']} for the feed, "
+            f"{d['aimed_status']} for the cells on streamlines into the aperture; fluid speed "
+            f"{d['max_fluid_speed_mm_s']:.3g} mm/s at most, {d['aperture_speed_mm_s']:.2g} mm/s "
+            "at the aperture.",
+            "",
+            "- Matches: outlines are spaced widely in the inlet and outlet channels and densely "
+            'in the chamber ("longer intervals ... at both the entrance and exit"); cells '
+            "slow down sharply as they approach the sieve, and inside the U the flow is three "
+            "orders of magnitude slower than at the inlet; cells entering the U turn until "
+            "they lie nearly parallel to the sieve's bar (\"almost parallel to the stagnation "
+            "plane\"); cells on the aperture's streamlines are held with a tip in the slit.",
+            "- Differs: the paper's two trapping motions look like part of an ordinary feed; "
+            "here no cell of the flux-weighted feed is trapped, because the single 0.8 um slit "
+            "carries only the share of the flow given in the trapping section. The slowest "
+            "region is inside the U, below the line between the arms' tips where the paper "
+            "places the stagnation point.",
+            "",
+        ]
+    groups = {}
+    for name in DESIGN_NAMES:
+        p = figs / f"fig4_{name}.json"
+        if p.exists():
+            groups[name] = json.loads(p.read_text())["groups"]
+    if groups:
+        lines.append("Fig. 4 (`fig4_posts.png`), bump fraction of the motion streams drawn:")
+        lines.append("")
+        for name, g in groups.items():
+            txt = ", ".join(
+                f"{b}: {np.nanmean(np.asarray(g[b]['bump_fraction'], float)):.2f}"
+                for b in BETAS
+                if b in g
+            )
+            lines.append(f"- {DESIGN_NAMES[name]}: {txt}")
+        mean = {
+            (n, b): float(np.nanmean(np.asarray(g[b]["bump_fraction"], float)))
+            for n, g in groups.items()
+            for b in BETAS
+            if b in g
+        }
+        bumped = sorted(f"{DESIGN_NAMES[n]} {b}" for (n, b), v in mean.items() if v > 0.5)
+        c4 = mean.get(("posts_oval_rotated", "beta = 4"), float("nan"))
+        c_others = [mean.get(("posts_oval_rotated", b), float("nan")) for b in BETAS[:2]]
+        lines += [
+            "",
+            "- Seen in every panel: the cells stay in the mid-plane (flat side views) and turn "
+            "at every post (the angle to the flow swings between 0 and 90 degrees).",
+            "- Streams displaced more than half the bump displacement: "
+            + (", ".join(bumped) if bumped else "none")
+            + ". The paper: none in A, some after standing collisions in B, beta = 4 most "
+            "in C.",
+            "- C: beta = 4 "
+            + (
+                "is displaced further than beta = 1 and 2, as in the paper."
+                if c4 > max(c_others)
+                else "is not displaced further than beta = 1 and 2: the paper's result is not "
+                "reproduced at this gap and row shift (see the sorting section and the "
+                "critical diameter)."
+            ),
+            "",
+        ]
+    return lines
+
+
+def build(data: Path, figs: Path | None = None) -> Path:
     parts = ["# Report: the paper's cases, reproduced and extended", ""]
     sources = {}
     for name in ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical"):
@@ -316,6 +388,8 @@ def build(data: Path) -> Path:
         parts += tilt_section(sources["sorting_tilt"], data)
     if "sorting_critical" in sources:
         parts += critical_section(sources["sorting_critical"], data)
+    if figs is not None and figs.exists():
+        parts += figures_section(figs)
     out = data / "report.md"
     out.write_text("\n".join(parts))
     return out
@@ -324,8 +398,9 @@ def build(data: Path) -> Path:
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--data", default="outputs/report")
+    ap.add_argument("--figures", default="outputs/figures", help="the figure scripts' output")
     a = ap.parse_args(argv)
-    print(f"wrote {build(Path(a.data))}")
+    print(f"wrote {build(Path(a.data), Path(a.figures))}")
 
 
 if __name__ == "__main__":

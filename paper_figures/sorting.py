@@ -69,10 +69,10 @@ def contact_episodes(contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def brownian_dt(field, shape):
-    """The largest Euler-Maruyama step the wall rule allows (a quarter bead radius at the
-    flow's speed scale), with a 10 % margin."""
+    """The largest Euler-Maruyama step the wall rule allows anywhere in ``field``: a quarter
+    bead radius at the field's largest nodal speed, with a 10 % margin."""
     r_b = BeadModel(shape).bead_radius
-    U, _ = Cells.single((0, 0, 0), (1, 0, 0), shape).flow_scales(field)
+    U = float(np.linalg.norm(field.arrays()["node_velocity"], axis=-1).max())
     return 0.9 * 0.25 * r_b / U
 
 

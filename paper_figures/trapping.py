@@ -29,8 +29,8 @@ from cases.analysis import mean_interval, wilson_interval
 from cases.build import UL_MIN
 from cases.sieve import aperture, aperture_flux_fraction, capture_seeds
 from flowfem.geometry import UM
-from tracker import Cells, simulate
-from tracker.beads import BeadModel
+from paper_figures.sorting import brownian_dt
+from tracker import Cells, Deposition, simulate
 
 log = logging.getLogger("paper_figures.trapping")
 
@@ -120,11 +120,24 @@ def compute(preset=None, n_capture=12, n_inertial=3, seed=2):
     det = each(x, p, T, **kw)
     out["capture"] = {"deterministic": held_summary(det, T)}
     U, _ = Cells.single(x[0], p[0], shape).flow_scales(fld)
-    dt = 0.9 * 0.25 * BeadModel(shape).bead_radius / U
-    kb = kw | {"brownian": True, "integrator": "euler_maruyama", "dt": dt, "save_every": 2e-3}
+    dt = brownian_dt(fld, shape)
+    # Held, with Brownian motion: the 10 ms / 1 um/s rule of the case sits below the
+    # diffusive jitter of a held cell (sqrt(2 D t) ~ 0.08 um in 10 ms); held here means in
+    # contact at the aperture with a net displacement below 1 um over 0.2 s (free diffusion:
+    # ~0.35 um rms, the drift inside the U ~0.2 um)
+    dep = case.deposition(lay)
+    dep_b = Deposition(speed=5e-6, duration=0.2, region=dep.region)
+    kb = kw | {
+        "brownian": True,
+        "integrator": "euler_maruyama",
+        "dt": dt,
+        "save_every": 2e-3,
+        "deposition": dep_b,
+    }
     br = each(x, p, T, seed=seed, **kb)
     out["capture"]["brownian"] = held_summary(br, T)
     out["capture"]["brownian"]["dt_s"] = dt
+    out["capture"]["brownian"]["held_rule"] = "net displacement < 1 um over 0.2 s in contact"
     log.info(
         "capture: %d / %d held (deterministic), %d / %d (Brownian)",
         out["capture"]["deterministic"]["trapped"],
