@@ -11,7 +11,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: test test-all reproduce bench lint format syslibs clean clean-numba
+.PHONY: test test-all reproduce repro-fields repro-kernels bench lint format syslibs clean clean-numba
 
 syslibs:
 	@missing=""; for lib in libGLU.so.1 libGL.so.1 libXcursor.so.1 libXft.so.2 libXinerama.so.1 libgomp.so.1; do \
@@ -43,16 +43,24 @@ PRESET ?= default
 FIGS := outputs/figures
 REPORT := outputs/report
 reproduce: $(STAMP)
-	$(PY) -m flowfem.demo --out outputs/demo --quiet --rows 4 --posts 2 --h-max 3
-	$(PY) -m paper_figures.fig1c_beads --out $(FIGS)
-	$(PY) -m paper_figures.fig2_contacts --out $(FIGS)
+	@# two chains on the two cores: Stokes solves | kernel compilation and field-free figures
+	$(MAKE) --no-print-directory -j2 repro-fields repro-kernels
 	$(PY) -m paper_figures.fig4_posts --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.movies --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET) --count 24
 	$(PY) -m paper_figures.trapping --out $(REPORT) --preset $(PRESET)
 	$(PY) -m paper_figures.sorting --out $(REPORT) --preset $(PRESET)
-	$(PY) -m paper_figures.report --data $(REPORT)
+	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
+
+repro-fields: $(STAMP)
+	$(PY) -m paper_figures.fields --preset $(PRESET)
+	$(PY) -m flowfem.demo --out outputs/demo --quiet --rows 4 --posts 2 --h-max 3
+
+repro-kernels: $(STAMP)
+	$(PY) -m paper_figures.fig1c_beads --out $(FIGS)
+	$(PY) -m paper_figures.fig2_contacts --out $(FIGS)
+	$(PY) -m paper_figures.warmup
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_stokes.py

@@ -103,10 +103,12 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False) -> CaseField:
     key = field_key(dm.key, case)
     folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
     path = folder / "fields" / f"{key[:20]}.npz"
+    info_path = path.with_suffix(".json")
     if path.exists() and not force:
         field = FlowField.load(path)
         log.info("field %s loaded from cache %s", layout.name, path)
-        return CaseField(layout, field, key, True, {"mesh_s": t_mesh, "path": str(path)})
+        info = json.loads(info_path.read_text()) if info_path.exists() else {}
+        return CaseField(layout, field, key, True, info | {"mesh_s": t_mesh, "path": str(path)})
     f = case["flow"]
     t1 = time.perf_counter()
     sol = solve_stokes(
@@ -128,5 +130,8 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False) -> CaseField:
         "tets": dm.quality.n_elements,
         "path": str(path),
     }
+    tmp = info_path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(info))
+    tmp.replace(info_path)
     log.info("solved %s: %d DOFs in %.1f s", layout.name, d.n_dofs, info["solve_s"])
     return CaseField(layout, field, key, False, info)

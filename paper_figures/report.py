@@ -47,8 +47,8 @@ def trapping_section(t):
     lines = [
         "## Trapping in the U-sieve (Fig. 3)",
         "",
-        f"Field: {t['field'].get('dofs', 'cached')} DOFs; 95 % intervals (Wilson for fractions, "
-        "Student t for means).",
+        f"Field: {t['field'].get('dofs', '?')} DOFs ({t['field'].get('tets', '?')} tets); 95 % "
+        "intervals (Wilson for fractions, Student t for means).",
         "",
         "| run | cells | trapped | fraction [95 % CI] | time to trap (s) | other outcomes |",
         "|---|---|---|---|---|---|",
@@ -81,8 +81,20 @@ def trapping_section(t):
             f"y = 1.5 um), z = {held[:, 2].min():.1f}..{held[:, 2].max():.1f} um: a tip in the "
             "slit, the body upstream."
         )
+    ly = t["case"].get("wall_thickness_um", 3.0) / 2
+    stay = np.asarray(br.get("still_in_device_at_um") or np.zeros((0, 3)), float)
+    if len(stay):
+        dist = np.hypot(stay[:, 0], stay[:, 1] - ly)
+        lines.append(
+            f"- With Brownian motion {br['trapped']} of {br['n']} capture cells are held; "
+            f"{len(stay)} are still in the chamber at 12 s, {np.median(dist):.2g} um (median) "
+            "from the aperture's mouth: diffusion (D ~ 0.3 um^2/s) moves a cell across the "
+            "capture tube, a few tenths of a um wide, long before the slow flow in the U "
+            "(a few um/s) carries it to the slit."
+        )
     od, ii = inn["overdamped"], inn["inertial"]
     diff = inn["max_position_difference_um"]
+    diff_far = inn.get("max_approach_difference_um", diff)
     lines += [
         "",
         "### Inertia (the paper's 13-unknown model) against the overdamped default",
@@ -98,7 +110,9 @@ def trapping_section(t):
         f"| inertial (RODAS4) | {ii['trapped']}/{ii['n']} | {_ci(ii['time_to_trap_s'])} | "
         f"{ii['steps']} | {ii['wall_s']:.2f} |",
         "",
-        f"Largest distance between the two models' positions at equal times: {diff:.3g} um.",
+        f"Largest distance between the two models' positions at equal times: {diff_far:.2g} "
+        f"um on the approach (more than 5 um above the aperture), {diff:.2g} um overall "
+        "(contacts at the sieve amplify small differences).",
         "",
         "Median speed (um/s) approaching the aperture, by distance above its mouth (um):",
         "",
@@ -109,14 +123,20 @@ def trapping_section(t):
         + " |",
         "|---|" + "---|" * (len(od["bands_um"]) - 1),
     ]
+    speeds = {}
     for name, r in (("overdamped", od), ("inertial", ii)):
         sp = np.nanmedian(np.asarray(r["median_speed_um_s"], float), axis=0)
+        speeds[name] = sp
         lines.append(f"| {name} | " + " | ".join(f"{v:.3g}" for v in sp) + " |")
+    rel = float(np.nanmax(np.abs(speeds["inertial"] / speeds["overdamped"] - 1)))
     verdict = (
-        "The deceleration is the same with and without inertia: it is the flow's, not an "
-        "inertial effect."
-        if diff < 0.5
-        else "The models differ by more than half a cell width: inertia matters here."
+        f"Not supported. Both models slow down alike (speeds within {100 * rel:.2g} % in every "
+        f"band, approach paths within {diff_far:.2g} um): the deceleration is the flow's "
+        "(stagnation in front of the sieve), which the overdamped cell follows as closely; at "
+        "St ~ 1e-4 inertia relaxes in 1e-7 s."
+        if rel < 0.01 and diff_far < 0.1
+        else f"Inertia changes the approach (speeds differ by up to {100 * rel:.2g} %, paths "
+        f"by {diff_far:.2g} um)."
     )
     lines += ["", f"**Paper's claim (deceleration before the sieve is inertial):** {verdict}", ""]
     return lines
@@ -127,9 +147,10 @@ def sorting_section(d):
         "## Sorting in the post arrays (Fig. 4)",
         "",
         "Ensembles with Brownian translation and rotation (Euler-Maruyama), cells started "
-        "parallel to the flow across one lateral period at the mid-plane. Displacement per "
-        "row: slope of the lateral position at the rows' crossings; bump fraction: that over "
-        "the bump displacement eps x lambda (1 bumping, 0 zigzag). Means with 95 % t intervals.",
+        "parallel to the flow across one lateral period at the mid-plane (a period clear of "
+        "the side wall). Displacement per row: the lateral position's change over whole shift "
+        "periods (1/eps rows) from the second row on; bump fraction: that over the bump "
+        "displacement eps x lambda (1 bumping, 0 zigzag). Means with 95 % t intervals.",
         "",
         "| design | cells | displacement per row (um) | bump fraction | lying / standing "
         "collisions per cell |",
@@ -195,8 +216,9 @@ def claims(d):
                 else "Not confirmed: beta = 4's displacement per row "
                 f"{_ci(f4)} um does not exceed beta = 2's {_ci(f2)} and beta = 1's {_ci(f1)} "
                 "beyond their intervals. With a 4 um gap and eps = 0.1 the critical diameter "
-                "(below) is 1.6-1.9 um, above the cells' 1 um width: a cell bumps only while "
-                "it is turned across the gap, and the turns are brief."
+                "(Inglis 1.6, Davis 1.9 um; simulated for spheres below) is above the cells' "
+                "1 um width: a cell is displaced only while it is turned across the gap, and a "
+                "beta = 4 rod, 4 um long, spends most of each gap aligned with the flow."
             )
         )
     return out + [""]
@@ -283,9 +305,18 @@ def critical_section(c, out):
         *rows,
         "",
         "Our cells follow the fluid velocity at their centres and touch posts through the "
-        "32-bead envelope (which reaches 0.79-1.0 of the radius between beads), with no "
-        "hydrodynamic interaction with the posts: the Inglis picture, so Dc near Inglis's is "
-        "the expected outcome; Davis's larger values come from experiments.",
+        "32-bead envelope, with no hydrodynamic interaction with the posts: Inglis's steric "
+        "picture. Reasons our Dc can exceed Inglis's: the bead envelope reaches only 0.79 of "
+        "the radius between beads (a nominal Dc up to 1/0.79 = 1.27x larger); the 3D gap "
+        "profile at mid-height is not the parabola of the model; a start high in a period "
+        "needs a row or two to lock on (bump fractions between 0 and 1 near Dc). Ratios, "
+        "simulated over Davis / over Inglis: "
+        + ", ".join(
+            f"eps {e}: {r['dc_sim_um'] / r['dc_davis_um']:.2f} / "
+            f"{r['dc_sim_um'] / r['dc_inglis_um']:.2f}"
+            for e, r in c["eps"].items()
+        )
+        + ".",
         "",
         "![critical diameter](critical_diameter.png)",
         "",

@@ -123,17 +123,45 @@ def designs(preset, count, seed=1):
     return out
 
 
+TILT_ANGLES = (0, 22.5, 45, 67.5, 90)
+CRITICAL_EPS = (0.1, 0.2)
+CRITICAL_D_UM = (0.8, 1.2, 1.6, 2.0, 2.4, 2.8, 3.2)
+
+
+def tilt_case(preset, angle):
+    """The tilt sweep's array: design B's ovals at ``angle`` degrees, 10 rows x 4 posts."""
+    return load_case(
+        "posts_oval_tilted",
+        preset,
+        {
+            "layout": {"post_angle_deg": float(angle), "n_rows": 10, "n_posts": 4},
+            "mesh": {"h_max_um": 3.3, "h_obstacle_um": 2.0},
+        },
+    )
+
+
+def critical_case(preset, eps):
+    """Design A's circular posts at row shift ``eps``, two shift periods long."""
+    rows = max(10, int(round(2 / eps)))
+    return load_case(
+        "posts_circular", preset, {"layout": {"row_shift": float(eps), "n_rows": rows}}
+    )
+
+
+def all_cases(preset):
+    """Every case this module and the figures solve (for precomputing the fields)."""
+    names = ("sieve_trap", *DESIGNS)
+    return (
+        [load_case(n, preset) for n in names]
+        + [tilt_case(preset, a) for a in TILT_ANGLES]
+        + [critical_case(preset, e) for e in CRITICAL_EPS]
+    )
+
+
 def tilt_sweep(preset, angles, count):
     out = {"angles_deg": list(angles), "runs": {}}
     for ang in angles:
-        case = load_case(
-            "posts_oval_tilted",
-            preset,
-            {
-                "layout": {"post_angle_deg": float(ang), "n_rows": 10, "n_posts": 4},
-                "mesh": {"h_max_um": 3.3, "h_obstacle_um": 2.0},
-            },
-        )
+        case = tilt_case(preset, ang)
         cf = case.field()
         row = {"field": cf.info | {"cached": cf.from_cache}}
         for label, shape in case.shapes():
@@ -147,10 +175,8 @@ def tilt_sweep(preset, angles, count):
 def critical(preset, diameters_um, eps_values, count):
     out = {"diameters_um": list(diameters_um), "eps": {}}
     for eps in eps_values:
-        rows = max(10, int(round(2 / eps)))  # two shift periods
-        case = load_case(
-            "posts_circular", preset, {"layout": {"row_shift": float(eps), "n_rows": rows}}
-        )
+        case = critical_case(preset, eps)
+        rows = case.spec["layout"]["n_rows"]
         cf = case.field()
         G = cf.layout.params["gap"]
         fr = []
@@ -191,8 +217,8 @@ def main(argv=None):
     out.mkdir(parents=True, exist_ok=True)
     jobs = {
         "designs": lambda: designs(a.preset, a.count),
-        "tilt": lambda: tilt_sweep(a.preset, (0, 22.5, 45, 67.5, 90), 8),
-        "critical": lambda: critical(a.preset, (0.8, 1.2, 1.6, 2.0, 2.4, 2.8, 3.2), (0.1, 0.2), 8),
+        "tilt": lambda: tilt_sweep(a.preset, TILT_ANGLES, 8),
+        "critical": lambda: critical(a.preset, CRITICAL_D_UM, CRITICAL_EPS, 8),
     }
     for name, job in jobs.items():
         if a.only and name != a.only:

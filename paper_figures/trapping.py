@@ -41,6 +41,7 @@ def held_summary(res, t_end):
     lo, hi = wilson_interval(k, n)
     tt = mean_interval(res.t_final[dep])
     pos = res.final_position[dep] / UM
+    left = res.status_names == np.array("done")  # still in the device at t_end
     return {
         "n": n,
         "trapped": k,
@@ -52,6 +53,7 @@ def held_summary(res, t_end):
         },
         "time_to_trap_s": {"mean": tt[0], "lo": tt[1], "hi": tt[2], "n": tt[3]},
         "held_at_um": pos.tolist(),
+        "still_in_device_at_um": (res.final_position[left] / UM).tolist(),
         "t_end_s": t_end,
         "steps": int(res.stats["accepted"]),
         "wall_s": float(res.stats["wall_time"]),
@@ -153,10 +155,14 @@ def compute(preset=None, n_capture=12, n_inertial=3, seed=2):
     inn = each(xi, pi, T, **ki)
     both = np.isfinite(od.position[..., 0]) & np.isfinite(inn.position[..., 0])
     dx = np.linalg.norm(od.position - inn.position, axis=2)
+    # the approach: both cells more than 5 um above the aperture's mouth (contacts at the
+    # sieve amplify any difference, so the approach is where inertia would show)
+    far = both & (np.minimum(od.position[..., 1], inn.position[..., 1]) > ap["y_mouth"] + 5 * UM)
     out["inertia"] = {
         "overdamped": held_summary(od, T) | approach_speed(od, ap),
         "inertial": held_summary(inn, T) | approach_speed(inn, ap),
         "max_position_difference_um": float(np.max(np.where(both, dx, 0)) / UM),
+        "max_approach_difference_um": float(np.max(np.where(far, dx, 0)) / UM),
         # tau_p U / L with the flow's speed scale U and the sieve wall thickness L
         "relaxation_time_s": float(shape.translational_relaxation_times().max()),
         "stokes_number": float(

@@ -1,0 +1,32 @@
+"""Compile the tracker's kernels for FEM fields on a small channel (seconds of meshing and
+solving), so that ``make reproduce`` can do it on one core while the other solves the
+cases' fields (:mod:`paper_figures.fields`). numba keeps the compiled kernels on disk; the
+figure scripts then load them.
+
+Usage: ``python -m paper_figures.warmup``
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from flowfem.geometry import UM, straight_channel
+from flowfem.mesh import MeshSizes, build_mesh
+from flowfem.stokes import solve_stokes
+from tracker import Cells, CellShape, Deposition, Physics, simulate
+
+
+def main():
+    t0 = time.perf_counter()
+    lay = straight_channel(30 * UM, 8 * UM, 6 * UM, name="warmup_channel")
+    field = solve_stokes(build_mesh(lay, MeshSizes(h_max=3 * UM)), flow_rate=1e-13).field()
+    cells = Cells(np.array([[5e-6, 4e-6, 3e-6]]), np.array([[1.0, 0, 0]]), CellShape(beta=4.0))
+    kw = dict(walls="field", physics=Physics.none(), deposition=Deposition())
+    simulate(field, cells, 1e-3, rtol=1e-5, **kw)
+    print(f"tracker kernels for FEM fields ready in {time.perf_counter() - t0:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
