@@ -17,6 +17,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+from scipy import stats
 
 BETAS = ("beta = 1", "beta = 2", "beta = 4")
 DESIGN_NAMES = {
@@ -195,14 +196,24 @@ def claims(d):
         disp = np.asarray(r["per_cell_disp_um"], float)
         st = np.asarray(r["standing_episodes"])
         ok = np.isfinite(disp)
+        verdict = "Cannot be judged: no spread in standing collisions to correlate."
         if ok.sum() > 2 and st[ok].std() > 0:
             rho = float(np.corrcoef(st[ok], disp[ok])[0, 1])
-            txt = f"correlation of a cell's standing collisions with its displacement: {rho:.2f}"
-        else:
-            txt = "no spread in standing collisions to correlate"
+            # a t test of the correlation at 95 %: |rho| > t / sqrt(n - 2 + t^2)
+            n = int(ok.sum())
+            t95 = float(stats.t.ppf(0.975, n - 2))
+            crit = t95 / math.sqrt(n - 2 + t95**2)
+            verdict = (
+                f"Supported: the more standing collisions, the further a cell moves "
+                f"(correlation {rho:.2f} > {crit:.2f}, significant at 95 % for n = {n})."
+                if rho > crit
+                else f"Not supported: a cell's displacement does not follow its number of "
+                f"standing collisions (correlation {rho:.2f}, significant only above "
+                f"{crit:.2f} for n = {n})."
+            )
         out.append(
             "- **B, tilted ovals: lateral motion only after standing-mode collisions.** "
-            f"beta = 4: {txt}; mean bump fraction {_ci(r['bump_fraction'], '{:.2f}')}."
+            f"beta = 4, mean bump fraction {_ci(r['bump_fraction'], '{:.2f}')}. {verdict}"
         )
     C = d.get("posts_oval_rotated")
     if C:
