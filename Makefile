@@ -66,6 +66,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_stokes.py
 	$(PY) benchmarks/bench_field.py
 	$(PY) benchmarks/bench_tracker.py
+	$(PY) benchmarks/bench_stability.py
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -182,7 +182,8 @@ def integrate_cell(
         if t + hh >= target * (1 - 1e-14) - 1e-300:
             hh = target - t
             last = True
-        if hh <= 1e-14 * max(abs(t), 1e-30) or not np.isfinite(hh):
+        # a step landing on a save time may be tiny (the rest of a roundoff): not underflow
+        if (hh <= 1e-14 * max(abs(t), 1e-30) and not last) or not np.isfinite(hh):
             return S_UNDERFLOW, t
         if method == EULER:
             status = euler_step(y, f0, hh, qo, y1, yi)

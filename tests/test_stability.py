@@ -1,0 +1,49 @@
+"""Explicit integrators on the inertial model fail where linear stability theory says: at
+dt / tau_min = 2 (Euler) and 2.785 (RK4), tau_min the spin relaxation about the symmetry
+axis (issue 6, acceptance 2: within 2 %)."""
+
+import pytest
+
+from tracker import CellShape
+from tracker.stability import THEORY, explicit_threshold, fastest_relaxation
+
+
+def test_fastest_mode_is_the_spin_about_the_symmetry_axis():
+    shape = CellShape(beta=4.0)
+    tau = fastest_relaxation(shape)
+    assert tau == pytest.approx(shape.rotational_relaxation_times()[1])
+    assert 2.5e-8 < tau < 3e-8  # NOTES: about 2.7e-8 s, below the translational ~1.3e-7 s
+    assert tau < shape.translational_relaxation_times().min() / 4
+
+
+@pytest.mark.parametrize("method", ["euler", "rk4"])
+def test_measured_stability_limit_matches_theory(method):
+    r = explicit_threshold(method)
+    # 20,000 steps: just above the limit the error grows as |R|^n, so the measured limit
+    # sits slightly above theory by ~ln(blow-up range)/n relative, far inside 2 %
+    assert r == pytest.approx(THEORY[method], rel=0.02), r
+
+
+def test_fixed_steps_landing_on_save_times_end_done():
+    """Roundoff can leave a last step to a save time of ~1e-14 t: that is a landing, not a
+    step-size underflow (this run used to end 'step_underflow')."""
+    import numpy as np
+
+    from tracker import Cells, Physics, simulate
+    from tracker.flows import SimpleShear
+
+    shape = CellShape(beta=4.0)
+    dt = 2.76 * fastest_relaxation(shape)
+    T = 20_000 * dt
+    res = simulate(
+        SimpleShear(100.0),
+        Cells(np.zeros((1, 3)), np.array([[1.0, 0.3, 0.2]]), shape),
+        T,
+        model="inertial",
+        integrator="rk4",
+        dt=dt,
+        save_every=T / 10,
+        physics=Physics.none(),
+    )
+    assert res.status_names[0] == "done"
+    assert res.t_final[0] == pytest.approx(T)
