@@ -1,0 +1,41 @@
+"""Model selection from a scene's dimensionless numbers (issue 6, part 3)."""
+
+import math
+
+import pytest
+
+from flowfem.errors import ParameterError
+from tracker import CellShape, Fluid
+from tracker.selection import select_model
+
+
+def test_ecoli_in_a_post_array_is_overdamped_brownian_without_gravity():
+    c = select_model(CellShape(beta=4.0), speed=5e-3, length=4e-6, height=10e-6, path_length=280e-6)
+    assert c.model == "overdamped" and c.numbers["stokes"] < 1e-3
+    assert c.brownian is True  # ~0.2 um and ~6 deg over the 56 ms transit
+    assert not c.physics_gravity and not c.sphere_ok
+    assert "St = " in str(c)
+
+
+def test_a_scene_with_large_stokes_number_selects_the_inertial_model():
+    bead = CellShape(a=5e-6, beta=1.0, density=2500.0)
+    c = select_model(bead, speed=1.0, length=10e-6, height=50e-6, path_length=1e-3)
+    assert c.numbers["stokes"] >= 1e-2
+    assert c.model == "inertial" and c.sphere_ok and c.brownian is False
+    assert any("Re_p" in w for w in c.warnings)
+
+
+def test_brownian_estimate_is_stokes_einstein_for_a_sphere():
+    fluid = Fluid()
+    a, T = 0.5e-6, 2.0
+    c = select_model(
+        CellShape(a=a, beta=1.0), speed=1e-6, length=1e-6, height=10e-6, transit_time=T
+    )
+    D = fluid.thermal_energy / (6 * math.pi * fluid.viscosity * a)
+    assert c.errors["brownian_t_um"] == pytest.approx(math.sqrt(2 * D * T) / 1e-6, rel=1e-6)
+    # Stokes settling v = (rho_p - rho_f) g (4/3 pi a^3) / (6 pi mu a): 0.05 um in 2 s
+    v = (1040.0 - fluid.density) * 9.80665 * (4 / 3 * math.pi * a**3) / (6 * math.pi * 8.88e-4 * a)
+    assert c.errors["settling_um"] == pytest.approx(v * T / 1e-6, rel=1e-6)
+    assert not c.physics_gravity  # below the 0.1 um tolerance
+    with pytest.raises(ParameterError, match="speed"):
+        select_model(CellShape(), speed=-1.0, length=1e-6, height=1e-5)

@@ -1,0 +1,150 @@
+"""Model selection: which terms a scene needs, from its dimensionless numbers.
+
+For a cell of a given shape in a device with speed scale ``U`` (m/s), feature length ``L``
+(gap, post, aperture; m), height ``H`` (m) and transit time ``T`` (s; default ``L_path / U``):
+
+* Stokes number ``St = tau_p U / L`` (``tau_p`` the longest translational relaxation time):
+  dropping inertia shifts a path by about its relaxation length ``tau_p U`` per feature.
+  The inertial model is chosen when ``St >= st_max`` (1e-2) or when ``tau_p U`` exceeds the
+  position tolerance.
+* Translational Peclet number ``Pe_t = U L / D_t``; Brownian translation moves a cell by
+  ``sqrt(2 D_t T)`` over the transit: on when that exceeds the position tolerance.
+* Rotational Peclet number ``Pe_r = gamma / D_r`` (``gamma = U / L``); Brownian rotation turns
+  the axis by ``sqrt(2 D_r T)`` rad: on when that exceeds the angle tolerance.
+* Settling: ``v_s T`` against the tolerance (gravity on) and against ``H`` (reported).
+* Particle Reynolds number ``Re_p = rho U 2a / mu``: above 0.1 the Stokes drag itself is
+  doubtful (a warning, not a switch).
+* A sphere would do when the drag anisotropy ``|K_11 / K_22 - 1|`` is below ``sphere_tol``.
+
+Each decision carries its error estimate (um or degrees); ``str(choice)`` prints them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from flowfem.errors import check_positive
+
+from .shape import CellShape, Fluid
+
+G_EARTH = 9.80665
+
+
+@dataclass(frozen=True)
+class ModelChoice:
+    """The terms a scene needs. ``model``/``brownian``/``physics_gravity`` are the
+    :func:`tracker.simulate` settings; ``numbers`` the dimensionless numbers; ``errors`` the
+    estimated effect of each term left out (``*_um`` in um, ``*_deg`` in degrees)."""
+
+    model: str
+    brownian: bool | str
+    physics_gravity: bool
+    sphere_ok: bool
+    numbers: dict = field(default_factory=dict)
+    errors: dict = field(default_factory=dict)
+    warnings: tuple = ()
+
+    def __str__(self):
+        n, e = self.numbers, self.errors
+        lines = [
+            f"model={self.model!r} brownian={self.brownian!r} gravity={self.physics_gravity} "
+            f"sphere_ok={self.sphere_ok}",
+            f"  St = {n['stokes']:.2g}: inertia shifts a path by ~{e['inertia_um']:.2g} um",
+            f"  Pe_t = {n['peclet_t']:.2g}: Brownian translation ~{e['brownian_t_um']:.2g} um",
+            f"  Pe_r = {n['peclet_r']:.2g}: Brownian rotation ~{e['brownian_r_deg']:.2g} deg",
+            f"  settling ~{e['settling_um']:.2g} um over the transit "
+            f"({n['settling_over_height']:.2g} of the height)",
+            f"  Re_p = {n['reynolds_p']:.2g}",
+        ]
+        lines += [f"  warning: {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def select_model(
+    shape: CellShape,
+    *,
+    speed: float,
+    length: float,
+    height: float,
+    transit_time: float | None = None,
+    path_length: float | None = None,
+    fluid: Fluid | None = None,
+    tol_um: float = 0.1,
+    tol_deg: float = 5.0,
+    st_max: float = 1e-2,
+    sphere_tol: float = 0.05,
+) -> ModelChoice:
+    """Choose the model for a scene (see the module docstring).
+
+    Parameters
+    ----------
+    shape : CellShape
+    speed, length, height : float
+        Speed scale (m/s), feature length (m), device height (m).
+    transit_time, path_length : float, optional
+        Time a cell spends in the device (s), or the path length (m) giving it as
+        ``path_length / speed``; default ``100 length / speed``.
+    fluid : Fluid, optional
+    tol_um, tol_deg : float
+        Position (um) and orientation (degrees) errors a left-out term may cause.
+    st_max : float
+        Stokes number from which the inertial model is chosen regardless.
+    sphere_tol : float
+        Largest drag anisotropy for which a sphere would do.
+    """
+    fluid = fluid or Fluid()
+    U = check_positive("speed", speed, unit="m/s")
+    L = check_positive("length", length, unit="m")
+    H = check_positive("height", height, unit="m")
+    check_positive("tol_um", tol_um, unit="um")
+    check_positive("tol_deg", tol_deg, unit="degrees")
+    if transit_time is None:
+        pl = 100 * L if path_length is None else check_positive("path_length", path_length)
+        T = pl / U
+    else:
+        T = check_positive("transit_time", transit_time, unit="s")
+    tau = float(shape.translational_relaxation_times().max())
+    Dt = float(np.mean(shape.diffusivities(fluid)))
+    Dr = float(np.max(shape.rotational_diffusivities(fluid)[[0, 2]]))
+    K = shape.drag_coefficients
+    drag = math.pi * shape.a * fluid.viscosity * float(np.mean(K))
+    dm = shape.mass - shape.displaced_fluid_mass(fluid)
+    v_s = abs(dm) * G_EARTH / drag
+    gamma = U / L
+    numbers = {
+        "stokes": tau * U / L,
+        "peclet_t": U * L / Dt,
+        "peclet_r": gamma / Dr,
+        "settling_over_height": v_s * T / H,
+        "reynolds_p": fluid.density * U * 2 * shape.a / fluid.viscosity,
+        "transit_time_s": T,
+        "relaxation_time_s": tau,
+    }
+    errors = {
+        "inertia_um": tau * U / 1e-6,
+        "brownian_t_um": math.sqrt(2 * Dt * T) / 1e-6,
+        "brownian_r_deg": math.degrees(math.sqrt(2 * Dr * T)),
+        "settling_um": v_s * T / 1e-6,
+        "sphere_anisotropy": abs(K[0] / K[1] - 1),
+    }
+    inertial = numbers["stokes"] >= st_max or errors["inertia_um"] > tol_um
+    bt = errors["brownian_t_um"] > tol_um
+    br = errors["brownian_r_deg"] > tol_deg
+    brownian = True if (bt and br) else ("translation" if bt else ("rotation" if br else False))
+    warnings = []
+    if numbers["reynolds_p"] > 0.1:
+        warnings.append(f"Re_p = {numbers['reynolds_p']:.2g} > 0.1: Stokes drag is doubtful")
+    if numbers["settling_over_height"] > 1:
+        warnings.append("the cell settles more than the device height during the transit")
+    return ModelChoice(
+        model="inertial" if inertial else "overdamped",
+        brownian=brownian,
+        physics_gravity=errors["settling_um"] > tol_um,
+        sphere_ok=errors["sphere_anisotropy"] < sphere_tol,
+        numbers=numbers,
+        errors=errors,
+        warnings=tuple(warnings),
+    )
