@@ -1,6 +1,7 @@
 """Cells against walls: no penetration, settling to lying, standing/lying modes, bumping."""
 
 import math
+import zlib
 
 import numpy as np
 import pytest
@@ -76,7 +77,8 @@ def approaches(wall_name, n, rng):
 def test_no_penetration(wall_name, beta, model):
     """12 overdamped combinations x 780 + 12 inertial x 60 = 10,080 >= 1e4 seeded approaches;
     the bead gaps are checked after every other step (overdamped) or every 1 % of the run."""
-    rng = np.random.default_rng(hash((wall_name, beta, model)) % 2**32)
+    # a fixed seed per combination (hash() of a str changes between processes)
+    rng = np.random.default_rng([zlib.crc32(f"{wall_name}{beta}{model}".encode())])
     n = 780 if model == "overdamped" else 60  # the inertial model's steps are ~20x dearer
     walls, flow, x, p = approaches(wall_name, n, rng)
     shape = CellShape(beta=beta)

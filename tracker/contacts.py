@@ -162,12 +162,14 @@ def push_by_deposited(model, y, P, beads, r_b, k_p, obs, obs_t, n_obs, t, h, cdr
     mob = np.empty(6)
     body_mobilities(P, cdrag, mob)
     th = np.empty(3)
+    F = np.empty(3)
+    T = np.empty(3)
     left = h
     first = -1
     for _ in range(64):
         bead_world(model, y, beads, xa)
-        F = np.zeros(3)
-        T = np.zeros(3)
+        F[:] = 0.0
+        T[:] = 0.0
         pairs = 0
         for o in range(n_obs):
             if obs_t[o] > t:

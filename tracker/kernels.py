@@ -23,7 +23,7 @@ from .dynamics import FB_W, INERTIAL, OUTSIDE, SW_WALL, rhs, rotation, wall_c, w
 from .near_wall import update_wall_factors
 from .paper_contact import paper_walls
 from .steppers import dopri5_step, euler_step, exp_map, jacobian, rk4_step, rosenbrock_step
-from .wall_projection import contact_workspace, resolve_walls, walls_clear
+from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
 
 EULER, RK4, DOPRI5, RODAS4, ROS_NR = 0, 1, 2, 3, 4
 S_DONE, S_OUTSIDE, S_MAX_STEPS, S_UNDERFLOW, S_NONFINITE, S_DEPOSITED = 1, 2, 3, 4, 5, 6
@@ -58,21 +58,6 @@ def _brownian(model, y, h, D, P, fb):
         for i in range(3):
             th[i] = np.sqrt(2.0 * D[3 + i] * h) * np.random.standard_normal()  # noqa: NPY002
         exp_map(y, th, qo)
-
-
-@njit(cache=True, inline="always")
-def _bead_reach(y, y1, xo, qo, b_half):
-    """Bound on any bead's motion from ``y`` to ``y1``: ``|dx| + 2 b_half sin(dphi / 2)``."""
-    dx = np.sqrt(
-        (y1[xo] - y[xo]) ** 2 + (y1[xo + 1] - y[xo + 1]) ** 2 + (y1[xo + 2] - y[xo + 2]) ** 2
-    )
-    dot = 0.0
-    nq = 0.0
-    for i in range(4):
-        dot += y[qo + i] * y1[qo + i]
-        nq += y1[qo + i] * y1[qo + i]
-    c2 = dot * dot / max(nq, 1e-300)
-    return dx + 2.0 * b_half * np.sqrt(max(0.0, 1.0 - c2))
 
 
 @njit(cache=True)
@@ -223,7 +208,7 @@ def integrate_cell(
             return S_NONFINITE, t
         reach = 0.0
         if adaptive and contacts:  # no bead may move more than a quarter bead radius a step
-            reach = _bead_reach(y, y1, xo, qo, cp[2])
+            reach = motion_bound(y, xo, qo, y1, xo, qo, cp[2])
             if reach > 0.25 * cp[0]:
                 h = 0.9 * hh * 0.25 * cp[0] / reach
                 stats[1] += 1

@@ -165,21 +165,26 @@ def fem_bead_point(wfem, loc, ib, k, x, y, z, r_b, ws):
 
 
 @njit(cache=True, inline="always")
+def motion_bound(a, ao, aq, b, bo, bq, b_half):
+    """Bound on any bead's motion between two poses: centre ``a[ao:ao+3]`` to
+    ``b[bo:bo+3]``, unit quaternion ``a[aq:aq+4]`` to ``b[bq:bq+4]``:
+    ``|dx| + 2 b_half sin(dphi / 2)``."""
+    dx = np.sqrt((b[bo] - a[ao]) ** 2 + (b[bo + 1] - a[ao + 1]) ** 2 + (b[bo + 2] - a[ao + 2]) ** 2)
+    dot = 0.0
+    nq = 0.0
+    for i in range(4):
+        dot += a[aq + i] * b[bq + i]
+        nq += b[bq + i] * b[bq + i]
+    c2 = min(dot * dot / max(nq, 1e-300), 1.0)  # cos^2(dphi / 2)
+    return dx + 2.0 * b_half * np.sqrt(1.0 - c2)
+
+
+@njit(cache=True, inline="always")
 def _track(model, y, st, b_half):
     """Add the motion bound of every bead since the last call to ``st[ST_ACC]``."""
     xo = 3 if model == INERTIAL else 0
     qo = 9 if model == INERTIAL else 3
-    dx = np.sqrt(
-        (y[xo] - st[ST_X]) ** 2 + (y[xo + 1] - st[ST_X + 1]) ** 2 + (y[xo + 2] - st[ST_X + 2]) ** 2
-    )
-    dot = 0.0
-    for i in range(4):
-        dot += y[qo + i] * st[ST_Q + i]
-    nq = 0.0
-    for i in range(4):
-        nq += y[qo + i] * y[qo + i]
-    c2 = min(dot * dot / nq, 1.0)  # cos^2(dphi / 2)
-    st[ST_ACC] += dx + 2.0 * b_half * np.sqrt(1.0 - c2) * (1.0 + 1e-12) + 1e-300
+    st[ST_ACC] += motion_bound(st, ST_X, ST_Q, y, xo, qo, b_half) * (1.0 + 1e-12) + 1e-300
     for i in range(3):
         st[ST_X + i] = y[xo + i]
     for i in range(4):
