@@ -47,3 +47,40 @@ def test_fixed_steps_landing_on_save_times_end_done():
     )
     assert res.status_names[0] == "done"
     assert res.t_final[0] == pytest.approx(T)
+
+
+@pytest.mark.parametrize("method", ["rodas4", "ros_nr", "dopri5"])
+def test_tolerance_extremes_end_cleanly(method):
+    """rtol 1e-2 and 1e-12 on Jeffery orbits (issue 6). At 1e-2 a trial step used to be so
+    long that its error estimate was NaN, which the controller accepted; the quaternion then
+    overflowed (a ZeroDivisionError inside the kernel). At 1e-12 the orbit is exact to the
+    accumulated local errors: the orbit is neutrally stable, so the error grows at most
+    linearly, |error| <= steps * rtol (radians)."""
+    import math
+
+    import numpy as np
+    from scipy.linalg import expm
+
+    from tracker import Cells, Physics, simulate
+    from tracker.flows import SimpleShear
+
+    beta, rate = 4.0, 1000.0
+    T = 1.25 * 2 * math.pi * (beta + 1 / beta) / rate
+    p0 = np.array([[np.cos(0.6), np.sin(0.6), 0.0], [0.8, 0.5, 0.3], [-0.5, 0.3, 0.8]])
+    lam = (beta**2 - 1) / (beta**2 + 1)
+    A = np.array([[0.0, rate / 2 * (1 + lam), 0], [rate / 2 * (lam - 1), 0, 0], [0, 0, 0]])
+    q = p0 @ expm(T * A).T  # Jeffery: the axis is the normalised solution of q' = A q
+    exact = q / np.linalg.norm(q, axis=1, keepdims=True)
+    cells = Cells(np.zeros((3, 3)), p0, CellShape(beta=beta))
+    for rtol in (1e-2, 1e-12):
+        res = simulate(
+            SimpleShear(rate), cells, T, integrator=method, rtol=rtol, physics=Physics.none(),
+            save_every=T,
+        )  # fmt: skip
+        assert res.status_names == ["done"] * 3
+        assert np.allclose(np.linalg.norm(res.quaternion[:, -1], axis=1), 1.0, atol=1e-12)
+        p = res.orientation[:, -1]
+        err = np.arctan2(np.linalg.norm(np.cross(p, exact), axis=1), np.abs((p * exact).sum(1)))
+        if rtol == 1e-12:
+            steps = res.stats["per_cell"][:, 0]
+            assert np.all(err <= steps * rtol), (err, steps)

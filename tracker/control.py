@@ -26,8 +26,11 @@ def error_norm(e, y0, y1, rtol, atol, ysc, w):
 def propose_step(h, err, order):
     """``(accepted, h_new)``: accept if ``err <= 1``; ``h_new = h * clip(0.9 err^(-1/order),
     0.2, 5)``. The driver caps the step after an accepted retry at the retried size (no growth
-    right after a rejection, Hairer & Wanner II.4)."""
-    if err > 1.0:
+    right after a rejection, Hairer & Wanner II.4). A non-finite error estimate (a trial step
+    so long that its stages overflow) is a rejection with the largest cut."""
+    if not err <= 1.0:
+        if not np.isfinite(err):
+            return False, h * FAC_MIN
         return False, h * max(FAC_MIN, SAFETY * err ** (-1.0 / order))
     if err == 0.0:
         return True, h * FAC_MAX

@@ -232,6 +232,8 @@ def integrate_cell(
         t = target if last else t + hh
         y[:] = y1
         qn = np.sqrt(y[qo] ** 2 + y[qo + 1] ** 2 + y[qo + 2] ** 2 + y[qo + 3] ** 2)
+        if not (qn > 1e-150 and qn < 1e150):  # degenerate quaternion: a status, not a crash
+            return S_NONFINITE, t
         for i in range(4):
             y[qo + i] /= qn
         if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
