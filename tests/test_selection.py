@@ -39,3 +39,21 @@ def test_brownian_estimate_is_stokes_einstein_for_a_sphere():
     assert not c.physics_gravity  # below the 0.1 um tolerance
     with pytest.raises(ParameterError, match="speed"):
         select_model(CellShape(), speed=-1.0, length=1e-6, height=1e-5)
+
+
+def test_selected_model_stays_within_its_estimate_in_a_post_array():
+    """Issue 6, acceptance 3, on the circular-post case (beta = 4, 3 cells, 15 ms): the
+    overdamped model chosen for E. coli differs from the paper's full inertial model by less
+    than its stated estimate before the first contact. The estimate is twice the first-order
+    inertial shift along the path, which must itself be within a factor 2 of the measured
+    difference (first-order theory: the neglected terms are O(St^2))."""
+    from cases import load_case
+    from cases.model_check import check, within
+
+    (row,) = check(load_case("posts_circular"), count=3, t_end=0.015, groups=["beta = 4"])
+    assert row["selected"] == "overdamped" and not row["gravity"]
+    assert within(row), row
+    # the prediction is first-order theory, not a loose cap: within 2x of the measurement
+    assert 0.5 <= row["diff_um_before_contact"] / row["predicted_um"] <= 2.0, row
+    # the dimensionless 2 tau U ignores the strain near posts: here it underestimates
+    assert row["bound_2tauU_um"] < row["diff_um_before_contact"]

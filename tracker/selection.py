@@ -3,15 +3,22 @@
 For a cell of a given shape in a device with speed scale ``U`` (m/s), feature length ``L``
 (gap, post, aperture; m), height ``H`` (m) and transit time ``T`` (s; default ``L_path / U``):
 
-* Stokes number ``St = tau_p U / L`` (``tau_p`` the longest translational relaxation time):
-  dropping inertia shifts a path by about its relaxation length ``tau_p U`` per feature.
-  The inertial model is chosen when ``St >= st_max`` (1e-2) or when ``tau_p U`` exceeds the
-  position tolerance.
+* Stokes number ``St = tau_p U / L`` (``tau_p`` the longest translational relaxation time).
+  To first order in ``tau_p`` an inertial cell trails the massless one by
+  ``dx = -tau_p (u(x(t)) - u(x(0)))`` (Maxey & Riley 1983; the overdamped model keeps the
+  fluid-inertia force F_PG, so only the cell's own mass lags), hence ``|dx| <= 2 tau_p U``
+  with ``U`` the largest speed on the path; likewise the axis trails by at most
+  ``2 tau_r gamma`` rad (``tau_r`` the longest rotational relaxation time, ``gamma`` the
+  largest velocity gradient). The inertial model is chosen when ``St >= st_max`` (1e-2) or
+  when either bound exceeds its tolerance. Contacts can amplify the difference (a cell that
+  arrives 1e-3 um later may be held where the other slides off): the bound is for paths
+  between contacts.
 * Translational Peclet number ``Pe_t = U L / D_t``; Brownian translation moves a cell by
   ``sqrt(2 D_t T)`` over the transit: on when that exceeds the position tolerance.
 * Rotational Peclet number ``Pe_r = gamma / D_r`` (``gamma = U / L``); Brownian rotation turns
   the axis by ``sqrt(2 D_r T)`` rad: on when that exceeds the angle tolerance.
-* Settling: ``v_s T`` against the tolerance (gravity on) and against ``H`` (reported).
+* Settling: ``v_s T`` against the tolerance (gravity on) and against ``H`` (reported);
+  ``v_s`` with the smallest drag coefficient (the fastest-settling orientation).
 * Particle Reynolds number ``Re_p = rho U 2a / mu``: above 0.1 the Stokes drag itself is
   doubtful (a warning, not a switch).
 * A sphere would do when the drag anisotropy ``|K_11 / K_22 - 1|`` is below ``sphere_tol``.
@@ -52,7 +59,8 @@ class ModelChoice:
         lines = [
             f"model={self.model!r} brownian={self.brownian!r} gravity={self.physics_gravity} "
             f"sphere_ok={self.sphere_ok}",
-            f"  St = {n['stokes']:.2g}: inertia shifts a path by ~{e['inertia_um']:.2g} um",
+            f"  St = {n['stokes']:.2g}: inertia shifts a path by <= {e['inertia_um']:.2g} um "
+            f"and turns the axis by <= {e['inertia_deg']:.2g} deg (between contacts)",
             f"  Pe_t = {n['peclet_t']:.2g}: Brownian translation ~{e['brownian_t_um']:.2g} um",
             f"  Pe_r = {n['peclet_r']:.2g}: Brownian rotation ~{e['brownian_r_deg']:.2g} deg",
             f"  settling ~{e['settling_um']:.2g} um over the transit "
@@ -69,6 +77,7 @@ def select_model(
     speed: float,
     length: float,
     height: float,
+    shear_rate: float | None = None,
     transit_time: float | None = None,
     path_length: float | None = None,
     fluid: Fluid | None = None,
@@ -83,7 +92,10 @@ def select_model(
     ----------
     shape : CellShape
     speed, length, height : float
-        Speed scale (m/s), feature length (m), device height (m).
+        Largest speed on the cells' paths (m/s), feature length (m), device height (m).
+    shear_rate : float, optional
+        Largest velocity-gradient magnitude (1/s); default ``4 speed / length`` (the wall
+        shear of a parabolic profile across the feature).
     transit_time, path_length : float, optional
         Time a cell spends in the device (s), or the path length (m) giving it as
         ``path_length / speed``; default ``100 length / speed``.
@@ -106,31 +118,38 @@ def select_model(
         T = pl / U
     else:
         T = check_positive("transit_time", transit_time, unit="s")
+    gamma = 4 * U / L if shear_rate is None else check_positive("shear_rate", shear_rate)
     tau = float(shape.translational_relaxation_times().max())
+    tau_r = float(shape.rotational_relaxation_times().max())
     Dt = float(np.mean(shape.diffusivities(fluid)))
     Dr = float(np.max(shape.rotational_diffusivities(fluid)[[0, 2]]))
     K = shape.drag_coefficients
-    drag = math.pi * shape.a * fluid.viscosity * float(np.mean(K))
+    drag = math.pi * shape.a * fluid.viscosity * float(np.min(K))
     dm = shape.mass - shape.displaced_fluid_mass(fluid)
     v_s = abs(dm) * G_EARTH / drag
-    gamma = U / L
     numbers = {
         "stokes": tau * U / L,
         "peclet_t": U * L / Dt,
-        "peclet_r": gamma / Dr,
+        "peclet_r": (U / L) / Dr,
+        "shear_rate_1_s": gamma,
         "settling_over_height": v_s * T / H,
         "reynolds_p": fluid.density * U * 2 * shape.a / fluid.viscosity,
         "transit_time_s": T,
         "relaxation_time_s": tau,
     }
     errors = {
-        "inertia_um": tau * U / 1e-6,
+        "inertia_um": 2 * tau * U / 1e-6,
+        "inertia_deg": math.degrees(2 * tau_r * gamma),
         "brownian_t_um": math.sqrt(2 * Dt * T) / 1e-6,
         "brownian_r_deg": math.degrees(math.sqrt(2 * Dr * T)),
         "settling_um": v_s * T / 1e-6,
         "sphere_anisotropy": abs(K[0] / K[1] - 1),
     }
-    inertial = numbers["stokes"] >= st_max or errors["inertia_um"] > tol_um
+    inertial = (
+        numbers["stokes"] >= st_max
+        or errors["inertia_um"] > tol_um
+        or errors["inertia_deg"] > tol_deg
+    )
     bt = errors["brownian_t_um"] > tol_um
     br = errors["brownian_r_deg"] > tol_deg
     brownian = True if (bt and br) else ("translation" if bt else ("rotation" if br else False))

@@ -1,0 +1,102 @@
+"""First-order estimate of what dropping inertia does to a computed trajectory.
+
+The dimensionless bound of :mod:`tracker.selection` (``2 tau_p U``) ignores that a flow with
+stagnation points and strong strain (posts, sieves) amplifies a small lag: near a post a path
+shifted by 0.007 um ends 0.03 um away, and the shift changes the shear the cell turns in.
+This module integrates the linearised difference between the inertial model (eq. 1-16) and
+the overdamped one along an overdamped trajectory, to first order in the relaxation times:
+
+* position: the inertial cell lags by ``T a`` (``T = m_p K^-1 / (pi a mu)``, the
+  orientation-dependent relaxation tensor, ``a = (grad u) u`` the fluid acceleration along
+  the path; Maxey & Riley 1983), and the flow carries the difference,
+  ``d(dx)/dt = (grad u) dx - T a``;
+* axis: the angular velocity lags by ``tau_r d(omega)/dt`` (``tau_r`` the transverse
+  rotational relaxation time, eq. 10-12), and the axis also turns at the rate of the shifted
+  position, ``d(dp)/dt = f(p + dp, G(x + dx)) - f(p, G(x)) - tau_r (d omega/dt) x p`` with
+  ``f`` Jeffery's equation.
+
+It is a prediction of the difference, not a bound: second-order terms and contacts are left
+out. :func:`inertia_shift` returns both histories; callers state ``safety`` times the largest
+value as the error estimate (``cases.model_check`` uses 2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from flowfem.errors import ParameterError
+
+from .shape import CellShape, Fluid
+
+
+def _jeffery(p, G, lam):
+    """Jeffery's dp/dt for axes p (n, 3) in gradients G (n, 3, 3), G[i, j] = du_i/dx_j."""
+    W = 0.5 * (G - np.swapaxes(G, 1, 2))
+    E = 0.5 * (G + np.swapaxes(G, 1, 2))
+    Wp = np.einsum("nij,nj->ni", W, p)
+    Ep = np.einsum("nij,nj->ni", E, p)
+    pEp = np.einsum("ni,ni->n", p, Ep)
+    return Wp + lam * (Ep - pEp[:, None] * p)
+
+
+def inertia_shift(flow, t, x, p, shape: CellShape, fluid: Fluid | None = None):
+    """First-order inertial shift along one overdamped path (see the module docstring).
+
+    Parameters
+    ----------
+    flow : FlowField or analytic flow
+        The flow the path was computed in (``velocity``, ``gradient``).
+    t : (n,) array
+        Save times (s), finely spaced (the explicit update needs ``dt |grad u| << 1``).
+    x, p : (n, 3) arrays
+        Positions (m) and unit axes along the path.
+
+    Returns
+    -------
+    dx_um : (n,) array
+        Predicted position difference (um).
+    dp_deg : (n,) array
+        Predicted axis difference (degrees).
+    """
+    fluid = fluid or Fluid()
+    t, x, p = np.asarray(t, float), np.asarray(x, float), np.asarray(p, float)
+    if t.ndim != 1 or x.shape != (len(t), 3) or p.shape != x.shape or len(t) < 3:
+        raise ParameterError(
+            "t, x, p", f"shapes {t.shape}, {x.shape}, {p.shape}", "(n,), (n, 3), (n, 3), n >= 3"
+        )
+    u = flow.velocity(x)
+    G = flow.gradient(x)
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(G))):
+        raise ParameterError("x", "points outside the flow", "a path inside the flow domain")
+    tau_t = shape.translational_relaxation_times(fluid)
+    tau_ax, tau_perp = float(tau_t[1]), float(tau_t[0])
+    rr = shape.rotational_relaxation_times()
+    tau_r = float(max(rr[0], rr[2]))
+    lam = (shape.beta**2 - 1) / (shape.beta**2 + 1)
+    acc = np.einsum("nij,nj->ni", G, u)
+    pa = np.einsum("ni,ni->n", p, acc)
+    lag = tau_perp * acc + (tau_ax - tau_perp) * pa[:, None] * p  # T a
+    dt = np.diff(t)
+    n = len(t)
+    dx = np.zeros((n, 3))
+    for k in range(n - 1):  # trapezoidal on the linear equation: stable for any dt |G|
+        A = np.eye(3) - 0.5 * dt[k] * G[k + 1]
+        rhs = dx[k] + dt[k] * (0.5 * (G[k] @ dx[k]) - 0.5 * (lag[k] + lag[k + 1]))
+        dx[k + 1] = np.linalg.solve(A, rhs)
+    # the axis: Jeffery rates at the shifted positions, and the rotational lag
+    G2 = flow.gradient(x + dx)
+    G2 = np.where(np.isfinite(G2), G2, G)
+    pdot = _jeffery(p, G, lam)
+    omega = np.cross(p, pdot)  # the axis' angular velocity (transverse part)
+    domega = np.gradient(omega, t, axis=0)
+    dp = np.zeros((n, 3))
+    for k in range(n - 1):
+        q = p[k] + dp[k]
+        q = q / np.linalg.norm(q)
+        rate = _jeffery(q[None], G2[k][None], lam)[0] - pdot[k]
+        rate -= tau_r * np.cross(domega[k], p[k])
+        dp[k + 1] = dp[k] + dt[k] * rate
+    q = p + dp
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    ang = np.degrees(np.arctan2(np.linalg.norm(np.cross(q, p), axis=1), np.abs((q * p).sum(1))))
+    return np.linalg.norm(dx, axis=1) / 1e-6, ang
