@@ -69,9 +69,9 @@ def check(
 ) -> list[dict]:
     """Full against chosen model for every cell group of ``case`` (see the module doc).
 
-    The stated estimate is ``safety`` times the first-order inertial shift predicted along
-    the chosen model's path (:func:`tracker.inertia_estimate.inertia_shift`) before the first
-    contact, plus the settling distance when gravity is left out. Paths are saved every
+    The stated estimate is ``safety`` times the first-order shift predicted along the chosen
+    model's path (:func:`tracker.inertia_estimate.inertia_shift`) before the first contact,
+    of inertia and, when gravity is left out, of settling. Paths are saved every
     ``0.02 / gamma_max`` s (the prediction's explicit update needs ``dt gamma << 1``, and a
     contact shorter than the save interval would go unseen); the speed-up is timed in a
     second pair of runs at the case's own save interval.
@@ -121,10 +121,15 @@ def check(
             m = np.flatnonzero(before[c])
             if len(m) >= 3:
                 pu, pd = inertia_shift(
-                    fld, sel.t[m], sel.position[c, m], sel.orientation[c, m], shape
+                    fld,
+                    sel.t[m],
+                    sel.position[c, m],
+                    sel.orientation[c, m],
+                    shape,
+                    gravity=None if choice.physics_gravity else Physics().g,
+                    inertia=choice.model != "inertial",
                 )
                 est_um, est_deg = max(est_um, pu.max()), max(est_deg, pd.max())
-        settle = 0.0 if choice.physics_gravity else choice.errors["settling_um"]
         rows.append(
             {
                 "case": case.name,
@@ -138,7 +143,7 @@ def check(
                 "bound_2tauU_um": choice.errors["inertia_um"],
                 "predicted_um": est_um,
                 "predicted_deg": est_deg,
-                "estimate_um": safety * est_um + settle,
+                "estimate_um": safety * est_um,
                 "estimate_deg": safety * est_deg,
                 "diff_um_before_contact": mx(dx, before),
                 "diff_deg_before_contact": mx(da, before),

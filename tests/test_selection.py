@@ -9,11 +9,13 @@ from tracker import CellShape, Fluid
 from tracker.selection import select_model
 
 
-def test_ecoli_in_a_post_array_is_overdamped_brownian_without_gravity():
+def test_ecoli_in_a_post_array_is_overdamped_brownian_with_gravity():
     c = select_model(CellShape(beta=4.0), speed=5e-3, length=4e-6, height=10e-6, path_length=280e-6)
     assert c.model == "overdamped" and c.numbers["stokes"] < 1e-3
     assert c.brownian is True  # ~0.2 um and ~6 deg over the 56 ms transit
-    assert not c.physics_gravity and not c.sphere_ok
+    # it settles only ~4e-3 um, but into fluid slower by 2000 1/s x that: a 0.2 um lag
+    assert c.errors["settling_um"] < 0.01 < 0.1 < c.errors["settling_lag_um"]
+    assert c.physics_gravity and not c.sphere_ok
     assert "St = " in str(c)
 
 
@@ -51,7 +53,7 @@ def test_selected_model_stays_within_its_estimate_in_a_post_array():
     from cases.model_check import check, within
 
     (row,) = check(load_case("posts_circular"), count=3, t_end=0.015, groups=["beta = 4"])
-    assert row["selected"] == "overdamped" and not row["gravity"]
+    assert row["selected"] == "overdamped"
     assert within(row), row
     # the prediction is first-order theory, not a loose cap: within 2x of the measurement
     assert 0.5 <= row["diff_um_before_contact"] / row["predicted_um"] <= 2.0, row

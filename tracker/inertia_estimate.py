@@ -39,7 +39,9 @@ def _jeffery(p, G, lam):
     return Wp + lam * (Ep - pEp[:, None] * p)
 
 
-def inertia_shift(flow, t, x, p, shape: CellShape, fluid: Fluid | None = None):
+def inertia_shift(
+    flow, t, x, p, shape: CellShape, fluid: Fluid | None = None, *, gravity=None, inertia=True
+):
     """First-order inertial shift along one overdamped path (see the module docstring).
 
     Parameters
@@ -50,6 +52,13 @@ def inertia_shift(flow, t, x, p, shape: CellShape, fluid: Fluid | None = None):
         Save times (s), finely spaced (the explicit update needs ``dt |grad u| << 1``).
     x, p : (n, 3) arrays
         Positions (m) and unit axes along the path.
+    gravity : (3,) array, optional
+        Also predict the effect of leaving out buoyant gravity ``(m_p - m_f) g`` (m/s^2, e.g.
+        ``Physics().g``): the settling drift ``K^-1 (m_p - m_f) g / (pi a mu)`` enters the
+        position equation, so a cell that settles into slower fluid falls behind (in a shear
+        ``gamma`` the lag grows like ``gamma v_s t^2 / 2``, not ``v_s t``).
+    inertia : bool
+        Predict the effect of leaving out inertia (default).
 
     Returns
     -------
@@ -76,6 +85,16 @@ def inertia_shift(flow, t, x, p, shape: CellShape, fluid: Fluid | None = None):
     acc = np.einsum("nij,nj->ni", G, u)
     pa = np.einsum("ni,ni->n", p, acc)
     lag = tau_perp * acc + (tau_ax - tau_perp) * pa[:, None] * p  # T a
+    if not inertia:
+        lag[:] = 0.0
+        tau_r = 0.0
+    if gravity is not None:
+        F = (shape.mass - shape.displaced_fluid_mass(fluid)) * np.asarray(gravity, float)
+        K = shape.drag_coefficients
+        c = np.pi * shape.a * fluid.viscosity
+        pF = p @ F
+        v_s = (F[None] - pF[:, None] * p) / (c * K[0]) + pF[:, None] * p / (c * K[1])
+        lag -= v_s  # the full model drifts by v_s; the chosen one does not
     dt = np.diff(t)
     n = len(t)
     dx = np.zeros((n, 3))

@@ -17,8 +17,12 @@ For a cell of a given shape in a device with speed scale ``U`` (m/s), feature le
   ``sqrt(2 D_t T)`` over the transit: on when that exceeds the position tolerance.
 * Rotational Peclet number ``Pe_r = gamma / D_r`` (``gamma = U / L``); Brownian rotation turns
   the axis by ``sqrt(2 D_r T)`` rad: on when that exceeds the angle tolerance.
-* Settling: ``v_s T`` against the tolerance (gravity on) and against ``H`` (reported);
-  ``v_s`` with the smallest drag coefficient (the fastest-settling orientation).
+* Settling: ``v_s T`` against ``H`` (reported) and, with the lag it causes, against the
+  tolerance: a cell that settles by ``v_s t`` through the height's shear ``gamma_H = 4 U / H``
+  falls behind the unsettled one by ``gamma_H v_s t^2 / 2`` (the sieve case: 0.04 um of
+  settling, 1.8 um of lag in 0.24 s). Gravity is on when ``v_s T (1 + gamma_H T / 2)``
+  exceeds the tolerance. ``v_s`` uses the smallest drag coefficient (the fastest-settling
+  orientation).
 * Particle Reynolds number ``Re_p = rho U 2a / mu``: above 0.1 the Stokes drag itself is
   doubtful (a warning, not a switch).
 * A sphere would do when the drag anisotropy ``|K_11 / K_22 - 1|`` is below ``sphere_tol``.
@@ -64,7 +68,7 @@ class ModelChoice:
             f"  Pe_t = {n['peclet_t']:.2g}: Brownian translation ~{e['brownian_t_um']:.2g} um",
             f"  Pe_r = {n['peclet_r']:.2g}: Brownian rotation ~{e['brownian_r_deg']:.2g} deg",
             f"  settling ~{e['settling_um']:.2g} um over the transit "
-            f"({n['settling_over_height']:.2g} of the height)",
+            f"({n['settling_over_height']:.2g} of the height), lag {e['settling_lag_um']:.2g} um",
             f"  Re_p = {n['reynolds_p']:.2g}",
         ]
         lines += [f"  warning: {w}" for w in self.warnings]
@@ -143,6 +147,7 @@ def select_model(
         "brownian_t_um": math.sqrt(2 * Dt * T) / 1e-6,
         "brownian_r_deg": math.degrees(math.sqrt(2 * Dr * T)),
         "settling_um": v_s * T / 1e-6,
+        "settling_lag_um": v_s * (4 * U / H) * T**2 / 2 / 1e-6,
         "sphere_anisotropy": abs(K[0] / K[1] - 1),
     }
     inertial = (
@@ -161,7 +166,7 @@ def select_model(
     return ModelChoice(
         model="inertial" if inertial else "overdamped",
         brownian=brownian,
-        physics_gravity=errors["settling_um"] > tol_um,
+        physics_gravity=errors["settling_um"] + errors["settling_lag_um"] > tol_um,
         sphere_ok=errors["sphere_anisotropy"] < sphere_tol,
         numbers=numbers,
         errors=errors,
