@@ -17,30 +17,8 @@ U = 1e-3  # m/s
 
 def bead_gaps(res, shape, walls):
     """Signed gap (bead-surface to wall) of every bead at every saved state (m)."""
-    bm = BeadModel(shape)
-    x = res.position.reshape(-1, 3)
-    q = res.quaternion.reshape(-1, 4)
-    ok = np.all(np.isfinite(x), axis=1)
-    x, q = x[ok], q[ok]
-    body = bm.body_positions()
-    e1, e2, e3, et = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-    R = np.stack(
-        [
-            np.stack(
-                [1 - 2 * (e2**2 + e3**2), 2 * (e1 * e2 + e3 * et), 2 * (e1 * e3 - e2 * et)], -1
-            ),
-            np.stack(
-                [2 * (e2 * e1 - e3 * et), 1 - 2 * (e3**2 + e1**2), 2 * (e2 * e3 + e1 * et)], -1
-            ),
-            np.stack(
-                [2 * (e3 * e1 + e2 * et), 2 * (e3 * e2 - e1 * et), 1 - 2 * (e1**2 + e2**2)], -1
-            ),
-        ],
-        1,
-    )
-    beads = x[:, None, :] + np.einsum("kj,nji->nki", body, R)
-    d = walls.signed_distance(beads.reshape(-1, 3)).reshape(beads.shape[:2])
-    return d - bm.bead_radius
+    g = BeadModel(shape).wall_gaps(res.position, res.quaternion, walls)
+    return g[np.all(np.isfinite(g), axis=-1)]
 
 
 def approaches(wall_name, n, rng):

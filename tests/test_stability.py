@@ -74,9 +74,14 @@ def test_tolerance_extremes_end_cleanly(method):
     cells = Cells(np.zeros((3, 3)), p0, CellShape(beta=beta))
     for rtol in (1e-2, 1e-12):
         res = simulate(
-            SimpleShear(rate), cells, T, integrator=method, rtol=rtol, physics=Physics.none(),
+            SimpleShear(rate),
+            cells,
+            T,
+            integrator=method,
+            rtol=rtol,
+            physics=Physics.none(),
             save_every=T,
-        )  # fmt: skip
+        )
         assert res.status_names == ["done"] * 3
         assert np.allclose(np.linalg.norm(res.quaternion[:, -1], axis=1), 1.0, atol=1e-12)
         p = res.orientation[:, -1]

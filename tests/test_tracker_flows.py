@@ -59,11 +59,21 @@ def test_fem_field_trajectory_matches_duct_series(duct_field):
     assert np.all(ang <= 0.05 * turned + 1e-3)
 
 
-def test_cell_leaving_the_field_is_flagged(duct_field):
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        # the inertial model's steps collapsed against the outlet ('step_underflow' at the
+        # sieve case's outlet): a collapse against the boundary is an exit
+        {"model": "inertial", "walls": "field", "physics": Physics()},
+    ],
+)
+def test_cell_leaving_the_field_is_flagged(duct_field, kw):
     """A cell carried to the outlet stops with status 'exited' (port named) and keeps its
     trajectory."""
     cells = Cells.single((150 * UM, 40 * UM, 10 * UM), (1, 0, 0), CellShape())
-    res = simulate(duct_field, cells, 1.0, physics=Physics.none(), rtol=1e-6, save_every=0.01)
+    kw = {"physics": Physics.none()} | kw
+    res = simulate(duct_field, cells, 1.0, rtol=1e-6, save_every=0.01, **kw)
     assert res.status_names == ["exited"] and res.exit_port == ["outlet"]
     assert res.final_position[0, 0] > 195 * UM  # its last point inside, at the outlet
     assert 0 < res.t_final[0] < 1.0

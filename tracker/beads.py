@@ -99,6 +99,25 @@ class BeadModel:
         R = rotation_matrix(np.asarray(q, dtype=float))
         return np.asarray(center, dtype=float) + self.body_positions() @ R
 
+    def wall_gaps(self, centers, quaternions, walls) -> np.ndarray:
+        """Signed gap (m) between every bead's surface and ``walls`` (anything with
+        ``signed_distance(points)``, e.g. :class:`tracker.walls.Walls`), for states of any
+        leading shape (``centers[..., 3]``, ``quaternions[..., 4]``, e.g. a Result's
+        ``position`` and ``quaternion``); negative where a bead overlaps a wall. Non-finite
+        states (cells that have left) give NaN."""
+        x = np.asarray(centers, dtype=float)
+        q = np.asarray(quaternions, dtype=float)
+        lead = x.shape[:-1]
+        x, q = x.reshape(-1, 3), q.reshape(-1, 4)
+        ok = np.all(np.isfinite(x), axis=1) & np.all(np.isfinite(q), axis=1)
+        out = np.full((len(x), self.n_beads), np.nan)
+        if ok.any():
+            R = np.atleast_3d(rotation_matrix(q[ok])).reshape(-1, 3, 3)
+            beads = x[ok][:, None, :] + np.einsum("kj,nji->nki", self.body_positions(), R)
+            d = np.asarray(walls.signed_distance(beads.reshape(-1, 3)))
+            out[ok] = d.reshape(beads.shape[:2]) - self.bead_radius
+        return out.reshape(lead + (self.n_beads,))
+
     def union_volume(self, n: int = 400_000, seed: int = 0) -> tuple[float, float]:
         """Monte Carlo volume of the union of the beads and its standard error (m^3)."""
         rng = np.random.default_rng(seed)

@@ -158,6 +158,7 @@ def integrate_cell(
     rejected_last = False
     steps = 0
     order = tg[1] if method >= RODAS4 else 5.0
+    t_out = -1.0  # time of the last step rejected for leaving the domain
     while t < t_end:
         if steps >= max_steps:
             return S_MAX_STEPS, t
@@ -169,6 +170,10 @@ def integrate_cell(
             last = True
         # a step landing on a save time may be tiny (the rest of a roundoff): not underflow
         if (hh <= 1e-14 * max(abs(t), 1e-30) and not last) or not np.isfinite(hh):
+            # steps that collapsed against the domain's boundary (accepted short of it,
+            # rejected across it, ever shorter): the cell is leaving, not stuck
+            if t_out >= 0.0 and t - t_out <= 1e-9 * max(abs(t), 1e-30):
+                return S_OUTSIDE, t
             return S_UNDERFLOW, t
         if method == EULER:
             status = euler_step(y, f0, hh, qo, y1, yi)
@@ -191,6 +196,7 @@ def integrate_cell(
             )
             stats[2] += n_new_f
         if status == OUTSIDE:
+            t_out = t
             if adaptive and hh > 1e-6 * h0:
                 h = 0.5 * hh
                 stats[1] += 1

@@ -204,9 +204,15 @@ def run_fem(models, quick, walls):
                 wall, res = timed(1, field, cells, T, model=model, **args)
             except Exception as e:  # noqa: BLE001 - a refused setting is a data point
                 rows.append(
-                    dict(scene=scene, model=model, method=method, setting=kind, value=val,
-                         status=f"refused: {str(e)[:80]}")
-                )  # fmt: skip
+                    dict(
+                        scene=scene,
+                        model=model,
+                        method=method,
+                        setting=kind,
+                        value=val,
+                        status=f"refused: {str(e)[:80]}",
+                    )
+                )
                 print(rows[-1], flush=True)
                 continue
             ex, ep = _deviation(res, ref)
@@ -280,9 +286,11 @@ def plot(path_json, out_png):
             pts = [
                 r
                 for r in rows
-                if r["scene"] == scene and r["model"] == model and r["method"] == method
+                if r["scene"] == scene
+                and r["model"] == model
+                and r["method"] == method
                 and "wall_s" in r
-            ]  # fmt: skip
+            ]
             if not pts:
                 continue
             pts.sort(key=lambda r: r["wall_s"])
