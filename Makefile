@@ -11,7 +11,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: test test-all reproduce repro-fields repro-kernels bench lint format syslibs clean clean-numba
+.PHONY: test test-all reproduce repro-fields repro-kernels bench charts lint format syslibs clean clean-numba
 
 syslibs:
 	@missing=""; for lib in libGLU.so.1 libGL.so.1 libXcursor.so.1 libXft.so.2 libXinerama.so.1 libgomp.so.1; do \
@@ -67,6 +67,18 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_field.py
 	$(PY) benchmarks/bench_tracker.py
 	$(PY) benchmarks/bench_stability.py
+
+# speed against accuracy (issue 6): every chart and its data (JSON + CSV with machine
+# information) into docs/charts/, explained in docs/speed_accuracy.md; about 30 min on
+# 2 cores (CHARTS_ARGS=--quick: a few minutes, written to outputs/charts-quick/ instead)
+CHARTS_ARGS ?=
+CHARTS_OUT := $(if $(findstring --quick,$(CHARTS_ARGS)),--out outputs/charts-quick,)
+charts: $(STAMP)
+	$(PY) -m benchmarks.charts.wp_tracker $(CHARTS_ARGS) $(CHARTS_OUT)
+	$(PY) -m benchmarks.charts.stability_maps $(CHARTS_ARGS) $(CHARTS_OUT)
+	$(PY) -m benchmarks.charts.model_selection $(CHARTS_ARGS) $(CHARTS_OUT)
+	$(PY) -m benchmarks.charts.wp_flow $(CHARTS_ARGS) $(CHARTS_OUT)
+	$(PY) -m benchmarks.charts.wp_depth_averaged $(CHARTS_ARGS) $(CHARTS_OUT)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -42,20 +42,38 @@ def _si(key: str, value):
 
 def make_layout(case: dict):
     """The :class:`~flowfem.geometry.Layout` of ``case['layout']``."""
+    import inspect
+
+    from .schema import _suggest
+
     spec = dict(case["layout"])
     builder = BUILDERS[spec.pop("builder")]
+    known = [p for p in inspect.signature(builder).parameters if p != "name"]
+    for key, value in spec.items():
+        if _si(key, value)[0] not in known:
+            # the file writes lengths with _um and angles with _deg
+            spelled = {k: k for k in known} | {f"{k}_um": k for k in known}
+            spelled |= {f"{k}_deg": k for k in known}
+            raise ParameterError(
+                f"[layout].{key}",
+                value,
+                f"a parameter of {builder.__name__}: {known} (lengths as <name>_um, angles "
+                f"as <name>_deg)" + _suggest(key, spelled),
+            )
     kwargs = dict(_si(k, v) for k, v in spec.items())
     kwargs.setdefault("name", case["case"]["name"])
     if builder is post_array and "post_axes" in kwargs:
         kwargs.setdefault("post_diameter", None)  # ellipses replace the default circle
     try:
         return builder(**kwargs)
-    except TypeError as e:  # an unknown builder parameter
-        import inspect
-
-        known = [p for p in inspect.signature(builder).parameters if p != "name"]
+    except ParameterError as e:  # name the key as the file writes it
+        file_key = next((k for k, v in spec.items() if _si(k, v)[0] == e.name), None)
+        if file_key is None:
+            raise
         raise ParameterError(
-            "[layout]", str(e).split("got ")[-1], f"parameters of {builder.__name__}: {known}"
+            f"[layout].{file_key}",
+            spec[file_key],
+            e.allowed + (" (after conversion from um)" if file_key.endswith("_um") else ""),
         ) from None
 
 
@@ -108,7 +126,8 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False) -> CaseField:
         field = FlowField.load(path)
         log.info("field %s loaded from cache %s", layout.name, path)
         info = json.loads(info_path.read_text()) if info_path.exists() else {}
-        return CaseField(layout, field, key, True, info | {"mesh_s": t_mesh, "path": str(path)})
+        info |= {"mesh_s": t_mesh, "path": str(path), "mesh_from_cache": dm.from_cache}
+        return CaseField(layout, field, key, True, info)
     f = case["flow"]
     t1 = time.perf_counter()
     sol = solve_stokes(
@@ -130,8 +149,10 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False) -> CaseField:
         "tets": dm.quality.n_elements,
         "path": str(path),
     }
+    saved = dict(info)
+    info["mesh_from_cache"] = dm.from_cache
     tmp = info_path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(info))
+    tmp.write_text(json.dumps(saved))
     tmp.replace(info_path)
     log.info("solved %s: %d DOFs in %.1f s", layout.name, d.n_dofs, info["solve_s"])
     return CaseField(layout, field, key, False, info)

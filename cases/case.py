@@ -44,7 +44,9 @@ def case_path(name_or_path) -> Path:
 def load_case(name_or_path, preset: str | None = None, overrides: dict | None = None) -> Case:
     """Read and validate a case (see :mod:`cases.schema`); ``overrides`` is merged last."""
     path = case_path(name_or_path)
-    return Case(read_case(path, preset, overrides), path)
+    case = Case(read_case(path, preset, overrides), path)
+    case.layout()  # the builder checks its parameters now, not at the first solve
+    return case
 
 
 @dataclass

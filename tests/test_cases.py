@@ -94,6 +94,13 @@ BAD = [
     ("[trak]", lambda s: s.replace("[track]", "[trak]"), "did you mean 'track'"),
     ("case", lambda s: s.replace('name = "small_channel"', "name = "), "valid TOML"),
     ("[track].brownian", lambda s: s.replace("t_end_s", "brownian = 1\nt_end_s"), "bool"),
+    ("[layout].width_um", lambda s: s.replace("width_um = 16.0", "width_um = -16.0"), "> 0"),
+    ("[layout].heigth_um", lambda s: s.replace("height_um", "heigth_um"), "'height_um'"),
+    ("[cells].a_um", lambda s: s.replace("a_um = 0.5", "a_um = 0.0"), "in ["),
+    ("[flow].flow_rate_ul_min", lambda s: s.replace("_min = 0.01", "_min = -1.0"), "in ["),
+    ("[track].t_end_s", lambda s: s.replace("t_end_s = 1.0", 't_end_s = "1 s"'), "int/float"),
+    ("[layout].builder", lambda s: s.replace('"straight_channel"', '"channel"'), "post_array"),
+    ("[seeding].count", lambda s: s.replace("count = 4", "count = 0"), "in ["),
 ]
 
 

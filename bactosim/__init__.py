@@ -1,0 +1,1 @@
+"""bactosim: the command line over :mod:`flowfem`, :mod:`tracker` and :mod:`cases`."""
