@@ -258,6 +258,7 @@ COLORS = {
 
 def plot(path_json, out_png):
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     doc = load_rows(path_json)
     rows = doc["rows"]
@@ -293,7 +294,10 @@ def plot(path_json, out_png):
             ]
             if not pts:
                 continue
-            pts.sort(key=lambda r: r["wall_s"])
+            # the reference itself (RODAS4 at the reference tolerance) is not a data point
+            if scene == "jeffery" and model == "inertial":
+                pts = [r for r in pts if not (r["method"] == "rodas4" and r["value"] <= 1e-12)]
+            pts.sort(key=lambda r: -r["value"])  # loose to tight: one line per method
             ok = [
                 r
                 for r in pts
@@ -318,6 +322,7 @@ def plot(path_json, out_png):
         ax.set_xlabel("wall time (s), 3-4 cells")
         ax.set_ylabel("orientation error (deg)" if scene == "jeffery" else "position error (um)")
         ax.grid(True, which="major", alpha=0.3)
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.legend(fontsize=7)
         if k == 0:
             stamp(ax, doc["machine"])
