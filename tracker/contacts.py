@@ -87,7 +87,11 @@ def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False):
         if not hasattr(walls, "kernel"):
             from flowfem.errors import ParameterError
 
-            raise ParameterError("walls", type(walls).__name__, "a tracker.walls wall set")
+            raise ParameterError(
+                "walls",
+                walls if isinstance(walls, str) else type(walls).__name__,
+                "a tracker.walls wall set, or 'field' for a FlowField's own walls",
+            )
         kinds, params = walls.kernel()
     bm = BeadModel(shape)
     beads = bm.body_positions()

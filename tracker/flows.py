@@ -133,6 +133,8 @@ class Uniform(AnalyticFlow):
 
     def __init__(self, U=(1e-4, 0.0, 0.0)):
         self.U = np.asarray(check_points("U", U)[0])
+        if not np.all(np.isfinite(self.U)):
+            raise ParameterError("U", tuple(self.U), "3 finite velocity components in m/s")
 
     def params(self):
         return self.U.copy()
