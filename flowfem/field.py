@@ -305,6 +305,26 @@ class FlowField:
         kwargs = fieldio.load_npz(path)
         return cls(**kwargs)
 
-    def to_vtu(self, path):
-        """Write a ``.vtu`` with quadratic tets and velocity, speed, pressure, atomically."""
-        fieldio.write_vtu(self, path)
+    def to_vtu(self, path, *, metadata=None, wall_distance=True):
+        """Write a ``.vtu`` (ParaView, meshio) with quadratic tets, atomically.
+
+        Parameters
+        ----------
+        path : path-like
+            Output file, in an existing folder.
+        metadata : dict, optional
+            JSON-serialisable information to store in the file, e.g. ``{"case": name,
+            "case_hash": key, "seed": 1}``; provenance (package version, git commit, time) is
+            added under ``"provenance"``. Read it back with
+            :func:`flowfem.vtkxml.read_metadata` (or from meshio's
+            ``mesh.field_data["metadata_json"]``, JSON as UTF-8 bytes).
+        wall_distance : bool
+            Add the point data ``wall_distance`` (m, exact distance from each P2 node to the
+            nearest wall triangle; skipped for a field without walls).
+
+        Notes
+        -----
+        Point data at the P2 nodes: ``velocity`` (m/s), ``speed`` (m/s), ``pressure`` (Pa, P1:
+        edge nodes carry the mean of their end vertices) and ``wall_distance``.
+        """
+        fieldio.write_vtu(self, path, metadata=metadata, wall_distance=wall_distance)

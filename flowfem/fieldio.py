@@ -252,10 +252,30 @@ def load_npz(path):
     return kwargs
 
 
-def write_vtu(field, path):
-    """Write quadratic tets (VTK ``tetra10``) with velocity, speed and pressure point data."""
-    import meshio
+VTU_FORMAT = "bactosim.field.vtu/1"
+VTU_UNITS = {"velocity": "m/s", "speed": "m/s", "pressure": "Pa", "wall_distance": "m"}
 
+
+def write_vtu(field, path, metadata=None, wall_distance=True):
+    """Write quadratic tets (VTK ``tetra10``) with velocity, speed, pressure and wall distance.
+
+    Point data are given at the P2 nodes: the nodal velocity, its magnitude, the P1 pressure
+    (vertex values, interpolated at edge midpoints) and, if ``wall_distance`` and the field
+    has walls, the exact distance (m) from each node to the nearest wall triangle. The file's
+    field data ``metadata_json`` (see :mod:`flowfem.vtkxml`) holds ``metadata`` (e.g.
+    ``case``, ``case_hash``, ``seed``) with the writer's provenance, the field's own metadata
+    under ``"field"``, the units of the arrays and the wall names.
+    """
+    from .vtkxml import output_path, write
+
+    path = output_path(path, None)
+    meta = with_provenance(metadata)
+    meta.update(
+        format=VTU_FORMAT,
+        field=field.metadata,
+        units=VTU_UNITS,
+        wall_names=list(field.wall_names),
+    )
     a = field.arrays()
     v, t, en = a["vertices"], a["tets"], a["elem_nodes"]
     pos = node_positions_per_element(v, t)
@@ -272,9 +292,16 @@ def write_vtu(field, path):
     flip = np.array([0, 2, 1, 3, 6, 5, 4, 7, 9, 8])
     conn = np.where(neg[:, None], en[:, flip], en)
     u = a["node_velocity"]
-    mesh = meshio.Mesh(
+    data = {"velocity": u, "speed": np.sqrt((u**2).sum(axis=1)), "pressure": pn}
+    if wall_distance and len(a["wall_facets"]):
+        data["wall_distance"] = field.wall_distance(nodes)[0]
+    write(
+        path,
+        "UnstructuredGrid",
         nodes,
-        [("tetra10", conn)],
-        point_data={"velocity": u, "speed": np.sqrt((u**2).sum(axis=1)), "pressure": pn},
+        conn.ravel(),
+        10 * np.arange(1, len(conn) + 1),
+        types=np.full(len(conn), 24, dtype=np.uint8),
+        point_data=data,
+        metadata=meta,
     )
-    _atomic(path, lambda tmp: meshio.write(tmp, mesh, file_format="vtu"))
