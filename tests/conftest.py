@@ -1,9 +1,19 @@
 import logging
 import os
+import tempfile
 
 import pytest
 
+# hypothesis keeps its files (example database, constants cache) in a temporary directory
+os.environ.setdefault(
+    "HYPOTHESIS_STORAGE_DIRECTORY", os.path.join(tempfile.gettempdir(), "bactosim-hypothesis")
+)
+from hypothesis import settings  # noqa: E402
+
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# no example database in the working tree: tests leave files only in temporary directories
+settings.register_profile("bactosim", database=None)
+settings.load_profile("bactosim")
 logging.getLogger("skfem").setLevel(logging.WARNING)
 
 

@@ -44,7 +44,8 @@ def test_brownian_estimate_is_stokes_einstein_for_a_sphere():
 
 
 def test_selected_model_stays_within_its_estimate_in_a_post_array():
-    """Issue 6, acceptance 3, on the circular-post case (beta = 4, 3 cells, 15 ms): the
+    """Issue 6, acceptance 3, on the circular-post case cut to 4 rows (beta = 4, 3 cells,
+    15 ms; ``benchmarks/charts/model_selection.py`` runs every case in full): the
     overdamped model chosen for E. coli differs from the paper's full inertial model by less
     than its stated estimate before the first contact. The estimate is twice the first-order
     inertial shift along the path, which must itself be within a factor 2 of the measured
@@ -52,7 +53,8 @@ def test_selected_model_stays_within_its_estimate_in_a_post_array():
     from cases import load_case
     from cases.model_check import check, within
 
-    (row,) = check(load_case("posts_circular"), count=3, t_end=0.015, groups=["beta = 4"])
+    case = load_case("posts_circular", overrides={"layout": {"n_rows": 4, "n_posts": 4}})
+    (row,) = check(case, count=3, t_end=0.015, groups=["beta = 4"])
     assert row["selected"] == "overdamped"
     assert within(row), row
     # the prediction is first-order theory, not a loose cap: within 2x of the measurement
