@@ -114,6 +114,7 @@ def cmd_track(a):
     case = _case(a)
     runs = case.run(count=a.count, groups=a.group, progress=not a.quiet)
     out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
     summary = {}
     for label, run in runs.items():
         stem = "".join(c if c.isalnum() else "_" for c in label).strip("_")
