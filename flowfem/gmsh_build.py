@@ -49,10 +49,16 @@ def _inside_bbox(bb, box, tol) -> bool:
     return x0 >= bx0 - tol and y0 >= by0 - tol and x1 <= bx1 + tol and y1 <= by1 + tol
 
 
-def build_geometry(gmsh, layout) -> tuple[int, dict[str, list[int]]]:
-    """Create the extruded fluid volume; return its tag and the boundary surfaces by group."""
+def _tolerance(layout) -> float:
+    """Geometric tolerance (gmsh units) for classifying boundary entities."""
+    return 1e-3 * min(layout.min_gap or layout.height, layout.height) * SCALE
+
+
+def planar_fluid(gmsh, layout) -> list[int]:
+    """Create the planar fluid region (outline minus obstacles, pockets not joined to every
+    port dropped) in the plane z = 0; return the tags of its surfaces (one after fusing)."""
     occ = gmsh.model.occ
-    tol = 1e-3 * min(layout.min_gap or layout.height, layout.height) * SCALE
+    tol = _tolerance(layout)
     base = layout.outline.occ(gmsh, SCALE)
     if layout.obstacles:
         tools = [t for o in layout.obstacles for t in o.shape.occ(gmsh, SCALE)]
@@ -94,6 +100,14 @@ def build_geometry(gmsh, layout) -> tuple[int, dict[str, list[int]]]:
     if len(keep) > 1:
         fused, _ = occ.fuse([(2, keep[0])], [(2, t) for t in keep[1:]])
         keep = [t for d, t in fused if d == 2]
+    return keep
+
+
+def build_geometry(gmsh, layout) -> tuple[int, dict[str, list[int]]]:
+    """Create the extruded fluid volume; return its tag and the boundary surfaces by group."""
+    occ = gmsh.model.occ
+    tol = _tolerance(layout)
+    keep = planar_fluid(gmsh, layout)
     H = layout.height * SCALE
     out = occ.extrude([(2, t) for t in keep], 0.0, 0.0, H)
     occ.synchronize()
