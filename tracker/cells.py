@@ -28,12 +28,18 @@ class Cells:
     velocities : (N, 3) array, optional
         Initial velocities for the inertial model (default: the fluid velocity there, as in
         the paper). Initial angular velocities are zero (paper).
+    flow_scale : (float, float), optional
+        Flow speed (m/s) and velocity-gradient scale (1/s) that set the error norm's scales,
+        the first step and the wall step cap (default: the largest at these cells, so a
+        cell's trajectory depends on which cells share its batch; fix it, e.g. from a whole
+        ensemble, to make trajectories independent of batching).
     """
 
     positions: np.ndarray
     orientations: np.ndarray
     shape: CellShape
     velocities: np.ndarray | None = None
+    flow_scale: tuple[float, float] | None = None
 
     def __post_init__(self):
         x = np.array(self.positions, dtype=float, ndmin=2)
@@ -64,6 +70,13 @@ class Cells:
                     "velocities", f"shape {v.shape}", f"finite values of shape {x.shape}"
                 )
             object.__setattr__(self, "velocities", v)
+        if self.flow_scale is not None:
+            sc = tuple(float(v) for v in np.ravel(self.flow_scale))
+            if len(sc) != 2 or not all(np.isfinite(v) and v > 0 for v in sc):
+                raise ParameterError(
+                    "flow_scale", self.flow_scale, "(speed in m/s, rate in 1/s), both > 0"
+                )
+            object.__setattr__(self, "flow_scale", sc)
 
     @classmethod
     def single(cls, position, orientation, shape: CellShape | None = None) -> Cells:
@@ -98,13 +111,16 @@ class Cells:
         return np.hstack([u, self.positions, np.zeros((self.n, 3)), q])
 
     def flow_scales(self, flow) -> tuple[float, float]:
-        """Largest flow speed (m/s) and velocity-gradient entry (1/s) at the cells."""
+        """Largest flow speed (m/s) and velocity-gradient entry (1/s) at the cells, or
+        ``flow_scale`` where given."""
         u = np.asarray(flow.velocity(self.positions), dtype=float)
         if not np.all(np.isfinite(u)):
             bad = int(np.argmax(~np.all(np.isfinite(u), axis=1)))
             raise ParameterError(
                 "cells.positions", f"row {bad} outside the flow domain", "positions inside the flow"
             )
+        if self.flow_scale is not None:
+            return self.flow_scale
         G = np.asarray(flow.gradient(self.positions), dtype=float)
         return max(float(np.abs(u).max()), 1e-9), max(float(np.abs(G).max()), 1e-3)
 
@@ -127,7 +143,20 @@ class Cells:
         return min(1e-2 / rate, 1e-2 * self.shape.a / U, 1e-2 * t_end)
 
     def seeds(self, seed) -> np.ndarray:
-        """Per-cell seeds derived from one seed (or Generator): reproducible, independent."""
+        """Per-cell seeds derived from one seed (or Generator): reproducible, independent.
+
+        An integer ``ndarray`` of shape ``(N,)`` is taken as the per-cell seeds themselves
+        (each in ``[0, 2**32)``), so that a cell's stream need not depend on its batch.
+        """
+        if isinstance(seed, np.ndarray) and seed.dtype.kind in "iu":
+            s = seed.astype(np.int64)
+            if s.shape != (self.n,) or np.any(s < 0) or np.any(s >= 2**32):
+                raise ParameterError(
+                    "seed",
+                    f"an integer array of shape {seed.shape}",
+                    f"shape ({self.n},) with values in [0, 2**32)",
+                )
+            return s
         if isinstance(seed, np.random.Generator):
             ss = np.random.SeedSequence(int(seed.integers(2**63 - 1)))
         else:

@@ -111,8 +111,9 @@ def simulate(
         Step of the fixed-step methods (and the largest step when Brownian motion is on).
     brownian : bool or {"translation", "rotation"}
         Brownian translation (eq. 8-9) and/or rotation (rotational diffusivities).
-    seed : int or numpy.random.Generator, optional
-        Seeds of the per-cell random streams (same seed, same trajectories).
+    seed : int, numpy.random.Generator or (N,) integer ndarray, optional
+        Seeds of the per-cell random streams (same seed, same trajectories); an integer
+        ndarray gives each cell's seed itself (:meth:`Cells.seeds`).
     save_every : float, optional
         Save interval (s); default about 100 samples over ``[0, t_end]`` (a multiple of
         ``dt`` for fixed steps). Steps are shortened to land on save times, so with a fixed
