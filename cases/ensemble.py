@@ -34,6 +34,7 @@ from tracker import Cells, simulate
 from tracker.result import STATUS_NAMES
 
 from .analysis import displacement_per_row, mean_interval, wilson_interval
+from .checkpoint import Checkpoint, _manifest
 from .seeding import seed_group
 
 log = logging.getLogger(__name__)
@@ -88,6 +89,7 @@ class EnsembleResult:
     groups: dict
     wall_s: float
     setup_s: float = 0.0
+    resumed_chunks: int = 0  # chunks read back from a checkpoint instead of tracked
 
     def same_cells(self, other: EnsembleResult) -> bool:
         """Whether every cell's final state is bit-identical to ``other``'s."""
@@ -97,6 +99,29 @@ class EnsembleResult:
         pairs = [(g, other.groups[k]) for k, g in self.groups.items()]
         eq = lambda g, h, a: np.array_equal(getattr(g, a), getattr(h, a), equal_nan=True)  # noqa: E731
         return all(g.exit_port == h.exit_port and all(eq(g, h, a) for a in names) for g, h in pairs)
+
+    def to_dict(self) -> dict:
+        """The statistics as plain JSON types (SI units; per-cell arrays left out)."""
+        groups = {}
+        for g in self.groups.values():
+            groups[g.label] = {
+                "n_seeded": g.n_seeded,
+                "counts": dict(g.counts),
+                "trapped_fraction": g.trapped_fraction,
+                "trapped_ci95": list(g.trapped_ci),
+                "lateral_mean_m": list(g.lateral_mean),
+                "disp_per_row_mean_m": list(g.disp_per_row_mean),
+                "outlet_hist": g.outlet_hist.tolist(),
+                "outlet_edges_m": g.outlet_edges.tolist(),
+                "lateral_hist": g.lateral_hist.tolist(),
+                "lateral_edges_m": g.lateral_edges.tolist(),
+                "steps": dict(g.steps),
+                "compute_s": g.compute_s,
+            }
+        head = ("case", "digest", "params", "seed", "n_cells", "t_end", "scheduler", "chunk")
+        out = {k: getattr(self, k) for k in head}
+        return out | {"wall_s": self.wall_s, "setup_s": self.setup_s,
+                      "resumed_chunks": self.resumed_chunks, "groups": groups}  # fmt: skip
 
     def summary(self) -> str:
         lines = [
@@ -240,7 +265,10 @@ def _client(scheduler, n_workers):
     return client, [client], f"dask scheduler {scheduler}"
 
 
-def _run(variants, n_cells, seed, groups, scheduler, n_workers, chunk, progress, overrides):
+def _run(
+    variants, n_cells, seed, groups, scheduler, n_workers, chunk, progress, overrides,
+    checkpoint=None,
+):  # fmt: skip
     if int(chunk) < 1:
         raise ParameterError("chunk", chunk, "an integer >= 1 (cells per task)")
     if int(n_cells) < 1:
@@ -250,11 +278,28 @@ def _run(variants, n_cells, seed, groups, scheduler, n_workers, chunk, progress,
     flat = [(i, j, job) for i, pl in enumerate(plans) for j, job in enumerate(pl[4])]
     tasks = [(i, j, lo, hi) for i, j, job in flat for lo, hi in job["bounds"]]
     parts = {}
+    ckpt = None
+    if checkpoint is not None:
+        ckpt = Checkpoint(checkpoint, _manifest(variants, plans, n_cells, chunk, overrides))
+        for i, j, lo, hi in tasks:
+            part = ckpt.load(i, j, lo, hi)
+            if part is not None:
+                parts.setdefault((i, j), []).append(part)
+        done = {(i, j, r["lo"], r["hi"]) for (i, j), rs in parts.items() for r in rs}
+        tasks = [t for t in tasks if t not in done]
+        if done:
+            log.info("resumed %d chunks from %s; %d to run", len(done), ckpt.path, len(tasks))
+
+    def finished(i, j, part):
+        if ckpt is not None:
+            ckpt.save(i, j, part)
+        parts.setdefault((i, j), []).append(part)
+
     if scheduler == "serial":
         what, setup = "serial", time.perf_counter() - t0
         for n_done, (i, j, lo, hi) in enumerate(tasks, 1):
             job = _task(plans[i][4][j], lo, hi)
-            parts.setdefault((i, j), []).append(_track(plans[i][1].field, job))
+            finished(i, j, _track(plans[i][1].field, job))
             if progress:
                 log.info("serial: %d of %d chunks", n_done, len(tasks))
     else:
@@ -273,7 +318,7 @@ def _run(variants, n_cells, seed, groups, scheduler, n_workers, chunk, progress,
                 job = _task(plans[i][4][j], lo, hi)
                 futs[client.submit(_track, data[plans[i][1].key], job, pure=False)] = (i, j)
             for n_done, fut in enumerate(as_completed(futs), 1):
-                parts.setdefault(futs[fut], []).append(fut.result())
+                finished(*futs[fut], fut.result())
                 if progress:
                     log.info("%s: %d of %d chunks", what, n_done, len(tasks))
         finally:
@@ -286,6 +331,10 @@ def _run(variants, n_cells, seed, groups, scheduler, n_workers, chunk, progress,
         grp = {job["label"]: _stats(job, parts.get((i, j), [])) for j, job in enumerate(jobs)}
         head = (case.name, case.digest(), params, s, int(n_cells), t_end, what, int(chunk))
         out.append(EnsembleResult(*head, grp, wall, setup))
+    if ckpt is not None:
+        n_resumed = sum(len(rs) for rs in parts.values()) - (len(tasks))
+        for r in out:
+            r.resumed_chunks = n_resumed
     return out
 
 
@@ -299,6 +348,7 @@ def run_ensemble(
     n_workers=2,
     chunk=128,
     progress=True,
+    checkpoint=None,
     **track_overrides,
 ) -> EnsembleResult:
     """Seed ``n_cells`` cells per group of ``case`` and track them in chunks.
@@ -322,6 +372,9 @@ def run_ensemble(
         Cells per task (results do not depend on it).
     progress : bool
         Log each finished chunk (``logging.INFO``).
+    checkpoint : path, optional
+        Folder where every finished chunk is saved (:mod:`cases.checkpoint`); a rerun with
+        the same folder resumes, reading the finished chunks instead of tracking them.
     **track_overrides
         Replace :func:`tracker.simulate` arguments built from ``[track]`` (``t_end``,
         ``brownian``, ``dt``, ``deposition``, ...).
@@ -333,7 +386,7 @@ def run_ensemble(
         ``setup_s``).
     """
     opts = (n_cells, seed, groups, scheduler, n_workers, chunk, progress, track_overrides)
-    return _run([({}, case)], *opts)[0]
+    return _run([({}, case)], *opts, checkpoint=checkpoint)[0]
 
 
 def run_sweep(
@@ -347,6 +400,7 @@ def run_sweep(
     n_workers=2,
     chunk=128,
     progress=True,
+    checkpoint=None,
     **track_overrides,
 ) -> list[EnsembleResult]:
     """:func:`run_ensemble` over the product of ``param_grid``, all tasks submitted at once.
@@ -354,6 +408,7 @@ def run_sweep(
     ``param_grid`` maps ``"table.key"`` of the case file (e.g. ``"layout.row_shift"``,
     ``"track.t_end_s"``) to a list of values; variants are built with
     :meth:`Case.with_overrides`. Returns one result per variant, its values in ``params``.
+    ``checkpoint`` (a folder) saves every finished chunk of every variant, and resumes.
     """
     keys = list(param_grid)
     for k in keys:
@@ -370,4 +425,4 @@ def run_sweep(
             var._field = case.field()  # same field: solve or load it once
         variants.append((dict(zip(keys, vals, strict=True)), var))
     opts = (n_cells, seed, groups, scheduler, n_workers, chunk, progress, track_overrides)
-    return _run(variants, *opts)
+    return _run(variants, *opts, checkpoint=checkpoint)
