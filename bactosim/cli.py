@@ -130,8 +130,11 @@ def cmd_track(a):
 
 def _ensemble_kwargs(a) -> dict:
     kw = dict(seed=a.seed, scheduler=a.scheduler, n_workers=a.workers, progress=not a.quiet)
+    kw |= dict(chunk=a.chunk, checkpoint=a.checkpoint)
     if a.t_end is not None:
         kw["t_end"] = a.t_end
+    if a.no_deposition:
+        kw["deposition"] = None
     return kw
 
 
@@ -140,9 +143,8 @@ def cmd_ensemble(a):
 
     case = _case(a)
     res = run_ensemble(case, n_cells=a.cells, groups=a.group, **_ensemble_kwargs(a))
-    doc = res.to_dict() if hasattr(res, "to_dict") else dict(res)
-    path = _write_json(a.out, {"kind": "ensemble", "case": case.name, **doc})
-    print(res)
+    path = _write_json(a.out, {"kind": "ensemble", **res.to_dict()})
+    print(res.summary())
     print("wrote", path)
 
 
@@ -158,9 +160,11 @@ def cmd_sweep(a):
 
             raise ParameterError("--param", p, "table.key=v1,v2,... e.g. layout.gap_um=4,5")
         grid[key] = [_value(v) for v in vals.split(",")]
-    res = run_sweep(case, grid, n_cells=a.cells, **_ensemble_kwargs(a))
-    doc = res.to_dict() if hasattr(res, "to_dict") else res
-    path = _write_json(a.out, {"kind": "sweep", "case": case.name, "grid": grid, "result": doc})
+    res = run_sweep(case, grid, n_cells=a.cells, groups=a.group, **_ensemble_kwargs(a))
+    doc = {"kind": "sweep", "case": case.name, "grid": grid, "results": [r.to_dict() for r in res]}
+    path = _write_json(a.out, doc)
+    for r in res:
+        print(r.summary())
     print("wrote", path)
 
 
@@ -171,10 +175,20 @@ def cmd_report(a):
     if not p.is_file():
         raise ParameterError("result", str(p), "an existing JSON file written by ensemble/sweep")
     doc = json.loads(p.read_text())
+    runs = doc["results"] if doc.get("kind") == "sweep" else [doc]
     print(f"# {doc.get('kind', 'result')}: {doc.get('case', '?')}\n")
-    print("```json")
-    print(json.dumps({k: v for k, v in doc.items() if k not in ("kind",)}, indent=1)[:20000])
-    print("```")
+    print("| parameters | group | seeded | statuses | trapped (95 % CI) | lateral (um, 95 % CI) |")
+    print("|---|---|---|---|---|---|")
+    for r in runs:
+        for label, g in r["groups"].items():
+            st = ", ".join(f"{k} {v}" for k, v in g["counts"].items() if v)
+            lo, hi = g["trapped_ci95"]
+            m, mlo, mhi, _ = g["lateral_mean_m"]
+            print(
+                f"| {r.get('params') or '-'} | {label} | {g['n_seeded']} | {st} | "
+                f"{g['trapped_fraction']:.4f} [{lo:.4f}, {hi:.4f}] | "
+                f"{m * 1e6:.3f} [{mlo * 1e6:.3f}, {mhi * 1e6:.3f}] |"
+            )
 
 
 def parser() -> argparse.ArgumentParser:
@@ -224,6 +238,15 @@ def parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--workers", type=int, default=2, help="workers of the local cluster")
         p.add_argument("--t-end", type=float, default=None, help="tracking time (s)")
+        p.add_argument("--chunk", type=int, default=128, help="cells per task")
+        p.add_argument(
+            "--checkpoint", default=None, help="folder for finished chunks: a rerun with it resumes"
+        )
+        p.add_argument(
+            "--no-deposition",
+            action="store_true",
+            help="independent cells (deposited cells are not obstacles)",
+        )
         p.add_argument("--group", action="append", default=None, help="only this group label")
         p.add_argument("--out", default=f"outputs/{name}.json", help="JSON result")
         if name == "sweep":

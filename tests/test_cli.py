@@ -19,8 +19,12 @@ COMMANDS = ("validate", "mesh", "solve", "track", "ensemble", "sweep", "report")
 def run(args, env, cwd):
     p = subprocess.run(
         [sys.executable, "-m", "bactosim", *args],
-        capture_output=True, text=True, env=env, cwd=cwd, timeout=600,
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=600,
+    )
     return p.returncode, p.stdout + p.stderr
 
 
@@ -80,3 +84,63 @@ def test_bad_input_exits_2_naming_the_parameter(env):
         rc, out = run(args, e, root)
         assert rc == 2, (args, out)
         assert "error: " in out and name in out, (args, out)
+
+
+def test_ensemble_serial_and_on_dask_agree_and_report(env):
+    e, root, case = env
+    e = dict(e, DASK_TEMPORARY_DIRECTORY=str(root / "dask"))
+    docs = {}
+    for sched in ("serial", "local"):
+        out = root / f"ens_{sched}.json"
+        args = [
+            "ensemble",
+            str(case),
+            "--cells",
+            "40",
+            "--t-end",
+            "0.01",
+            "--chunk",
+            "15",
+            "--scheduler",
+            sched,
+            "--workers",
+            "2",
+            "--seed",
+            "5",
+            "--out",
+            str(out),
+            "-q",
+        ]
+        rc, text = run(args, e, root)
+        assert rc == 0, text
+        docs[sched] = json.loads(out.read_text())
+    a, b = docs["serial"]["groups"]["rod"], docs["local"]["groups"]["rod"]
+    for key in ("counts", "trapped_fraction", "lateral_mean_m", "outlet_hist", "lateral_hist"):
+        assert a[key] == b[key], key
+    assert sum(a["counts"].values()) == 40
+    rc, text = run(["report", str(root / "ens_serial.json")], e, root)
+    assert rc == 0 and "| rod | 40 |" in text, text
+
+
+def test_sweep_writes_one_result_per_value(env):
+    e, root, case = env
+    out = root / "sweep.json"
+    args = [
+        "sweep",
+        str(case),
+        "--param",
+        "track.t_end_s=0.002,0.004",
+        "--cells",
+        "10",
+        "--scheduler",
+        "serial",
+        "--out",
+        str(out),
+        "-q",
+    ]
+    rc, text = run(args, e, root)
+    assert rc == 0, text
+    doc = json.loads(out.read_text())
+    assert [r["params"]["track.t_end_s"] for r in doc["results"]] == [0.002, 0.004]
+    rc, text = run(["report", str(out)], e, root)
+    assert rc == 0 and text.count("| rod |") == 2, text
