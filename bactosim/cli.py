@@ -271,6 +271,8 @@ def main(argv=None) -> int:
     logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
     if a.cache:
         os.environ["BACTOSIM_CACHE"] = a.cache
+    if a.quiet:
+        os.environ["BACTOSIM_QUIET"] = "1"  # no progress bars
     try:
         a.fn(a)
     except ParameterError as e:

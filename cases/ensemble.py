@@ -295,11 +295,15 @@ def _run(
             ckpt.save(i, j, part)
         parts.setdefault((i, j), []).append(part)
 
+    from flowfem.progress import bar
+
+    pb = bar(len(tasks), "ensemble", "chunk", enabled=progress)
     if scheduler == "serial":
         what, setup = "serial", time.perf_counter() - t0
         for n_done, (i, j, lo, hi) in enumerate(tasks, 1):
             job = _task(plans[i][4][j], lo, hi)
             finished(i, j, _track(plans[i][1].field, job))
+            pb.update()
             if progress:
                 log.info("serial: %d of %d chunks", n_done, len(tasks))
     else:
@@ -319,11 +323,13 @@ def _run(
                 futs[client.submit(_track, data[plans[i][1].key], job, pure=False)] = (i, j)
             for n_done, fut in enumerate(as_completed(futs), 1):
                 finished(*futs[fut], fut.result())
+                pb.update()
                 if progress:
                     log.info("%s: %d of %d chunks", what, n_done, len(tasks))
         finally:
             for c in closers:
                 c.close()
+    pb.close()
     wall = time.perf_counter() - t0 - setup
     out = []
     for i, (params, _, s, t_end, jobs) in enumerate(plans):

@@ -247,8 +247,9 @@ def build_mesh(
         )
     timings = {}
     from . import gmsh_build as gb
+    from .progress import bar
 
-    with gb.gmsh_session() as gmsh:
+    with gb.gmsh_session() as gmsh, bar(3, f"meshing {layout.name}", "stage") as pb:
         t0 = time.perf_counter()
         log.info(
             "meshing %s: h_max %.3g m, near obstacles %.3g m, h_min %.3g m",
@@ -264,9 +265,12 @@ def build_mesh(
         gb.set_sizes(gmsh, layout, sizes, groups)
         gmsh.option.setNumber("Mesh.Algorithm3D", algorithm3d)
         timings["geometry_s"] = time.perf_counter() - t0
+        pb.update()
         gmsh.model.mesh.generate(3)
         timings["mesh_s"] = time.perf_counter() - t0 - timings["geometry_s"]
+        pb.update()
         p, t, tris = gb.extract(gmsh, vol, groups)
+        pb.update()
         msh_path = None
         if use_cache or write_msh:
             npz.parent.mkdir(parents=True, exist_ok=True)

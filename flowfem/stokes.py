@@ -213,12 +213,24 @@ def solve_stokes(
         t_asm,
     )
 
-    def progress(it, r):
-        log.info("  GMRES iteration %d: relative residual %.2e", it, r)
+    from .progress import bar
 
-    x, rep = solvers.solve(
-        system, b, solver=solver, rtol=rtol, maxiter=maxiter, restart=restart, progress=progress
-    )
+    with bar(maxiter, f"Stokes {layout.name}", "iteration") as pb:
+
+        def progress(it, r):
+            log.info("  GMRES iteration %d: relative residual %.2e", it, r)
+            pb.update(it - pb.n)
+            pb.set_postfix(residual=f"{r:.1e}", refresh=False)
+
+        x, rep = solvers.solve(
+            system,
+            b,
+            solver=solver,
+            rtol=rtol,
+            maxiter=maxiter,
+            restart=restart,
+            progress=progress,
+        )
     nf = len(free)
     for c in range(3):
         U[c, free] = x[c * nf : (c + 1) * nf]

@@ -144,3 +144,12 @@ def test_sweep_writes_one_result_per_value(env):
     assert [r["params"]["track.t_end_s"] for r in doc["results"]] == [0.002, 0.004]
     rc, text = run(["report", str(out)], e, root)
     assert rc == 0 and text.count("| rod |") == 2, text
+
+
+def test_quiet_switch_turns_progress_bars_off(monkeypatch):
+    from flowfem.progress import bar, quiet
+
+    monkeypatch.setenv("BACTOSIM_QUIET", "1")
+    assert quiet() and bar(10, "x").disable
+    monkeypatch.setenv("BACTOSIM_QUIET", "0")
+    assert not quiet()
