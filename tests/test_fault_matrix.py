@@ -145,3 +145,21 @@ def test_nan_in_a_field_is_refused(channel, tmp_path):
     np.savez(tmp_path / "bad.npz", **data)
     with pytest.raises(ParameterError, match="non-finite"):
         FlowField.load(tmp_path / "bad.npz")
+
+
+def test_layouts_without_an_outlet_or_with_a_closed_channel_are_refused():
+    """Singular Stokes systems are refused before any solve: no outlet (no pressure datum
+    and no way out), or obstacles that cut the inlet off from the outlet."""
+    import dataclasses
+
+    from flowfem.errors import GeometryError
+    from flowfem.geometry import Obstacle
+
+    lay = straight_channel(40 * UM, 10 * UM, 8 * UM)
+    with pytest.raises(GeometryError, match="outlet"):
+        dataclasses.replace(lay, outlets=())
+    wall = Obstacle(Rectangle(15 * UM, -1 * UM, 20 * UM, 11 * UM), "post")  # spans the width
+    closed = dataclasses.replace(lay, obstacles=(wall,))
+    with pytest.raises(GeometryError) as e:
+        build_mesh(closed, MeshSizes(h_max=4 * UM), use_cache=False, write_msh=False)
+    assert e.value.name == "obstacles" and "fluid path" in str(e.value)
