@@ -67,6 +67,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_field.py
 	$(PY) benchmarks/bench_tracker.py
 	$(PY) benchmarks/bench_stability.py
+	$(PY) benchmarks/bench_ensemble.py
 
 # speed against accuracy (issue 6): every chart and its data (JSON + CSV with machine
 # information) into docs/charts/, explained in docs/speed_accuracy.md; about 30 min on
