@@ -22,7 +22,7 @@ from tracker import Cells, CellShape, Deposition, Physics, Result, simulate
 
 from .build import CaseField, case_field, make_layout
 from .schema import merge, read_case
-from .seeding import seed_group
+from .seeding import cell_seeds, seed_group
 
 log = logging.getLogger(__name__)
 HERE = Path(__file__).parent
@@ -181,14 +181,14 @@ class Case:
             parts = []
             # deposited cells are obstacles only to later cells of the same call: one call
             chunk = n if kw["deposition"] is not None else CHUNK
+            # per-cell streams and the group's flow scales: a cell's trajectory does not
+            # depend on its chunk, and equals run_ensemble's for the same seed
+            seeds = cell_seeds(seed, gi, n)
+            scale = Cells(x, p, shape).flow_scales(fld)
             for c0 in range(0, n, chunk):
                 sl = slice(c0, min(n, c0 + chunk))
-                cells = Cells(x[sl], p[sl], shape)
-                parts.append(
-                    simulate(
-                        fld, cells, t_end, seed=np.random.default_rng([seed, gi, c0 // chunk]), **kw
-                    )
-                )
+                cells = Cells(x[sl], p[sl], shape, flow_scale=scale)
+                parts.append(simulate(fld, cells, t_end, seed=seeds[sl], **kw))
                 if progress:
                     log.info("%s / %s: %d of %d cells", self.name, label, sl.stop, n)
             res = parts[0] if len(parts) == 1 else concat_results(parts)

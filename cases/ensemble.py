@@ -35,7 +35,7 @@ from tracker.result import STATUS_NAMES
 
 from .analysis import displacement_per_row, mean_interval, wilson_interval
 from .checkpoint import Checkpoint, _manifest
-from .seeding import seed_group
+from .seeding import cell_seeds, seed_group
 
 log = logging.getLogger(__name__)
 THREAD_ENV = {k: "1" for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
@@ -198,9 +198,7 @@ def _jobs(case, n_cells, seed, groups, chunk, overrides):
             continue
         x, p = seed_group(fld, layout, seeding, shape.a, np.random.default_rng([seed, gi]))
         n = len(x)
-        # cell i's stream: child i of SeedSequence([seed, gi]), whatever n and the chunks
-        ss = (np.random.SeedSequence([seed, gi], spawn_key=(i,)) for i in range(n))
-        seeds = np.array([s.generate_state(1)[0] for s in ss], dtype=np.int64)
+        seeds = cell_seeds(seed, gi, n)  # whatever n and the chunks
         size = chunk
         if kw.get("deposition") is not None:
             log.warning("%s / %s: deposition couples the cells: one task", case.name, label)

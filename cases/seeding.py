@@ -105,3 +105,12 @@ def seed_group(field, layout, seeding, a, rng):
     else:
         x = line(layout, count, seeding, a)
     return x, _orientations(seeding.get("orientation", "flow"), field, x, rng)
+
+
+def cell_seeds(seed: int, group: int, n: int) -> np.ndarray:
+    """Per-cell seeds of a group: cell ``i``'s is child ``i`` of ``SeedSequence([seed,
+    group])``, so it depends on nothing else (not ``n``, the chunking or the scheduler):
+    :meth:`cases.Case.run` and :func:`cases.ensemble.run_ensemble` give a cell the same
+    random stream."""
+    ss = (np.random.SeedSequence([int(seed), int(group)], spawn_key=(i,)) for i in range(n))
+    return np.array([s.generate_state(1)[0] for s in ss], dtype=np.int64)

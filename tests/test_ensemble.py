@@ -155,3 +155,13 @@ def test_cells_take_per_cell_seeds_and_a_fixed_flow_scale():
         cells.seeds(np.array([1, 2]))
     with pytest.raises(ParameterError, match="flow_scale"):
         Cells(np.zeros((1, 3)), np.ones((1, 3)), CellShape(), flow_scale=(0.0, 1.0))
+
+
+def test_case_run_gives_the_ensemble_s_cells(case, serial):
+    """Same seed, same cells: Case.run (chunks of 64) and run_ensemble share per-cell
+    streams and the group's flow scales."""
+    runs = case.run(count=N, progress=False)
+    for label, run in runs.items():
+        g = serial.groups[label]
+        np.testing.assert_array_equal(run.result.final_position, g.final_position)
+        np.testing.assert_array_equal(run.result.status, g.status)
