@@ -59,12 +59,9 @@ def _case(a):
 
 
 def _write_json(path, doc) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(doc, indent=1, default=_plain))
-    os.replace(tmp, path)
-    return path
+    from flowfem.provenance import atomic_write_text
+
+    return atomic_write_text(path, json.dumps(doc, indent=1, default=_plain))
 
 
 def _plain(o):

@@ -15,12 +15,12 @@ never mixed.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
 from flowfem.errors import ParameterError
+from flowfem.provenance import atomic_savez, atomic_write_text
 
 ARRAYS = ("final_position", "status", "t_final", "disp_per_row")
 SCALARS = ("lo", "hi", "accepted", "rejected", "compute_s")
@@ -40,15 +40,6 @@ def _manifest(variants, plans, n_cells, chunk, overrides) -> dict:
         "chunk": int(chunk),
         "overrides": {k: repr(v) for k, v in sorted(overrides.items())},
     }
-
-
-def _atomic(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        write(f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 class Checkpoint:
@@ -72,7 +63,7 @@ class Checkpoint:
                     "use a new folder",
                 )
         else:
-            _atomic(mpath, lambda f: f.write(text.encode()))
+            atomic_write_text(mpath, text)
 
     def _file(self, i, j, lo, hi) -> Path:
         return self.path / f"v{i}_g{j}_{lo}_{hi}.npz"
@@ -82,7 +73,7 @@ class Checkpoint:
         arrays = {k: np.asarray(part[k]) for k in ARRAYS}
         arrays |= {k: np.asarray(part[k]) for k in SCALARS}
         arrays["exit_port"] = np.array(["" if p is None else p for p in part["exit_port"]])
-        _atomic(self._file(i, j, part["lo"], part["hi"]), lambda f: np.savez(f, **arrays))
+        atomic_savez(self._file(i, j, part["lo"], part["hi"]), **arrays)
 
     def load(self, i, j, lo, hi) -> dict | None:
         """A finished chunk, or None if it is not on disk."""

@@ -5,12 +5,11 @@ from __future__ import annotations
 import datetime
 import json
 import os
-import tempfile
 
 import numpy as np
 
 from .errors import ParameterError
-from .provenance import git_hash, package_version
+from .provenance import atomic_write, git_hash, package_version
 
 FORMAT = "flowfem.FlowField/1"
 EDGES = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))
@@ -212,21 +211,6 @@ def with_provenance(metadata):
     return meta
 
 
-def _atomic(path, write):
-    """Call ``write(tmp_path)`` then move the temporary file onto ``path``."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
-
-
 def save_npz(field, path):
     """Write ``field`` as a compressed ``.npz`` at exactly ``path`` (no suffix added)."""
     payload = {k: np.asarray(v) for k, v in field.arrays().items() if k != "wall_names"}
@@ -238,7 +222,7 @@ def save_npz(field, path):
         with open(tmp, "wb") as fh:
             np.savez_compressed(fh, **payload)
 
-    _atomic(path, write)
+    atomic_write(path, write)
 
 
 def load_npz(path):

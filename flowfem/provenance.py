@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import os
+import secrets
 import subprocess
 from pathlib import Path
 
@@ -42,12 +43,38 @@ def git_hash() -> str:
         return "unknown"
 
 
-def atomic_savez(path, **arrays) -> Path:
+def atomic_write(path, write) -> Path:
+    """Call ``write(tmp_path)`` on a hidden temporary file beside ``path``, then rename it onto
+    ``path``: readers never see half a file, and a failed write leaves no file behind.
+
+    Not ``mkstemp``: its files are private (0600); this one gets the umask's permissions.
+    """
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if tmp.exists():
+            tmp.unlink()
+        raise
+    return path
+
+
+def atomic_write_text(path, text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (see :func:`atomic_write`), making its folder."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return atomic_write(path, lambda tmp: tmp.write_text(text))
+
+
+def atomic_savez(path, /, **arrays) -> Path:
     """``np.savez_compressed`` to a temporary file, then rename: readers never see half a file."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "wb") as f:
-        np.savez_compressed(f, **arrays)
-    os.replace(tmp, path)
-    return path
+
+    def write(tmp):
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, **arrays)
+
+    return atomic_write(path, write)

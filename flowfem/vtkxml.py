@@ -13,7 +13,6 @@ from __future__ import annotations
 import base64
 import json
 import os
-import secrets
 import sys
 import zlib
 from pathlib import Path
@@ -22,6 +21,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from .errors import ParameterError
+from .provenance import atomic_write
 
 BLOCK = 32768
 """Uncompressed bytes per zlib block (VTK's default)."""
@@ -60,22 +60,6 @@ def output_path(path, suffixes, name="path"):
     if not p.absolute().parent.is_dir():
         raise ParameterError(name, str(p), "a file in an existing folder")
     return p
-
-
-def atomic_write(path, write):
-    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it onto
-    ``path``: readers never see half a file, and a failed write leaves no file behind."""
-    path = os.fspath(path)
-    folder, name = os.path.split(os.path.abspath(path))
-    # not mkstemp: its files are private (0600); this one gets the umask's permissions
-    tmp = os.path.join(folder, f".{name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
 
 
 def _encode(arr):

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import json
 import math
-import os
 
 import numpy as np
 
 from flowfem.geometry import Circle, Difference, Ellipse, Polygon, Rectangle, Union
+from flowfem.provenance import atomic_savez, atomic_write_text
 
 UM = 1e-6
 MM_S = 1e-3  # m/s per mm/s
@@ -257,10 +257,7 @@ def draw_speed(ax, x, y, speed, ux=None, uy=None, *, norm=None, density=1.0, str
 # ------------------------------------------------------------------ files
 def save_data(stem, arrays, summary):
     """Write ``stem.npz`` and ``stem.json`` (atomically); return the npz path."""
-    npz, js = stem + ".npz", stem + ".json"
-    np.savez_compressed(npz + ".tmp.npz", **arrays)
-    os.replace(npz + ".tmp.npz", npz)
-    with open(js + ".tmp", "w") as f:
-        json.dump(summary, f, indent=1)
-    os.replace(js + ".tmp", js)
+    npz = stem + ".npz"
+    atomic_savez(npz, **arrays)
+    atomic_write_text(stem + ".json", json.dumps(summary, indent=1))
     return npz

@@ -25,6 +25,7 @@ import numpy as np
 from flowfem import vtkxml
 from flowfem.errors import ParameterError
 from flowfem.fieldio import json_copy, with_provenance
+from flowfem.provenance import atomic_write
 
 from .result import CONTACT_NAMES, STATUS_NAMES
 
@@ -265,7 +266,7 @@ def write_table(result, path, *, metadata=None):
                     fh, data, fmt=fmt, delimiter=",", header=",".join(TABLE_COLUMNS), comments=""
                 )
 
-    vtkxml.atomic_write(path, emit)
+    atomic_write(path, emit)
 
 
 def read_table(path):

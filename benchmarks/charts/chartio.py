@@ -6,6 +6,7 @@ chart read later says where its timings come from. Files are written atomically.
 
 from __future__ import annotations
 
+import argparse
 import csv
 import io
 import json
@@ -13,6 +14,8 @@ import os
 import platform
 import time
 from pathlib import Path
+
+from flowfem.provenance import atomic_write_text
 
 CHART_DIR = Path(__file__).resolve().parents[2] / "docs" / "charts"
 
@@ -48,13 +51,6 @@ def machine_info() -> dict:
     }
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def save_rows(name: str, rows: list[dict], meta: dict | None = None, out_dir=None) -> Path:
     """Write ``<name>.json`` (machine info, ``meta``, rows) and ``<name>.csv`` (rows).
 
@@ -63,7 +59,7 @@ def save_rows(name: str, rows: list[dict], meta: dict | None = None, out_dir=Non
     out = Path(out_dir) if out_dir is not None else CHART_DIR
     doc = {"machine": machine_info(), "meta": meta or {}, "rows": rows}
     jpath = out / f"{name}.json"
-    _atomic_write_text(jpath, json.dumps(doc, indent=1, default=float))
+    atomic_write_text(jpath, json.dumps(doc, indent=1, default=float))
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys]
@@ -72,7 +68,7 @@ def save_rows(name: str, rows: list[dict], meta: dict | None = None, out_dir=Non
     w.writeheader()
     for r in rows:
         w.writerow(r)
-    _atomic_write_text(out / f"{name}.csv", buf.getvalue())
+    atomic_write_text(out / f"{name}.csv", buf.getvalue())
     return jpath
 
 
@@ -97,3 +93,25 @@ def stamp(ax, machine: dict) -> None:
         fontsize=6,
         color="0.4",
     )
+
+
+def chart_main(doc, name, measure, plot, argv=None, *, quick_help=None, after=None):
+    """The command line every chart script shares: ``--quick``, ``--plot-only``, ``--out``.
+
+    ``measure(quick)`` returns ``(rows, meta)``, saved by :func:`save_rows`; ``plot(json_path,
+    png_path)`` draws the chart from the saved file; ``after(json_path, png_path)``, if given,
+    writes anything else from it (e.g. a Markdown table).
+    """
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help=quick_help or "fewer settings")
+    ap.add_argument("--plot-only", action="store_true", help="replot from the saved data")
+    ap.add_argument("--out", default=None, help="output folder (default docs/charts)")
+    a = ap.parse_args(argv)
+    png = figure_path(name, a.out)
+    if not a.plot_only:
+        rows, meta = measure(a.quick)
+        save_rows(name, rows, meta, a.out)
+    jpath = png.with_suffix(".json")
+    if after is not None:
+        after(jpath, png)
+    print("chart:", plot(jpath, png))

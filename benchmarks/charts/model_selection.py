@@ -10,9 +10,7 @@ Usage: ``python -m benchmarks.charts.model_selection [--quick] [--plot-only]``
 
 from __future__ import annotations
 
-import argparse
-
-from benchmarks.charts.chartio import figure_path, load_rows, save_rows, stamp
+from benchmarks.charts.chartio import chart_main, load_rows, stamp
 
 CASES = ("sieve_trap", "posts_circular", "posts_oval_tilted", "posts_oval_rotated")
 NAME = "model_selection"
@@ -102,18 +100,10 @@ def plot(jpath, png):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--plot-only", action="store_true")
-    ap.add_argument("--out", default=None)
-    a = ap.parse_args(argv)
-    png = figure_path(NAME, a.out)
-    jpath = png.with_suffix(".json")
-    if not a.plot_only:
-        rows, meta = measure(a.quick)
-        save_rows(NAME, [{k: v for k, v in r.items()} for r in rows], meta, a.out)
-    write_markdown(load_rows(jpath), png.with_suffix(".md"))
-    print("chart:", plot(jpath, png))
+    def after(jpath, png):
+        write_markdown(load_rows(jpath), png.with_suffix(".md"))
+
+    chart_main(__doc__, NAME, measure, plot, argv, after=after)
 
 
 if __name__ == "__main__":

@@ -20,13 +20,12 @@ Usage: ``python -m benchmarks.charts.stability_maps [--quick] [--plot-only]``
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 
 import numpy as np
 
-from benchmarks.charts.chartio import figure_path, load_rows, save_rows, stamp
+from benchmarks.charts.chartio import chart_main, load_rows, stamp
 from tracker import Cells, CellShape, Physics, simulate
 from tracker.beads import BeadModel
 from tracker.flows import PlanePoiseuille, Quiescent, SimpleShear
@@ -362,20 +361,15 @@ def plot(jpath, png):
     return png
 
 
+def measure(quick):
+    rows = []
+    for fn in (explicit_map, contact_map, weak_map, limits_map):
+        rows += fn(quick)
+    return rows, {}
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--plot-only", action="store_true")
-    ap.add_argument("--out", default=None)
-    a = ap.parse_args(argv)
-    png = figure_path(NAME, a.out)
-    jpath = png.with_suffix(".json")
-    if not a.plot_only:
-        rows = []
-        for fn in (explicit_map, contact_map, weak_map, limits_map):
-            rows += fn(a.quick)
-        save_rows(NAME, rows, {}, a.out)
-    print("chart:", plot(jpath, png))
+    chart_main(__doc__, NAME, measure, plot, argv)
 
 
 if __name__ == "__main__":

@@ -34,7 +34,6 @@ Usage: ``python -m benchmarks.charts.wp_depth_averaged [--quick] [--plot-only] [
 
 from __future__ import annotations
 
-import argparse
 import gc
 import json
 import logging
@@ -45,7 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.charts.chartio import figure_path, load_rows, save_rows, stamp
+from benchmarks.charts.chartio import chart_main, load_rows, stamp
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 logging.getLogger("skfem").setLevel(logging.WARNING)
@@ -537,46 +536,43 @@ def plot(jpath, out_png):
     return out_png
 
 
+def measure(quick):
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(6)
+    rows = []
+    curves = None
+    for name in CASES:
+        r, c = run_case(name, quick, rng)
+        rows += r
+        curves = c or curves
+        gc.collect()
+    meta = {
+        "quick": quick,
+        "cases": CASES,
+        "preset": "default",
+        "factors": FACTORS_QUICK if quick else FACTORS,
+        "hele_shaw_factors": HS_FACTORS,
+        "coarse_3d_factor": COARSE_3D,
+        "bins_d_over_H": BINS_H,
+        "track": {"integrator": "radau", "rtol": RTOL, "beta": 4.0, "walls": None},
+        "trajectory": curves,
+        "run_s": time.perf_counter() - t0,
+    }
+    for r in rows:
+        if r["kind"] == "trajectory":
+            print(
+                f"  {r['model']:>9} y0 {r['y0_um']:.1f} um: max |dy| {r['dy_max_um']:.2f} "
+                f"um, exit {r['dy_exit_um']:.2f} um, {r['n_split']} rows other gap, "
+                f"status 3D {r['status_3d']} / 2D {r['status_2d']}"
+            )
+    print(f"run {meta['run_s']:.0f} s")
+    return rows, meta
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="fewer settings, no 3D solves (~1 min)")
-    ap.add_argument("--plot-only", action="store_true", help="replot from the saved data")
-    ap.add_argument("--out", default=None, help="output folder (default docs/charts)")
-    a = ap.parse_args(argv)
-    png = figure_path(NAME, a.out)
-    jpath = png.with_suffix(".json")
-    if not a.plot_only:
-        t0 = time.perf_counter()
-        rng = np.random.default_rng(6)
-        rows = []
-        curves = None
-        for name in CASES:
-            r, c = run_case(name, a.quick, rng)
-            rows += r
-            curves = c or curves
-            gc.collect()
-        meta = {
-            "quick": a.quick,
-            "cases": CASES,
-            "preset": "default",
-            "factors": FACTORS_QUICK if a.quick else FACTORS,
-            "hele_shaw_factors": HS_FACTORS,
-            "coarse_3d_factor": COARSE_3D,
-            "bins_d_over_H": BINS_H,
-            "track": {"integrator": "radau", "rtol": RTOL, "beta": 4.0, "walls": None},
-            "trajectory": curves,
-            "run_s": time.perf_counter() - t0,
-        }
-        save_rows(NAME, rows, meta, a.out)
-        for r in rows:
-            if r["kind"] == "trajectory":
-                print(
-                    f"  {r['model']:>9} y0 {r['y0_um']:.1f} um: max |dy| {r['dy_max_um']:.2f} "
-                    f"um, exit {r['dy_exit_um']:.2f} um, {r['n_split']} rows other gap, "
-                    f"status 3D {r['status_3d']} / 2D {r['status_2d']}"
-                )
-        print(f"run {meta['run_s']:.0f} s")
-    print("chart:", plot(jpath, png))
+    chart_main(
+        __doc__, NAME, measure, plot, argv, quick_help="fewer settings, no 3D solves (~1 min)"
+    )
 
 
 if __name__ == "__main__":

@@ -45,7 +45,6 @@ Usage: ``python -m benchmarks.charts.wp_flow [--quick] [--plot-only] [--out DIR]
 
 from __future__ import annotations
 
-import argparse
 import gc
 import logging
 import math
@@ -55,7 +54,7 @@ import time
 
 import numpy as np
 
-from benchmarks.charts.chartio import figure_path, load_rows, save_rows, stamp
+from benchmarks.charts.chartio import chart_main, load_rows, stamp
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 logging.getLogger("skfem").setLevel(logging.WARNING)
@@ -610,55 +609,49 @@ def plot(path_json, out_png):
     return out_png
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="fewer meshes (about 2 minutes)")
-    ap.add_argument("--plot-only", action="store_true", help="replot from the saved data")
-    ap.add_argument("--out", default=None, help="output folder (default docs/charts)")
-    a = ap.parse_args(argv)
-    png = figure_path(NAME, a.out)
-    jpath = png.with_suffix(".json")
-    if not a.plot_only:
-        from flowfem.geometry import straight_channel
-        from flowfem.mesh import MeshSizes
+def measure(quick):
+    from flowfem.geometry import straight_channel
+    from flowfem.mesh import MeshSizes
 
-        t0 = time.perf_counter()
-        # warm up gmsh, the solvers and the field kernels before timing
-        dm, _ = _mesh(straight_channel(*DUCT), MeshSizes(h_max=10 * UM))
-        for solver, rtol in SOLVERS:
-            duct_errors(_solve(dm, solver, rtol))
-        rows = run_duct(DUCT_SIZES_QUICK if a.quick else DUCT_SIZES)
-        prows, trows, pmeta = run_posts(POSTS_QUICK if a.quick else POSTS)
-        rows += prows + trows
-        meta = {
-            "quick": a.quick,
-            "duct_um": [v / UM for v in DUCT],
-            "flow_rate_m3_s": Q,
-            "direct_max_dofs": DIRECT_MAX,
-            "posts": pmeta,
-            "track": {"integrator": "dopri5", "rtol": TRACK_RTOL, "cells_per_shape": N_CELLS},
-            "run_s": time.perf_counter() - t0,
-        }
-        meta["summary"] = summarize(rows)
-        save_rows(NAME, rows, meta, a.out)
-        s = meta["summary"]
-        for k, v in s["duct_slopes"].items():
-            print(f"duct slopes {k}: " + ", ".join(f"{a_}={b:.2f}" for a_, b in v.items()))
+    t0 = time.perf_counter()
+    # warm up gmsh, the solvers and the field kernels before timing
+    dm, _ = _mesh(straight_channel(*DUCT), MeshSizes(h_max=10 * UM))
+    for solver, rtol in SOLVERS:
+        duct_errors(_solve(dm, solver, rtol))
+    rows = run_duct(DUCT_SIZES_QUICK if quick else DUCT_SIZES)
+    prows, trows, pmeta = run_posts(POSTS_QUICK if quick else POSTS)
+    rows += prows + trows
+    meta = {
+        "quick": quick,
+        "duct_um": [v / UM for v in DUCT],
+        "flow_rate_m3_s": Q,
+        "direct_max_dofs": DIRECT_MAX,
+        "posts": pmeta,
+        "track": {"integrator": "dopri5", "rtol": TRACK_RTOL, "cells_per_shape": N_CELLS},
+        "run_s": time.perf_counter() - t0,
+    }
+    meta["summary"] = s = summarize(rows)
+    for k, v in s["duct_slopes"].items():
+        print(f"duct slopes {k}: " + ", ".join(f"{a_}={b:.2f}" for a_, b in v.items()))
+    print(
+        f"posts L2 slope vs DOFs {s['posts_l2_vs_dofs']:.2f} "
+        f"(far from walls {s['posts_l2_far_vs_dofs']:.2f})"
+    )
+    for k, v in s["trajectory_by_mesh"].items():
         print(
-            f"posts L2 slope vs DOFs {s['posts_l2_vs_dofs']:.2f} "
-            f"(far from walls {s['posts_l2_far_vs_dofs']:.2f})"
+            f"trajectory {k:>8} ({v['dofs']} DOFs): max |dy| {v['dy_max_um']:.3f} um "
+            f"(exit {v['dy_exit_um']:.3f}), "
+            f"before a split {v['dy_before_split_um']:.3f} um, "
+            f"{v['n_split']} of {v['cells']} cells pass a post on the other side"
         )
-        for k, v in s["trajectory_by_mesh"].items():
-            print(
-                f"trajectory {k:>8} ({v['dofs']} DOFs): max |dy| {v['dy_max_um']:.3f} um "
-                f"(exit {v['dy_exit_um']:.3f}), "
-                f"before a split {v['dy_before_split_um']:.3f} um, "
-                f"{v['n_split']} of {v['cells']} cells pass a post on the other side"
-            )
-        print("tracker floor (um):", pmeta["tracker_floor_um"])
-        print(f"coarsest mesh below {TOL_UM} um:", s["coarsest_below_tol"])
-        print(f"run {meta['run_s']:.0f} s")
-    print("chart:", plot(jpath, png))
+    print("tracker floor (um):", pmeta["tracker_floor_um"])
+    print(f"coarsest mesh below {TOL_UM} um:", s["coarsest_below_tol"])
+    print(f"run {meta['run_s']:.0f} s")
+    return rows, meta
+
+
+def main(argv=None):
+    chart_main(__doc__, NAME, measure, plot, argv, quick_help="fewer meshes (about 2 minutes)")
 
 
 if __name__ == "__main__":

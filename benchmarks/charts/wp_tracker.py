@@ -22,13 +22,12 @@ Usage: ``python -m benchmarks.charts.wp_tracker [--quick] [--plot-only]``
 
 from __future__ import annotations
 
-import argparse
 import math
 import time
 
 import numpy as np
 
-from benchmarks.charts.chartio import figure_path, load_rows, save_rows, stamp
+from benchmarks.charts.chartio import chart_main, load_rows, stamp
 from tracker import Cells, CellShape, Physics, simulate
 from tracker.flows import SimpleShear
 from tracker.stability import fastest_relaxation
@@ -75,6 +74,13 @@ def timed(repeats, *args, **kwargs):
         out = simulate(*args, **kwargs)
         best = min(best, time.perf_counter() - t0)
     return best, out
+
+
+def _row(scene, model, method, setting, value, wall, res, **extra):
+    """One measured setting: what ran, its cost and how it ended."""
+    head = dict(scene=scene, model=model, method=method, setting=setting, value=value)
+    cost = dict(wall_s=wall, steps=res.stats.get("accepted", 0), rhs=res.stats.get("rhs_evals", 0))
+    return head | cost | dict(status=_status(res)) | extra
 
 
 def _status(res):
@@ -132,20 +138,8 @@ def run_jeffery(models, quick):
             if wall < 0.3:
                 wall, res = timed(3, flow, cells, T, model=model, **args)
             err = axis_angle_deg(res.orientation[:, -1], target)
-            rows.append(
-                dict(
-                    scene="jeffery",
-                    model=model,
-                    method=method,
-                    setting=kind,
-                    value=val,
-                    wall_s=wall,
-                    steps=res.stats.get("accepted", 0),
-                    rhs=res.stats.get("rhs_evals", 0),
-                    status=_status(res),
-                    err_deg=float(np.nanmax(err)) if np.all(np.isfinite(err)) else math.inf,
-                )
-            )
+            e = float(np.nanmax(err)) if np.all(np.isfinite(err)) else math.inf
+            rows.append(_row("jeffery", model, method, kind, val, wall, res, err_deg=e))
             print(_fmt(rows[-1]), flush=True)
     return rows, meta
 
@@ -216,23 +210,10 @@ def run_fem(models, quick, walls):
                 print(rows[-1], flush=True)
                 continue
             ex, ep = _deviation(res, ref)
-            rows.append(
-                dict(
-                    scene=scene,
-                    model=model,
-                    method=method,
-                    setting=kind,
-                    value=val,
-                    wall_s=wall,
-                    steps=res.stats.get("accepted", 0),
-                    rhs=res.stats.get("rhs_evals", 0),
-                    status=_status(res),
-                    contact_steps=res.stats.get("contact_steps_lying", 0)
-                    + res.stats.get("contact_steps_standing", 0),
-                    err_um=ex,
-                    err_deg=ep,
-                )
-            )
+            contact = res.stats.get("contact_steps_lying", 0)
+            contact += res.stats.get("contact_steps_standing", 0)
+            row = _row(scene, model, method, kind, val, wall, res, contact_steps=contact)
+            rows.append(row | dict(err_um=ex, err_deg=ep))
             print(_fmt(rows[-1]), flush=True)
     return rows, meta
 
@@ -333,28 +314,22 @@ def plot(path_json, out_png):
     return out_png
 
 
+def measure(quick):
+    models = ("overdamped", "inertial")
+    rows, meta = [], {}
+    for fn in (
+        lambda: run_jeffery(models, quick),
+        lambda: run_fem(models, quick, walls=False),
+        lambda: run_fem(models, quick, walls=True),
+    ):
+        r, m = fn()
+        rows += r
+        meta[r[0]["scene"]] = m
+    return rows, meta
+
+
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="fewer settings (a few minutes)")
-    ap.add_argument("--plot-only", action="store_true", help="replot from the saved data")
-    ap.add_argument("--out", default=None, help="output folder (default docs/charts)")
-    a = ap.parse_args(argv)
-    png = figure_path(NAME, a.out)
-    jpath = png.with_suffix(".json")
-    if not a.plot_only:
-        models = ("overdamped", "inertial")
-        # warm the compiled kernels (analytic and FEM specialisations) before timing
-        rows, meta = [], {}
-        for fn in (
-            lambda: run_jeffery(models, a.quick),
-            lambda: run_fem(models, a.quick, walls=False),
-            lambda: run_fem(models, a.quick, walls=True),
-        ):
-            r, m = fn()
-            rows += r
-            meta[r[0]["scene"]] = m
-        save_rows(NAME, rows, meta, a.out)
-    print("chart:", plot(jpath, png))
+    chart_main(__doc__, NAME, measure, plot, argv, quick_help="fewer settings (a few minutes)")
 
 
 if __name__ == "__main__":
