@@ -35,7 +35,12 @@ def fastest_relaxation(shape: CellShape) -> float:
     )
 
 
-def _stable(method, shape, ratio, n_steps, shear, blowup):
+def growth(
+    method: str, shape: CellShape, ratio: float, n_steps: int = 20_000, shear: float = 100.0
+) -> tuple[float, str]:
+    """``(max |omega| / max(shear, 1), status)`` after ``n_steps`` fixed steps of
+    ``dt = ratio * tau_min`` on the inertial model in simple shear, from an axis out of the
+    shear plane (which excites the spin); ``inf`` when the run ends non-finite."""
     tau = fastest_relaxation(shape)
     dt = ratio * tau
     cells = Cells(np.zeros((1, 3)), np.array([[1.0, 0.3, 0.2]]), shape)
@@ -50,10 +55,14 @@ def _stable(method, shape, ratio, n_steps, shear, blowup):
         save_every=T / 4,
         physics=Physics.none(),
     )
-    if res.status[0] != 1:
-        return False
     w = np.abs(res.angular_velocity[0])
-    return bool(np.all(np.isfinite(w)) and w.max() < blowup * max(shear, 1.0))
+    g = float(w.max()) / max(shear, 1.0) if np.all(np.isfinite(w)) else math.inf
+    return g, res.status_names[0]
+
+
+def _stable(method, shape, ratio, n_steps, shear, blowup):
+    g, status = growth(method, shape, ratio, n_steps, shear)
+    return status == "done" and g < blowup
 
 
 def explicit_threshold(

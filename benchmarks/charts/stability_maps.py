@@ -29,7 +29,7 @@ from benchmarks.charts.chartio import chart_main, load_rows, stamp
 from tracker import Cells, CellShape, Physics, simulate
 from tracker.beads import BeadModel
 from tracker.flows import PlanePoiseuille, Quiescent, SimpleShear
-from tracker.stability import THEORY, explicit_threshold, fastest_relaxation
+from tracker.stability import THEORY, explicit_threshold, fastest_relaxation, growth
 from tracker.walls import CircularPost, Walls
 
 NAME = "stability_maps"
@@ -39,26 +39,10 @@ UM = 1e-6
 def explicit_map(quick):
     rows = []
     shape = CellShape(beta=4.0)
-    tau = fastest_relaxation(shape)
-    cells = Cells(np.zeros((1, 3)), np.array([[1.0, 0.3, 0.2]]), shape)
     for method in ("euler", "rk4"):
         for r in np.linspace(1.6, 3.2, 9 if quick else 17):
-            dt = r * tau
-            res = simulate(
-                SimpleShear(100.0),
-                cells,
-                2000 * dt,
-                model="inertial",
-                integrator=method,
-                dt=dt,
-                save_every=500 * dt,
-                physics=Physics.none(),
-            )
-            w = np.abs(res.angular_velocity[0])
-            g = float(np.nanmax(w)) / 100.0 if np.all(np.isfinite(w)) else math.inf
-            rows.append(
-                dict(map="explicit", method=method, ratio=r, growth=g, status=res.status_names[0])
-            )
+            g, status = growth(method, shape, r, n_steps=2000)
+            rows.append(dict(map="explicit", method=method, ratio=r, growth=g, status=status))
     for beta in (0.5, 1.0, 4.0) if quick else (0.5, 1.0, 2.0, 4.0, 8.0):
         for method in ("euler", "rk4"):
             thr = explicit_threshold(method, CellShape(beta=beta))
