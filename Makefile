@@ -29,7 +29,7 @@ $(STAMP): pyproject.toml
 	@$(MAKE) --no-print-directory syslibs
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev]'
+	$(PY) -m pip install -q -e '.[dev,cad]'
 	@touch $(STAMP)
 
 test: $(STAMP)

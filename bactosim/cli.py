@@ -77,6 +77,18 @@ def _plain(o):
 def cmd_validate(a):
     case = _case(a)
     print(f"{case.name}: valid ({case.path}), preset {case.preset!r}, digest {case.digest()}")
+    rep = case.layout().params.get("import")
+    if rep is not None:  # a drawing: what the import found and healed
+        print(
+            f"  drawing: smallest gap {rep['min_gap_um']:.4g} um at "
+            f"({rep['min_gap_at_um'][0]:.4g}, {rep['min_gap_at_um'][1]:.4g}) um, smallest "
+            f"feature {rep['min_feature_um']:.4g} um; mesh size next to obstacles "
+            f"{rep['obstacle_size_um']:.3g} um, {rep['refine_zones']} refine zone(s); "
+            f"{rep['merged_vertices']} vertices merged, {rep['chained']} loops chained, "
+            f"{rep['curves_recognised']} curves recognised"
+        )
+        for w in rep["warnings"]:
+            print(f"  warning: {w}")
 
 
 def cmd_mesh(a):

@@ -22,11 +22,34 @@ from flowfem.mesh import MeshSizes, build_mesh, default_cache_dir
 from flowfem.stokes import solve_stokes
 
 log = logging.getLogger(__name__)
+
+
+def _from_file(**kwargs):
+    from flowfem.cad.files import layout_from_file
+
+    return layout_from_file(**kwargs)
+
+
 BUILDERS = {
     "sieve_trap": sieve_trap,
     "post_array": post_array,
     "straight_channel": straight_channel,
+    "file": _from_file,
 }
+FILE_KEYS = (
+    "path",
+    "height",
+    "outline",
+    "obstacles",
+    "inlets",
+    "outlets",
+    "wall_bumps",
+    "units",
+    "merge_tol",
+    "chord_tol",
+    "fit_curves",
+    "cell",
+)
 UL_MIN = 1e-9 / 60  # m^3/s per uL/min
 
 
@@ -48,7 +71,10 @@ def make_layout(case: dict):
 
     spec = dict(case["layout"])
     builder = BUILDERS[spec.pop("builder")]
-    known = [p for p in inspect.signature(builder).parameters if p != "name"]
+    if builder is _from_file:
+        known = list(FILE_KEYS)
+    else:
+        known = [p for p in inspect.signature(builder).parameters if p != "name"]
     for key, value in spec.items():
         if _si(key, value)[0] not in known:
             # the file writes lengths with _um and angles with _deg
@@ -62,6 +88,8 @@ def make_layout(case: dict):
             )
     kwargs = dict(_si(k, v) for k, v in spec.items())
     kwargs.setdefault("name", case["case"]["name"])
+    if builder is _from_file:
+        kwargs["path"] = drawing_path(case)
     if builder is post_array and "post_axes" in kwargs:
         kwargs.setdefault("post_diameter", None)  # ellipses replace the default circle
     try:
@@ -75,6 +103,17 @@ def make_layout(case: dict):
             spec[file_key],
             e.allowed + (" (after conversion from um)" if file_key.endswith("_um") else ""),
         ) from None
+
+
+def drawing_path(case: dict) -> Path:
+    """The drawing of a ``builder = "file"`` case: ``[layout].path``, relative to the case
+    file's folder."""
+    p = case["layout"].get("path")
+    if not isinstance(p, str) or not p:
+        raise ParameterError("[layout].path", p, "the drawing's file name (relative to the case)")
+    source = case.get("_source", {}).get("path")
+    base = Path(source).parent if source else Path.cwd()
+    return (base / p).resolve()
 
 
 def mesh_sizes(case: dict) -> MeshSizes:

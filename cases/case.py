@@ -77,6 +77,8 @@ class Case:
     def digest(self) -> str:
         """Content hash of the merged case (what makes two runs comparable)."""
         body = {k: v for k, v in self.spec.items() if k != "_source"}
+        if self.spec["layout"].get("builder") == "file":  # the drawing's bytes, not its name
+            body["_drawing_sha256"] = self.layout().params["sha256"]
         return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:16]
 
     def with_overrides(self, overrides: dict) -> Case:

@@ -5,7 +5,11 @@ dimensional key names its unit too (``flow_rate_ul_min``, ``t_end_s``):
 
 ``[case]``        name, description, figure (free text)
 ``[layout]``      ``builder`` (``sieve_trap``, ``post_array``, ``straight_channel``) and that
-                  builder's parameters in um (angles in degrees)
+                  builder's parameters in um (angles in degrees); ``builder = "file"``
+                  reads a DXF / GDS / OASIS drawing: ``path`` (relative to the case file),
+                  ``height_um``, the layer map ``outline``, ``obstacles = {family = layer}``,
+                  ``inlets``, ``outlets``, ``wall_bumps``, and ``units``, ``merge_tol_um``,
+                  ``chord_tol_um``, ``fit_curves``, ``cell`` (see :mod:`flowfem.cad`)
 ``[mesh]``        ``h_max_um``, ``h_obstacle_um``, ``grading``
 ``[flow]``        ``flow_rate_ul_min``, ``viscosity_pa_s``, ``solver_rtol``
 ``[[cells]]``     one table per cell group: ``label``, ``a_um``, ``beta``, ``density_kg_m3``
@@ -93,7 +97,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     },
 }
 CHOICES = {
-    ("layout", "builder"): ("sieve_trap", "post_array", "straight_channel"),
+    ("layout", "builder"): ("sieve_trap", "post_array", "straight_channel", "file"),
     ("seeding", "mode"): ("inlet_flux", "line"),
     ("track", "model"): ("overdamped", "inertial"),
     ("track", "walls"): ("field", "none"),

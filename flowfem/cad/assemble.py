@@ -1,0 +1,353 @@
+"""A drawing's contours -> a :class:`~flowfem.geometry.Layout`, refusing what breaks a rule.
+
+Order of work, each step naming the entity it refuses:
+
+1. every layer of the map is in the file (else: the layers found); no unsupported entity on
+   a mapped layer; layers the map does not use are reported and left out;
+2. geometry layers (outline, obstacles): GDS paths of zero width refused, others become
+   their outline; open pieces chained into loops (an open end left over is refused);
+   vertices merged, slivers dropped, self-crossing contours refused; each contour its exact
+   primitive (:func:`flowfem.cad.heal.primitive`);
+3. the outline is the union of its contours: one region without holes;
+4. obstacles: touching or overlapping contours of a family are one obstacle; an obstacle
+   must overlap the outline, must not cross it (unless its family is a wall bump) and must
+   not overlap an obstacle of another family;
+5. ports: a line marker must lie on the outline's boundary (within the mesher's tolerance,
+   1e-3 of the smallest gap); a marker polygon's port is the one straight piece of the
+   boundary inside it; a label on the port layer within one port length names it; names
+   must be unique and no obstacle may cover a port.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from ..geometry import Layout, Obstacle, Port, Union
+from .drawing import Drawing, require, um
+from .heal import chain, crossing, is_sliver, merge_vertices, primitive
+from .layers import LayerMap, matches, spelled
+from .measure import measure
+from .planar import to_shapely
+
+log = logging.getLogger(__name__)
+MEASURE_CHORD = 1e-9
+
+
+def _layers_of(drawing: Drawing, specs, role: str) -> list[str]:
+    found = drawing.layers
+    keys = []
+    for spec in specs:
+        hit = [k for k in found if matches(spec, k)]
+        if not hit:
+            raise drawing.error(
+                f"layer {spelled(spec)!r} (the {role})",
+                f"a layer of the file; it has {found}",
+            )
+        keys += hit
+    return keys
+
+
+def _closed_contours(drawing, keys, report, *, merge_tol, chord_tol, fit_curves):
+    """Step 2 for the layers ``keys``: the primitives, with the contour each came from."""
+    out = []
+    for key in keys:
+        bad = drawing.unsupported.get(key)
+        if bad:
+            raise drawing.error(
+                bad[0],
+                "LINE, ARC, CIRCLE, ELLIPSE, LWPOLYLINE, POLYLINE, SPLINE, INSERT (DXF) or "
+                "boundaries and paths (GDS) on a geometry layer",
+                layer=key,
+                hint=f"{len(bad)} such entities on this layer",
+            )
+        closed, pieces = [], []
+        for c in drawing.on(key):
+            if c.width is not None:
+                if c.width <= 0:
+                    raise drawing.error(
+                        c.entity,
+                        "a path of non-zero width on a geometry layer",
+                        layer=key,
+                        where=c.points[0],
+                    )
+                if c.outline is None:
+                    raise drawing.error(
+                        c.entity,
+                        "a path whose outline is one polygon",
+                        layer=key,
+                        where=c.points[0],
+                    )
+                closed.append(type(c)(key, c.entity, c.outline, True))
+            elif c.closed:
+                closed.append(c)
+            else:
+                pieces.append(c)
+        loops, left = chain(pieces, merge_tol)
+        if left:
+            c = left[0]
+            raise drawing.error(
+                c.entity,
+                f"a closed contour (its ends are {um(c.points[0])} and {um(c.points[-1])}, "
+                f"no other piece within merge_tol = {merge_tol * 1e6:g} um)",
+                layer=key,
+                where=c.points[-1],
+            )
+        report["chained"] += sum(1 for lp in loops if lp.entity.startswith("loop of"))
+        for c in closed + loops:
+            if c.shape is None:
+                pts, merged = merge_vertices(np.asarray(c.points), merge_tol, True)
+                report["merged_vertices"] += merged
+                if is_sliver(pts, merge_tol):
+                    report["warnings"].append(
+                        f"{c.entity} on {key!r} at {um(c.points[0])}: "
+                        "zero-area or sliver contour dropped"
+                    )
+                    continue
+                at = crossing(pts)
+                if at is not None:
+                    raise drawing.error(
+                        c.entity, "a simple contour (it crosses itself)", layer=key, where=at
+                    )
+                c = type(c)(key, c.entity, pts, True)
+            shape = primitive(c, chord_tol, fit_curves)
+            kind = type(shape).__name__
+            if c.shape is None and kind in ("Circle", "Ellipse"):
+                report["curves_recognised"] += 1
+            out.append((shape, c))
+    return out
+
+
+def _components(items, chord):
+    """Group (shape, contour) items whose shapes touch or overlap; keeps file order."""
+    geoms = [to_shapely(s, chord) for s, _ in items]
+    parent = list(range(len(items)))
+
+    def find(i):
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    sg = require("shapely")
+    tree = sg.STRtree(geoms)
+    for i, g in enumerate(geoms):
+        for j in tree.query(g, predicate="intersects"):
+            a, b = find(i), find(int(j))
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+    groups: dict[int, list[int]] = {}
+    for i in range(len(items)):
+        groups.setdefault(find(i), []).append(i)
+    return [(idx, sg.unary_union([geoms[i] for i in idx])) for idx in groups.values()]
+
+
+def _port(drawing, c, outline_geom, tol):
+    """A marker -> (p0, p1), or an error naming it."""
+    sg = require("shapely")
+    from shapely.ops import linemerge
+
+    boundary = outline_geom.exterior
+    pts = np.asarray(c.points if not c.closed else [], float)
+    if not c.closed:
+        p0, p1 = pts[0], pts[-1]
+        dev = _off_line(pts, p0, p1)
+        on = [boundary.distance(sg.Point(p)) for p in (p0, p1, 0.5 * (p0 + p1))]
+        if dev > tol or max(on) > tol:
+            where = (p0, p1, 0.5 * (p0 + p1))[int(np.argmax(on))]
+            raise drawing.error(
+                c.entity,
+                f"a straight port marker on the outline's boundary (within {tol * 1e6:.3g} um;"
+                f" it is {max(max(on), dev) * 1e6:.3g} um off)",
+                layer=c.layer,
+                where=where,
+            )
+        return tuple(p0), tuple(p1)
+    inter = boundary.intersection(sg.Polygon(c.points))
+    if inter.geom_type == "MultiLineString":
+        inter = linemerge(inter)
+    if inter.is_empty or inter.geom_type != "LineString":
+        raise drawing.error(
+            c.entity,
+            "a marker polygon across one straight piece of the outline's boundary",
+            layer=c.layer,
+            where=c.points[0],
+            hint="it covers no boundary" if inter.is_empty else f"it covers a {inter.geom_type}",
+        )
+    xy = np.asarray(inter.coords)
+    if _off_line(xy, xy[0], xy[-1]) > tol:
+        raise drawing.error(
+            c.entity,
+            "a marker polygon over a straight piece of the outline",
+            layer=c.layer,
+            where=xy[len(xy) // 2],
+            hint="the piece bends",
+        )
+    return tuple(xy[0]), tuple(xy[-1])
+
+
+def _off_line(pts, p0, p1) -> float:
+    d = np.asarray(p1) - np.asarray(p0)
+    n = np.hypot(*d)
+    if n == 0:
+        return math.inf
+    return float(np.abs(np.cross(d, pts - p0)).max() / n) if len(pts) > 2 else 0.0
+
+
+def _ports(drawing, layers, outline_geom, obstacle_geoms, tol):
+    """Step 5: the inlet and outlet ports."""
+    out = {"inlet": [], "outlet": []}
+    for kind, specs in (("inlet", layers.inlets), ("outlet", layers.outlets)):
+        keys = _layers_of(drawing, specs, f"{kind}s")
+        markers = [c for k in keys for c in drawing.on(k)]
+        labels = [lab for k in keys for lab in drawing.labels if lab.layer == k]
+        if not markers:
+            raise drawing.error(f"{kind} layers {keys}", f"at least one {kind} marker")
+        for n, c in enumerate(markers):
+            p0, p1 = _port(drawing, c, outline_geom, tol)
+            length = math.dist(p0, p1)
+            mid = np.add(p0, p1) / 2
+            near = [(math.dist(lab.xy, mid), lab) for lab in labels]
+            near = [t for t in near if t[0] <= length]
+            if near:
+                name = min(near, key=lambda t: t[0])[1].text
+            else:
+                name = kind if len(markers) == 1 else f"{kind}_{n + 1}"
+            out[kind].append((name, p0, p1, c))
+    sg = require("shapely")
+    seen = {}
+    for kind in out:
+        for name, p0, p1, c in out[kind]:
+            if name in seen:
+                raise drawing.error(
+                    c.entity,
+                    f"a port with a name of its own ({name!r} also names {seen[name]})",
+                    layer=c.layer,
+                    where=np.add(p0, p1) / 2,
+                )
+            seen[name] = c.entity
+            seg = sg.LineString([p0, p1])
+            for fam, geom, entity in obstacle_geoms:
+                if geom.intersection(seg).length > tol:
+                    raise drawing.error(
+                        c.entity,
+                        f"a port clear of obstacles ({fam} obstacle {entity} covers it)",
+                        layer=c.layer,
+                        where=np.add(p0, p1) / 2,
+                    )
+    mk = lambda lst: tuple(Port(n, p0, p1) for n, p0, p1, _ in lst)  # noqa: E731
+    return mk(out["inlet"]), mk(out["outlet"])
+
+
+def assemble(
+    drawing: Drawing,
+    layers: LayerMap,
+    *,
+    height: float,
+    merge_tol: float,
+    chord_tol: float,
+    fit_curves: bool,
+    name: str,
+) -> Layout:
+    """Build the layout (see the module docstring); its ``params['import']`` is the report."""
+    report = {"merged_vertices": 0, "chained": 0, "curves_recognised": 0, "warnings": []}
+    kw = {"merge_tol": merge_tol, "chord_tol": chord_tol, "fit_curves": fit_curves}
+    used = set()
+    for role, spec in layers.roles():
+        used |= set(_layers_of(drawing, [spec], role))
+    unused = sorted(set(drawing.layers) - used)
+    if unused:
+        report["warnings"].append(f"layers not in the layer map, left out: {unused}")
+    o_keys = _layers_of(drawing, layers.outline, "outline")
+    outline_items = _closed_contours(drawing, o_keys, report, **kw)
+    if not outline_items:
+        raise drawing.error(f"outline layers {o_keys}", "at least one closed contour")
+    comps = _components(outline_items, MEASURE_CHORD)
+    if len(comps) > 1:
+        c = outline_items[comps[1][0][0]][1]
+        raise drawing.error(
+            c.entity,
+            f"part of one connected outline (the outline layer has {len(comps)} separate regions)",
+            layer=c.layer,
+            where=c.points[0],
+        )
+    o_geom = comps[0][1]
+    if o_geom.geom_type != "Polygon" or len(o_geom.interiors):
+        c = outline_items[0][1]
+        raise drawing.error(
+            c.entity,
+            "an outline without holes (draw islands on an obstacle layer)",
+            layer=c.layer,
+            where=np.asarray(o_geom.interiors[0].coords)[0]
+            if o_geom.geom_type == "Polygon"
+            else c.points[0],
+        )
+    shapes = [s for s, _ in outline_items]
+    outline = shapes[0] if len(shapes) == 1 else Union(tuple(shapes))
+    obstacles, obstacle_geoms = [], []
+    for fam, specs in layers.obstacles.items():
+        items = _closed_contours(
+            drawing, _layers_of(drawing, specs, f"{fam} obstacles"), report, **kw
+        )
+        for idx, geom in _components(items, MEASURE_CHORD):
+            first = items[idx[0]][1]
+            where = np.asarray(geom.representative_point().coords)[0]
+            if not geom.intersection(o_geom).area > 0:
+                raise drawing.error(
+                    first.entity,
+                    "an obstacle inside the outline (it lies outside)",
+                    layer=first.layer,
+                    where=where,
+                )
+            if not o_geom.contains(geom) and fam not in layers.wall_bumps:
+                cross = geom.boundary.intersection(o_geom.exterior).representative_point()
+                raise drawing.error(
+                    first.entity,
+                    "an obstacle inside the outline (it crosses the outline)",
+                    layer=first.layer,
+                    where=np.asarray(cross.coords)[0],
+                    hint=f"to join it to the side wall, list {fam!r} in wall_bumps",
+                )
+            for ofam, og, oent in obstacle_geoms:
+                if ofam != fam and geom.intersects(og):
+                    at = geom.intersection(og).representative_point()
+                    raise drawing.error(
+                        first.entity,
+                        f"an obstacle clear of the other families' (it overlaps {ofam} "
+                        f"obstacle {oent})",
+                        layer=first.layer,
+                        where=np.asarray(at.coords)[0],
+                    )
+            parts = tuple(items[i][0] for i in idx)
+            obstacles.append(Obstacle(parts[0] if len(parts) == 1 else Union(parts), fam))
+            obstacle_geoms.append((fam, geom, first.entity))
+    m = measure(o_geom, [g for _, g, _ in obstacle_geoms], height, MEASURE_CHORD)
+    tol = 1e-3 * min(m.min_gap, height)
+    inlets, outlets = _ports(drawing, layers, o_geom, obstacle_geoms, tol)
+    report |= m.describe()
+    for w in report["warnings"]:
+        log.warning("%s: %s", drawing.path, w)
+    return Layout(
+        outline=outline,
+        height=height,
+        inlets=inlets,
+        outlets=outlets,
+        obstacles=tuple(obstacles),
+        min_gap=m.min_gap,
+        obstacle_size=m.obstacle_size,
+        refine=tuple(m.refine),
+        name=name,
+        params={
+            "source": drawing.path.rsplit("/", 1)[-1],
+            "sha256": drawing.sha256,
+            "format": drawing.kind,
+            "unit_m": drawing.unit,
+            "layers": layers.describe(),
+            "merge_tol": merge_tol,
+            "chord_tol": chord_tol,
+            "fit_curves": fit_curves,
+            "import": report,
+        },
+    )
