@@ -151,9 +151,10 @@ def field_key(mesh_key: str, case: dict) -> str:
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
 
 
-def case_field(case: dict, *, cache_dir=None, force: bool = False) -> CaseField:
-    """Mesh and solve ``case`` (or load both from the cache)."""
-    layout = make_layout(case)
+def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) -> CaseField:
+    """Mesh and solve ``case`` (or load both from the cache); ``layout``: its layout if
+    already built."""
+    layout = make_layout(case) if layout is None else layout
     t0 = time.perf_counter()
     dm = build_mesh(layout, mesh_sizes(case), cache_dir=cache_dir, force=force)
     t_mesh = time.perf_counter() - t0

@@ -65,6 +65,7 @@ class Case:
     spec: dict
     path: Path
     _field: CaseField | None = field(default=None, repr=False)
+    _layout: object = field(default=None, repr=False)
 
     @property
     def name(self) -> str:
@@ -90,11 +91,13 @@ class Case:
         return Case(spec, self.path)
 
     def layout(self):
-        return make_layout(self.spec)
+        if self._layout is None:  # a drawing is read (and its warnings logged) once
+            self._layout = make_layout(self.spec)
+        return self._layout
 
     def field(self, *, force: bool = False) -> CaseField:
         if self._field is None or force:
-            self._field = case_field(self.spec, force=force)
+            self._field = case_field(self.spec, force=force, layout=self.layout())
         return self._field
 
     # ---------------------------------------------------------------- cells and physics

@@ -97,15 +97,17 @@ def _closed_contours(drawing, keys, report, *, merge_tol, chord_tol, fit_curves)
             )
         report["chained"] += sum(1 for lp in loops if lp.entity.startswith("loop of"))
         for c in closed + loops:
+            pts = np.asarray(c.points)
             if c.shape is None:
-                pts, merged = merge_vertices(np.asarray(c.points), merge_tol, True)
+                pts, merged = merge_vertices(pts, merge_tol, True)
                 report["merged_vertices"] += merged
-                if is_sliver(pts, merge_tol):
-                    report["warnings"].append(
-                        f"{c.entity} on {key!r} at {um(c.points[0])}: "
-                        "zero-area or sliver contour dropped"
-                    )
-                    continue
+            if is_sliver(pts, merge_tol):  # curves too: a CIRCLE of radius < merge_tol
+                report["warnings"].append(
+                    f"{c.entity} on {key!r} at {um(c.points[0])}: "
+                    "zero-area or sliver contour dropped"
+                )
+                continue
+            if c.shape is None:
                 at = crossing(pts)
                 if at is not None:
                     raise drawing.error(
@@ -144,6 +146,23 @@ def _components(items, chord):
     return [(idx, sg.unary_union([geoms[i] for i in idx])) for idx in groups.values()]
 
 
+def _joined(items, idx, geom, chord_tol, fit_curves, report):
+    """The shape of a group of touching contours: the one primitive, or the union of the
+    parts; a group of polygons that together trace one circle or ellipse (a curve a GDS
+    writer split into pieces, e.g. gdstk's 199-vertex limit) becomes that curve."""
+    parts = tuple(items[i][0] for i in idx)
+    if len(parts) == 1:
+        return parts[0]
+    if fit_curves and all(items[i][1].shape is None for i in idx) and geom.geom_type == "Polygon":
+        ring = np.asarray(geom.exterior.coords)[:-1]
+        c = type(items[idx[0]][1])(items[idx[0]][1].layer, "joined", ring, True)
+        fit = primitive(c, chord_tol, True)
+        if type(fit).__name__ in ("Circle", "Ellipse"):
+            report["curves_recognised"] += 1
+            return fit
+    return Union(parts)
+
+
 def _port(drawing, c, outline_geom, tol):
     """A marker -> (p0, p1), or an error naming it."""
     sg = require("shapely")
@@ -153,6 +172,13 @@ def _port(drawing, c, outline_geom, tol):
     pts = np.asarray(c.points if not c.closed else [], float)
     if not c.closed:
         p0, p1 = pts[0], pts[-1]
+        if math.dist(p0, p1) <= tol:
+            raise drawing.error(
+                c.entity,
+                "a port marker of non-zero length (its ends meet)",
+                layer=c.layer,
+                where=p0,
+            )
         dev = _off_line(pts, p0, p1)
         on = [boundary.distance(sg.Point(p)) for p in (p0, p1, 0.5 * (p0 + p1))]
         if dev > tol or max(on) > tol:
@@ -201,6 +227,16 @@ def _ports(drawing, layers, outline_geom, obstacle_geoms, tol):
     out = {"inlet": [], "outlet": []}
     for kind, specs in (("inlet", layers.inlets), ("outlet", layers.outlets)):
         keys = _layers_of(drawing, specs, f"{kind}s")
+        for k in keys:
+            bad = drawing.unsupported.get(k)
+            if bad:
+                raise drawing.error(
+                    bad[0],
+                    "a port marker (a line, polyline, GDS path or "
+                    "closed marker polygon) or a text label on a port layer",
+                    layer=k,
+                    hint=f"{len(bad)} such entities on this layer",
+                )
         markers = [c for k in keys for c in drawing.on(k)]
         labels = [lab for k in keys for lab in drawing.labels if lab.layer == k]
         if not markers:
@@ -284,8 +320,7 @@ def assemble(
             if o_geom.geom_type == "Polygon"
             else c.points[0],
         )
-    shapes = [s for s, _ in outline_items]
-    outline = shapes[0] if len(shapes) == 1 else Union(tuple(shapes))
+    outline = _joined(outline_items, comps[0][0], o_geom, chord_tol, fit_curves, report)
     obstacles, obstacle_geoms = [], []
     for fam, specs in layers.obstacles.items():
         items = _closed_contours(
@@ -320,8 +355,8 @@ def assemble(
                         layer=first.layer,
                         where=np.asarray(at.coords)[0],
                     )
-            parts = tuple(items[i][0] for i in idx)
-            obstacles.append(Obstacle(parts[0] if len(parts) == 1 else Union(parts), fam))
+            shape = _joined(items, idx, geom, chord_tol, fit_curves, report)
+            obstacles.append(Obstacle(shape, fam))
             obstacle_geoms.append((fam, geom, first.entity))
     m = measure(o_geom, [g for _, g, _ in obstacle_geoms], height, MEASURE_CHORD)
     tol = 1e-3 * min(m.min_gap, height)

@@ -19,6 +19,7 @@ import math
 
 import numpy as np
 
+from ..errors import ParameterError
 from ..geometry import Circle, Ellipse, Polygon, Rectangle
 from .drawing import CadError, Contour, Drawing, Label, require
 from .planar import primitives, ring, rings_of
@@ -112,7 +113,8 @@ def _contour(e, lay, name, s, chord):
         if kind == "POLYLINE" and not e.is_2d_polyline:
             return "unsupported"
         closed = bool(e.closed if kind == "LWPOLYLINE" else e.is_closed)
-        pts = list(ezpath.make_path(e).flattening(chord / s))
+        trace = ezpath.make_path(e)
+        pts = list(trace.flattening(chord / s)) or [trace.start]  # one vertex: no segment
     elif kind in CURVES:
         pts = list(e.flattening(chord / s))
         closed = False
@@ -158,7 +160,13 @@ def read_dxf(path, *, units: str | None = None, chord_tol: float, sha256: str) -
             at = e.dxf.insert
             drawing.labels.append(Label(lay, text.strip(), (at.x * s, at.y * s), name))
             continue
-        c = _contour(e, lay, name, s, chord_tol)
+        try:
+            c = _contour(e, lay, name, s, chord_tol)
+        except ParameterError as exc:  # Circle / Ellipse: radius or axis <= 0
+            at = np.asarray(e.dxf.center)[:2] * s if e.dxf.hasattr("center") else None
+            raise drawing.error(
+                name, "a curve of positive radius", layer=lay, where=at, hint=str(exc)
+            ) from None
         if c is None or c == "unsupported":
             drawing.unsupported.setdefault(lay, []).append(name)
         else:

@@ -20,7 +20,7 @@ EXTENSIONS = {
     ".oasis": "oas",
 }
 WRITERS = (*EXTENSIONS, ".svg")
-DEFAULTS = {"merge_tol": 1e-9, "chord_tol": 1e-8}
+DEFAULTS = {"merge_tol": 1e-9, "chord_tol": 5e-8}
 
 
 def _sniff(head: bytes) -> str | None:
@@ -122,7 +122,8 @@ def read_layout(
         are slivers, dropped (m, default 1 nm).
     chord_tol : float
         Arcs, bulges and splines are flattened with chord error <= this; polygons within it of
-        a circle or ellipse are read as that curve (m, default 10 nm).
+        a circle or ellipse are read as that curve (m, default 50 nm: below what soft
+        lithography resolves, and coarse enough that gmsh meshes arcs without slivers).
     fit_curves : bool
         Recognise circles and ellipses drawn as polygons (GDS has no curves).
     cell : str, optional

@@ -4,7 +4,8 @@
 - :func:`chain`: open pieces of a layer (LINE, ARC, open polylines) whose ends meet within
   ``merge_tol`` are joined into closed loops (an outline drawn as arcs and lines).
 - :func:`is_sliver`: a closed contour whose mean width 2 A / P is below ``merge_tol`` (or of
-  zero area) is a drawing artefact, dropped with a warning.
+  zero area) is a drawing artefact, dropped with a warning; A is the area it covers (the
+  lobes of a self-crossing contour add up, so a symmetric bow-tie is no sliver).
 - :func:`primitive`: a contour becomes the exact :mod:`flowfem.geometry` shape it describes:
   an axis-aligned 4-vertex contour a ``Rectangle``; with ``fit_curves``, a contour of at
   least 16 vertices all within ``chord_tol`` of one circle (least-squares fit, Kasa 1976) or
@@ -49,6 +50,11 @@ def is_sliver(points: np.ndarray, tol: float) -> bool:
     if len(points) < 3:
         return True
     area, perim = area_perimeter(points)
+    poly = require("shapely").Polygon(points)
+    if not poly.is_valid:  # the shoelace area cancels between a bow-tie's lobes
+        from shapely.validation import make_valid
+
+        area = make_valid(poly).area
     return area == 0.0 or 2.0 * area / perim < tol
 
 
