@@ -304,3 +304,15 @@ def test_deposition_region_limits_where_cells_are_deposited():
     assert abs(b.final_position[0, 0] - a.final_position[0, 0]) < 0.5 * UM  # held there too
     with pytest.raises(ParameterError, match="Deposition region"):
         Deposition(region=((0, 0, 0), (0, 1e-6, 1e-6)))
+
+
+def test_a_fresh_contact_workspace_starts_every_bead_at_a_query():
+    """The net-motion bound of a bead is g0 - |x - p0| with g0 = -inf before its first query:
+    p0 must hold no NaN (np.empty could), or the bound is NaN and the bead is never checked
+    again (a once-seen penetration of 17 a in test_no_penetration, order-dependent)."""
+    from tracker.wall_projection import contact_workspace
+
+    ws = contact_workspace(32)
+    g0, p0 = ws[21], ws[22]
+    net = g0 - np.sqrt((p0**2).sum(axis=1))
+    assert np.all(net == -np.inf)

@@ -76,7 +76,10 @@ def contact_workspace(nb):
         np.empty((nb, 3)),
         np.empty(nb),
         np.full(nb, -np.inf),
-        np.empty((nb, 3)),
+        # zeros, not empty: with g0 = -inf the net-motion test gives -inf - |x - p0|, which a
+        # NaN left in uninitialised memory would turn into NaN, and a NaN bound is never
+        # re-checked (the bead would pass through walls)
+        np.zeros((nb, 3)),
     )
 
 

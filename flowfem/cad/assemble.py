@@ -21,16 +21,16 @@ Order of work, each step naming the entity it refuses:
 from __future__ import annotations
 
 import logging
-import math
 
 import numpy as np
 
-from ..geometry import Layout, Obstacle, Port, Union
+from ..geometry import Layout, Obstacle, Union
 from .drawing import Drawing, require, um
 from .heal import chain, crossing, is_sliver, merge_vertices, primitive
 from .layers import LayerMap, matches, spelled
 from .measure import measure
 from .planar import to_shapely
+from .ports import ports
 
 log = logging.getLogger(__name__)
 MEASURE_CHORD = 1e-9
@@ -163,139 +163,8 @@ def _joined(items, idx, geom, chord_tol, fit_curves, report):
     return Union(parts)
 
 
-def _port(drawing, c, outline_geom, tol):
-    """A marker -> (p0, p1), or an error naming it."""
-    sg = require("shapely")
-    from shapely.ops import linemerge
-
-    boundary = outline_geom.exterior
-    pts = np.asarray(c.points if not c.closed else [], float)
-    if not c.closed:
-        p0, p1 = pts[0], pts[-1]
-        if math.dist(p0, p1) <= tol:
-            raise drawing.error(
-                c.entity,
-                "a port marker of non-zero length (its ends meet)",
-                layer=c.layer,
-                where=p0,
-            )
-        dev = _off_line(pts, p0, p1)
-        on = [boundary.distance(sg.Point(p)) for p in (p0, p1, 0.5 * (p0 + p1))]
-        if dev > tol or max(on) > tol:
-            where = (p0, p1, 0.5 * (p0 + p1))[int(np.argmax(on))]
-            raise drawing.error(
-                c.entity,
-                f"a straight port marker on the outline's boundary (within {tol * 1e6:.3g} um;"
-                f" it is {max(max(on), dev) * 1e6:.3g} um off)",
-                layer=c.layer,
-                where=where,
-            )
-        return tuple(p0), tuple(p1)
-    inter = boundary.intersection(sg.Polygon(c.points))
-    if inter.geom_type == "MultiLineString":
-        inter = linemerge(inter)
-    if inter.is_empty or inter.geom_type != "LineString":
-        raise drawing.error(
-            c.entity,
-            "a marker polygon across one straight piece of the outline's boundary",
-            layer=c.layer,
-            where=c.points[0],
-            hint="it covers no boundary" if inter.is_empty else f"it covers a {inter.geom_type}",
-        )
-    xy = np.asarray(inter.coords)
-    if _off_line(xy, xy[0], xy[-1]) > tol:
-        raise drawing.error(
-            c.entity,
-            "a marker polygon over a straight piece of the outline",
-            layer=c.layer,
-            where=xy[len(xy) // 2],
-            hint="the piece bends",
-        )
-    return tuple(xy[0]), tuple(xy[-1])
-
-
-def _off_line(pts, p0, p1) -> float:
-    d = np.asarray(p1) - np.asarray(p0)
-    n = np.hypot(*d)
-    if n == 0:
-        return math.inf
-    return float(np.abs(np.cross(d, pts - p0)).max() / n) if len(pts) > 2 else 0.0
-
-
-def _ports(drawing, layers, outline_geom, obstacle_geoms, tol):
-    """Step 5: the inlet and outlet ports."""
-    out = {"inlet": [], "outlet": []}
-    for kind, specs in (("inlet", layers.inlets), ("outlet", layers.outlets)):
-        keys = _layers_of(drawing, specs, f"{kind}s")
-        for k in keys:
-            bad = drawing.unsupported.get(k)
-            if bad:
-                raise drawing.error(
-                    bad[0],
-                    "a port marker (a line, polyline, GDS path or "
-                    "closed marker polygon) or a text label on a port layer",
-                    layer=k,
-                    hint=f"{len(bad)} such entities on this layer",
-                )
-        markers = [c for k in keys for c in drawing.on(k)]
-        labels = [lab for k in keys for lab in drawing.labels if lab.layer == k]
-        if not markers:
-            raise drawing.error(f"{kind} layers {keys}", f"at least one {kind} marker")
-        for n, c in enumerate(markers):
-            p0, p1 = _port(drawing, c, outline_geom, tol)
-            length = math.dist(p0, p1)
-            mid = np.add(p0, p1) / 2
-            near = [(math.dist(lab.xy, mid), lab) for lab in labels]
-            near = [t for t in near if t[0] <= length]
-            if near:
-                name = min(near, key=lambda t: t[0])[1].text
-            else:
-                name = kind if len(markers) == 1 else f"{kind}_{n + 1}"
-            out[kind].append((name, p0, p1, c))
-    sg = require("shapely")
-    seen = {}
-    for kind in out:
-        for name, p0, p1, c in out[kind]:
-            if name in seen:
-                raise drawing.error(
-                    c.entity,
-                    f"a port with a name of its own ({name!r} also names {seen[name]})",
-                    layer=c.layer,
-                    where=np.add(p0, p1) / 2,
-                )
-            seen[name] = c.entity
-            seg = sg.LineString([p0, p1])
-            for fam, geom, entity in obstacle_geoms:
-                if geom.intersection(seg).length > tol:
-                    raise drawing.error(
-                        c.entity,
-                        f"a port clear of obstacles ({fam} obstacle {entity} covers it)",
-                        layer=c.layer,
-                        where=np.add(p0, p1) / 2,
-                    )
-    mk = lambda lst: tuple(Port(n, p0, p1) for n, p0, p1, _ in lst)  # noqa: E731
-    return mk(out["inlet"]), mk(out["outlet"])
-
-
-def assemble(
-    drawing: Drawing,
-    layers: LayerMap,
-    *,
-    height: float,
-    merge_tol: float,
-    chord_tol: float,
-    fit_curves: bool,
-    name: str,
-) -> Layout:
-    """Build the layout (see the module docstring); its ``params['import']`` is the report."""
-    report = {"merged_vertices": 0, "chained": 0, "curves_recognised": 0, "warnings": []}
-    kw = {"merge_tol": merge_tol, "chord_tol": chord_tol, "fit_curves": fit_curves}
-    used = set()
-    for role, spec in layers.roles():
-        used |= set(_layers_of(drawing, [spec], role))
-    unused = sorted(set(drawing.layers) - used)
-    if unused:
-        report["warnings"].append(f"layers not in the layer map, left out: {unused}")
+def _outline(drawing, layers, report, kw):
+    """Step 3: the outline shape and its polygon."""
     o_keys = _layers_of(drawing, layers.outline, "outline")
     outline_items = _closed_contours(drawing, o_keys, report, **kw)
     if not outline_items:
@@ -320,7 +189,13 @@ def assemble(
             if o_geom.geom_type == "Polygon"
             else c.points[0],
         )
-    outline = _joined(outline_items, comps[0][0], o_geom, chord_tol, fit_curves, report)
+    outline = _joined(outline_items, comps[0][0], o_geom, kw["chord_tol"], kw["fit_curves"], report)
+    return outline, o_geom
+
+
+def _obstacles(drawing, layers, o_geom, report, kw):
+    """Step 4: the obstacles and, per obstacle, (family, polygon, first entity)."""
+    chord_tol, fit_curves = kw["chord_tol"], kw["fit_curves"]
     obstacles, obstacle_geoms = [], []
     for fam, specs in layers.obstacles.items():
         items = _closed_contours(
@@ -358,9 +233,33 @@ def assemble(
             shape = _joined(items, idx, geom, chord_tol, fit_curves, report)
             obstacles.append(Obstacle(shape, fam))
             obstacle_geoms.append((fam, geom, first.entity))
+    return obstacles, obstacle_geoms
+
+
+def assemble(
+    drawing: Drawing,
+    layers: LayerMap,
+    *,
+    height: float,
+    merge_tol: float,
+    chord_tol: float,
+    fit_curves: bool,
+    name: str,
+) -> Layout:
+    """Build the layout (see the module docstring); its ``params['import']`` is the report."""
+    report = {"merged_vertices": 0, "chained": 0, "curves_recognised": 0, "warnings": []}
+    kw = {"merge_tol": merge_tol, "chord_tol": chord_tol, "fit_curves": fit_curves}
+    used = set()
+    for role, spec in layers.roles():
+        used |= set(_layers_of(drawing, [spec], role))
+    unused = sorted(set(drawing.layers) - used)
+    if unused:
+        report["warnings"].append(f"layers not in the layer map, left out: {unused}")
+    outline, o_geom = _outline(drawing, layers, report, kw)
+    obstacles, obstacle_geoms = _obstacles(drawing, layers, o_geom, report, kw)
     m = measure(o_geom, [g for _, g, _ in obstacle_geoms], height, MEASURE_CHORD)
     tol = 1e-3 * min(m.min_gap, height)
-    inlets, outlets = _ports(drawing, layers, o_geom, obstacle_geoms, tol)
+    inlets, outlets = ports(drawing, layers, o_geom, obstacle_geoms, tol, _layers_of)
     report |= m.describe()
     for w in report["warnings"]:
         log.warning("%s: %s", drawing.path, w)
