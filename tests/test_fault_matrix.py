@@ -71,6 +71,14 @@ CASES = [
                                                                            (1, 0, 0)), 1.0),
      "cells.positions"),
     ("scipy brownian", sim(integrator="radau", brownian=True, dt=1e-3), "integrator"),
+    # scipy's methods see no walls: refused by name, not ignored (issue 14)
+    ("scipy walls", sim(integrator="radau", walls=FLOOR), "walls"),
+    ("scipy deposition", sim(integrator="lsoda", walls=FLOOR,
+                             deposition=Deposition(1e-6, 1e-3)), "walls"),
+    ("scipy paper rule", sim(integrator="bdf", model="inertial", walls=FLOOR, contact="paper"),
+     "walls"),
+    ("contact_tol negative", sim(contact_tol=-1.0, walls=FLOOR), "contact_tol"),
+    ("contact_tol scipy", sim(contact_tol=0.0, integrator="radau"), "contact_tol"),
     # contact
     ("contact rule", sim(contact="foo"), "contact"),
     ("paper rule model", sim(contact="paper", walls=FLOOR), "contact"),

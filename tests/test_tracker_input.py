@@ -308,3 +308,20 @@ def test_max_steps_status_and_advice():
     ok = simulate(Quiescent(), ONE, 1e-2, integrator="rk4", dt=1e-3, max_steps=10, save_every=1e-2)
     assert ok.status_names == ["done"] and ok.ok
     assert "done" in ok.summary() and STATUS_ADVICE[3] not in ok.summary()
+
+
+def test_scipy_integrator_refuses_walls_and_contact_options_by_name():
+    """Before, ``integrator="radau", walls=...`` returned a path that went through the wall
+    without a word (the scipy branch never looked at walls); each option is now refused."""
+    from tracker import Deposition, Physics
+    from tracker.walls import PlaneWall, Walls
+
+    floor = Walls(PlaneWall((0, 0, -5e-6), (0, 0, 1)))
+    cells = Cells.single((0, 0, 0), (1, 0, 0))
+    for kw, name in (
+        (dict(walls=floor), "walls"),
+        (dict(walls=floor, physics=Physics(near_wall=True)), "walls"),
+        (dict(walls=floor, deposition=Deposition(1e-6, 1e-3)), "walls"),
+    ):
+        with pytest.raises(ParameterError, match=f"^{name} = .*scipy's methods do not see"):
+            simulate(SimpleShear(1.0), cells, 0.1, integrator="radau", **kw)

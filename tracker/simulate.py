@@ -100,7 +100,8 @@ def simulate(
         Overdamped (7 unknowns, default) or the paper's inertial model (13 unknowns).
     integrator : str, optional
         ``euler``/``euler_maruyama``, ``rk4`` (fixed ``dt``), ``dopri5``, ``rodas4``,
-        ``ros_nr`` (adaptive), or scipy's ``radau``, ``bdf``, ``lsoda``, ``rk45``. Default:
+        ``ros_nr`` (adaptive), or scipy's ``radau``, ``bdf``, ``lsoda``, ``rk45`` (references
+        that see only the flow: walls, deposition and contact options are refused). Default:
         ``rodas4`` (inertial), ``dopri5`` (overdamped), ``euler_maruyama`` with Brownian motion.
     rtol, atol : float
         Tolerances of the adaptive methods; ``atol`` is relative to each component's scale
@@ -132,7 +133,7 @@ def simulate(
         or ``"field"`` for a :class:`flowfem.field.FlowField`'s own wall triangles (posts,
         sieves, floor, ceiling, side walls); default none.
     contact_tol : float
-        Allowed bead overlap after the contact projection, as a fraction of ``a``.
+        Allowed bead overlap after the contact projection, as a fraction of ``a``, in (0, 1).
     deposition : Deposition, optional
         Rule that stops a cell held against a wall (status ``deposited``).
     contact : {"projection", "paper"}
@@ -198,7 +199,9 @@ def simulate(
     if m == dyn.INERTIAL and not error_fast:
         w[0:3] = 0.0
         w[6:9] = 0.0
+    _check_contact_options(m, physics, walls, deposition, contact, contact_tol)
     if integrator in SCIPY_METHODS:
+        _refuse_for_scipy(integrator, physics, walls, deposition, contact)
         from .post import label_exits
         from .scipy_backend import run_scipy
 
@@ -216,24 +219,6 @@ def simulate(
     kind, prm, loc = kern
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
     tab, dtab = _tables(method)
-    if deposition is not None and not isinstance(deposition, Deposition):
-        raise ParameterError("deposition", type(deposition).__name__, "a tracker.Deposition")
-    if deposition is not None and walls is None:
-        raise ParameterError("deposition", deposition, "given together with walls")
-    if physics.near_wall and walls is None:
-        raise ParameterError(
-            "physics.near_wall",
-            True,
-            "used together with walls (the corrections need the distance to the nearest wall)",
-        )
-    if contact not in ("projection", "paper"):
-        raise ParameterError("contact", contact, "'projection' or 'paper'")
-    if contact == "paper" and (m != dyn.INERTIAL or walls is None):
-        raise ParameterError(
-            "contact",
-            contact,
-            "'paper' only with model='inertial' and walls (eq. 18-22 act on the cell's velocity)",
-        )
     con = contact_data(cells.shape, walls, P, contact_tol, deposition, contact == "paper")
     wfem = None
     if isinstance(walls, str):
@@ -324,3 +309,45 @@ def simulate(
         res.velocity = np.gradient(res.position, t_save, axis=1)
         res.settings["velocity"] = "finite differences of the saved positions (near_wall)"
     return label_exits(res, flow)
+
+
+def _check_contact_options(m, physics, walls, deposition, contact, contact_tol):
+    """Every wall and contact option, checked before a backend is chosen."""
+    check_range("contact_tol", contact_tol, 0.0, 1.0, lo_open=True, hi_open=True)
+    if deposition is not None and not isinstance(deposition, Deposition):
+        raise ParameterError("deposition", type(deposition).__name__, "a tracker.Deposition")
+    if deposition is not None and walls is None:
+        raise ParameterError("deposition", deposition, "given together with walls")
+    if physics.near_wall and walls is None:
+        raise ParameterError(
+            "physics.near_wall",
+            True,
+            "used together with walls (the corrections need the distance to the nearest wall)",
+        )
+    if contact not in ("projection", "paper"):
+        raise ParameterError("contact", contact, "'projection' or 'paper'")
+    if contact == "paper" and (m != dyn.INERTIAL or walls is None):
+        raise ParameterError(
+            "contact",
+            contact,
+            "'paper' only with model='inertial' and walls (eq. 18-22 act on the cell's velocity)",
+        )
+
+
+def _refuse_for_scipy(integrator, physics, walls, deposition, contact):
+    """scipy's integrators see only the flow: walls, deposition, near-wall terms and the
+    paper's contact rule are refused by name, never ignored."""
+    other = "a compiled integrator (dopri5, rodas4, ros_nr, rk4, euler)"
+    for name, value, given in (
+        ("walls", walls, walls is not None),
+        ("deposition", deposition, deposition is not None),
+        ("physics.near_wall", True, physics.near_wall),
+        ("contact", contact, contact != "projection"),
+    ):
+        if given:
+            raise ParameterError(
+                name,
+                value,
+                f"left at its default with integrator={integrator!r} (scipy's methods do not "
+                f"see walls or contacts); use {other}",
+            )
