@@ -4,8 +4,6 @@ and OASIS, a DXF and a GDS drawn the way people draw them (imported, meshed, sol
 
 import math
 import shutil
-import subprocess
-import sys
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -269,17 +267,11 @@ pressure_gradient = false
 def run_cli(args, cwd, cache):
     import os
 
+    from tests.test_cli import run
+
     env = dict(os.environ, BACTOSIM_CACHE=str(cache), OPENBLAS_NUM_THREADS="1")
     env["PYTHONPATH"] = os.getcwd() + os.pathsep + env.get("PYTHONPATH", "")
-    p = subprocess.run(
-        [sys.executable, "-m", "bactosim", *args],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=cwd,
-        timeout=900,
-    )
-    return p.returncode, p.stdout + p.stderr
+    return run(args, env, cwd)
 
 
 def test_file_case_through_the_cli_and_its_hash_follows_the_bytes(tmp_path):

@@ -27,7 +27,7 @@ import numpy as np
 from ..geometry import Layout, Obstacle, Union
 from .drawing import Drawing, require, um
 from .heal import chain, crossing, is_sliver, merge_vertices, primitive
-from .layers import LayerMap, matches, spelled
+from .layers import LayerMap
 from .measure import measure
 from .planar import to_shapely
 from .ports import ports
@@ -36,33 +36,15 @@ log = logging.getLogger(__name__)
 MEASURE_CHORD = 1e-9
 
 
-def _layers_of(drawing: Drawing, specs, role: str) -> list[str]:
-    found = drawing.layers
-    keys = []
-    for spec in specs:
-        hit = [k for k in found if matches(spec, k)]
-        if not hit:
-            raise drawing.error(
-                f"layer {spelled(spec)!r} (the {role})",
-                f"a layer of the file; it has {found}",
-            )
-        keys += hit
-    return keys
-
-
 def _closed_contours(drawing, keys, report, *, merge_tol, chord_tol, fit_curves):
     """Step 2 for the layers ``keys``: the primitives, with the contour each came from."""
     out = []
     for key in keys:
-        bad = drawing.unsupported.get(key)
-        if bad:
-            raise drawing.error(
-                bad[0],
-                "LINE, ARC, CIRCLE, ELLIPSE, LWPOLYLINE, POLYLINE, SPLINE, INSERT (DXF) or "
-                "boundaries and paths (GDS) on a geometry layer",
-                layer=key,
-                hint=f"{len(bad)} such entities on this layer",
-            )
+        drawing.refuse_unsupported(
+            key,
+            "LINE, ARC, CIRCLE, ELLIPSE, LWPOLYLINE, POLYLINE, SPLINE, INSERT (DXF) or "
+            "boundaries and paths (GDS) on a geometry layer",
+        )
         closed, pieces = [], []
         for c in drawing.on(key):
             if c.width is not None:
@@ -165,7 +147,7 @@ def _joined(items, idx, geom, chord_tol, fit_curves, report):
 
 def _outline(drawing, layers, report, kw):
     """Step 3: the outline shape and its polygon."""
-    o_keys = _layers_of(drawing, layers.outline, "outline")
+    o_keys = drawing.layers_for(layers.outline, "outline")
     outline_items = _closed_contours(drawing, o_keys, report, **kw)
     if not outline_items:
         raise drawing.error(f"outline layers {o_keys}", "at least one closed contour")
@@ -199,7 +181,7 @@ def _obstacles(drawing, layers, o_geom, report, kw):
     obstacles, obstacle_geoms = [], []
     for fam, specs in layers.obstacles.items():
         items = _closed_contours(
-            drawing, _layers_of(drawing, specs, f"{fam} obstacles"), report, **kw
+            drawing, drawing.layers_for(specs, f"{fam} obstacles"), report, **kw
         )
         for idx, geom in _components(items, MEASURE_CHORD):
             first = items[idx[0]][1]
@@ -251,7 +233,7 @@ def assemble(
     kw = {"merge_tol": merge_tol, "chord_tol": chord_tol, "fit_curves": fit_curves}
     used = set()
     for role, spec in layers.roles():
-        used |= set(_layers_of(drawing, [spec], role))
+        used |= set(drawing.layers_for([spec], role))
     unused = sorted(set(drawing.layers) - used)
     if unused:
         report["warnings"].append(f"layers not in the layer map, left out: {unused}")
@@ -259,7 +241,7 @@ def assemble(
     obstacles, obstacle_geoms = _obstacles(drawing, layers, o_geom, report, kw)
     m = measure(o_geom, [g for _, g, _ in obstacle_geoms], height, MEASURE_CHORD)
     tol = 1e-3 * min(m.min_gap, height)
-    inlets, outlets = ports(drawing, layers, o_geom, obstacle_geoms, tol, _layers_of)
+    inlets, outlets = ports(drawing, layers, o_geom, obstacle_geoms, tol)
     report |= m.describe()
     for w in report["warnings"]:
         log.warning("%s: %s", drawing.path, w)

@@ -106,3 +106,26 @@ class Drawing:
 
     def error(self, entity, rule, **kw) -> CadError:
         return CadError(self.path, entity, rule, **kw)
+
+    def layers_for(self, specs, role: str) -> list[str]:
+        """The drawing's layers that the specs of a role select (each spec must select one)."""
+        from .layers import matches, spelled
+
+        found = self.layers
+        keys = []
+        for spec in specs:
+            hit = [k for k in found if matches(spec, k)]
+            if not hit:
+                raise self.error(
+                    f"layer {spelled(spec)!r} (the {role})", f"a layer of the file; it has {found}"
+                )
+            keys += hit
+        return keys
+
+    def refuse_unsupported(self, key: str, allowed: str) -> None:
+        """Refuse the first entity of layer ``key`` that the reader could not read."""
+        bad = self.unsupported.get(key)
+        if bad:
+            raise self.error(
+                bad[0], allowed, layer=key, hint=f"{len(bad)} such entities on this layer"
+            )

@@ -192,26 +192,12 @@ def layout_from_file(
     inlets="INLET",
     outlets="OUTLET",
     wall_bumps=(),
-    units: str | None = None,
-    merge_tol: float = DEFAULTS["merge_tol"],
-    chord_tol: float = DEFAULTS["chord_tol"],
-    fit_curves: bool = True,
-    cell: str | None = None,
-    name: str | None = None,
+    **options,
 ):
     """:func:`read_layout` with the layer map given as keywords: the ``builder = "file"`` of a
     case file (``[layout]`` ``path``, ``outline``, ``obstacles = {family = layer}``,
-    ``inlets``, ``outlets``, ``wall_bumps``, ``units``, ``height_um``, ``merge_tol_um``,
-    ``chord_tol_um``, ``fit_curves``, ``cell``)."""
+    ``inlets``, ``outlets``, ``wall_bumps``, ``height_um``, and the options of
+    :func:`read_layout`: ``units``, ``merge_tol_um``, ``chord_tol_um``, ``fit_curves``,
+    ``cell``)."""
     layers = LayerMap(outline, dict(obstacles or {}), inlets, outlets, wall_bumps)
-    return read_layout(
-        path,
-        layers,
-        height=height,
-        units=units,
-        merge_tol=merge_tol,
-        chord_tol=chord_tol,
-        fit_curves=fit_curves,
-        cell=cell,
-        name=name,
-    )
+    return read_layout(path, layers, height=height, **options)

@@ -77,22 +77,17 @@ def _off_line(pts, p0, p1) -> float:
     return float(np.abs(np.cross(d, pts - p0)).max() / n) if len(pts) > 2 else 0.0
 
 
-def ports(drawing, layers, outline_geom, obstacle_geoms, tol, layers_of):
-    """The inlet and outlet ports (``layers_of(drawing, specs, role)``: the drawing's layers
-    of a role, :func:`flowfem.cad.assemble._layers_of`)."""
+def ports(drawing, layers, outline_geom, obstacle_geoms, tol):
+    """The inlet and outlet ports of ``drawing`` (see the module docstring)."""
     out = {"inlet": [], "outlet": []}
     for kind, specs in (("inlet", layers.inlets), ("outlet", layers.outlets)):
-        keys = layers_of(drawing, specs, f"{kind}s")
+        keys = drawing.layers_for(specs, f"{kind}s")
         for k in keys:
-            bad = drawing.unsupported.get(k)
-            if bad:
-                raise drawing.error(
-                    bad[0],
-                    "a port marker (a line, polyline, GDS path or "
-                    "closed marker polygon) or a text label on a port layer",
-                    layer=k,
-                    hint=f"{len(bad)} such entities on this layer",
-                )
+            drawing.refuse_unsupported(
+                k,
+                "a port marker (a line, polyline, GDS path or closed marker polygon) or a "
+                "text label on a port layer",
+            )
         markers = [c for k in keys for c in drawing.on(k)]
         labels = [lab for k in keys for lab in drawing.labels if lab.layer == k]
         if not markers:
