@@ -12,6 +12,7 @@ track      seed and track the case's cells; trajectories to VTP and a table
 ensemble   many cells over the inlet, serial or on Dask; statistics to JSON
 sweep      an ensemble per value of one or more parameters, as one task graph
 report     print a Markdown table of an ensemble's or a sweep's JSON
+export     write the case's layout as a mask drawing (DXF, GDS, OASIS) or an SVG
 =========  ======================================================================
 
 Errors in the input exit with status 2 and one line naming the parameter and what is allowed.
@@ -200,6 +201,33 @@ def cmd_report(a):
             )
 
 
+def cmd_export(a):
+    from flowfem.cad import LayerMap, write_layout
+    from flowfem.cad.files import EXTENSIONS
+
+    case = _case(a)
+    layout = case.layout()
+    gds = EXTENSIONS.get(Path(a.out).suffix.lower()) in ("gds", "oas")
+    layers = None
+    own = layout.params.get("layers")  # a drawing's own map, when it suits the format
+    if own is not None:
+        specs = [*own["outline"], *own["inlets"], *own["outlets"]]
+        specs += [v for vs in own["obstacles"].values() for v in vs]
+        numeric = all(str(v).replace("/", "").isdigit() for v in specs)
+        if numeric == gds:
+            layers = LayerMap(**own)
+    if layers is None:
+        layers = LayerMap.for_layout(layout, gds=gds)
+    path = write_layout(layout, a.out, layers, units=a.units)
+    d = layers.describe()
+    print(
+        f"{case.name}: wrote {path}; layers: outline {d['outline'][0]}, "
+        + ", ".join(f"{f} {v[0]}" for f, v in d["obstacles"].items())
+        + f", inlets {d['inlets'][0]}, outlets {d['outlets'][0]}"
+        + (f", wall bumps {d['wall_bumps']}" if d["wall_bumps"] else "")
+    )
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
         prog="bactosim", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -266,6 +294,9 @@ def parser() -> argparse.ArgumentParser:
                 metavar="T.K=V1,V2",
                 help="a parameter and its values, repeatable (a grid)",
             )
+    p = add("export", cmd_export, "write the layout as a mask drawing (.dxf .gds .oas) or .svg")
+    p.add_argument("out", help="output file; its extension picks the format")
+    p.add_argument("--units", default="um", help="DXF drawing unit (um, mm, ...)")
     p = sub.add_parser("report", help="print an ensemble's or sweep's JSON as Markdown")
     p.add_argument("result", help="JSON file written by ensemble or sweep")
     p.set_defaults(fn=cmd_report)

@@ -342,3 +342,23 @@ def test_a_circle_split_by_the_gds_writer_is_read_as_one_circle(tmp_path):
         abs(post.shape.r - 8 * UM) <= 1e-8
         and math.dist((post.shape.cx, post.shape.cy), (50 * UM, 20 * UM)) <= 1e-8
     )
+
+
+def test_cli_export_writes_a_drawing_that_reads_back_as_the_case(tmp_path):
+    """``bactosim export`` (issue 18.3): a bundled case to DXF, GDS and SVG, read back with the
+    layer map it prints; a drawing's own map is kept when it suits the format."""
+    from cases import load_case
+
+    lay = load_case("sieve_trap").layout()
+    for ext, gds in (("dxf", False), ("gds", True)):
+        out = tmp_path / f"sieve.{ext}"
+        rc, text = run_cli(["export", "sieve_trap", str(out)], tmp_path, tmp_path / "c")
+        assert rc == 0 and "wrote" in text, text
+        back = read_layout(out, LayerMap.for_layout(lay, gds=gds), height=lay.height)
+        assert_same_geometry(lay, back, TOL)
+    rc, text = run_cli(["export", "drawn_posts", str(tmp_path / "d.dxf")], tmp_path, tmp_path)
+    assert rc == 0 and "outline CHANNEL, post POSTS, inlets INLET" in text, text
+    rc, text = run_cli(["export", "sieve_trap", str(tmp_path / "s.svg")], tmp_path, tmp_path)
+    assert rc == 0 and (tmp_path / "s.svg").read_text().startswith("<svg")
+    rc, text = run_cli(["export", "sieve_trap", str(tmp_path / "s.png")], tmp_path, tmp_path)
+    assert rc == 2 and "s.png" in text, text

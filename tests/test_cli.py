@@ -13,7 +13,7 @@ import pytest
 
 from tests.test_cases import SMALL
 
-COMMANDS = ("validate", "mesh", "solve", "track", "ensemble", "sweep", "report")
+COMMANDS = ("validate", "mesh", "solve", "track", "ensemble", "sweep", "report", "export")
 
 
 def run(args, env, cwd):
