@@ -218,7 +218,7 @@ def cmd_export(a):
             layers = LayerMap(**own)
     if layers is None:
         layers = LayerMap.for_layout(layout, gds=gds)
-    path = write_layout(layout, a.out, layers, units=a.units)
+    path = write_layout(layout, a.out, layers, units=a.units, exact_labels=not a.no_exact_labels)
     d = layers.describe()
     print(
         f"{case.name}: wrote {path}; layers: outline {d['outline'][0]}, "
@@ -297,6 +297,11 @@ def parser() -> argparse.ArgumentParser:
     p = add("export", cmd_export, "write the layout as a mask drawing (.dxf .gds .oas) or .svg")
     p.add_argument("out", help="output file; its extension picks the format")
     p.add_argument("--units", default="um", help="DXF drawing unit (um, mm, ...)")
+    p.add_argument(
+        "--no-exact-labels",
+        action="store_true",
+        help="GDS/OASIS: leave out the documentation layer 255/255 of exact shapes",
+    )
     p = sub.add_parser("report", help="print an ensemble's or sweep's JSON as Markdown")
     p.add_argument("result", help="JSON file written by ensemble or sweep")
     p.set_defaults(fn=cmd_report)

@@ -84,6 +84,9 @@ def test_round_trip_gives_the_same_geometry(tmp_path, name, fmt):
     layers = LayerMap.for_layout(lay, gds=FORMATS[fmt])
     back = read_layout(write_layout(lay, tmp_path / f"d.{fmt}", layers), layers, height=lay.height)
     assert_same_geometry(lay, back, TOL)
+    if fmt != "dxf":  # the exact-shape labels: every primitive to the last bit
+        assert back.outline == lay.outline and back.obstacles == lay.obstacles
+        assert back.params["import"]["exact_shapes"] > 0
     assert back.params["sha256"] and back.params["format"] == fmt
     # the measured smallest gap is the builders' (their posts' gap, the sieve's aperture)
     assert back.min_gap == pytest.approx(lay.min_gap, abs=TOL)
@@ -105,7 +108,8 @@ def test_round_trip_mesh_defaults_are_the_builders(tmp_path):
 
 @pytest.fixture(scope="module")
 def solved_pairs(tmp_path_factory):
-    """Small post array and sieve: solved as built and after a DXF / GDS round trip."""
+    """Small post array and sieve: solved as built and after a DXF / GDS round trip (and, for
+    the posts, a GDS without its exact-shape labels)."""
     root = tmp_path_factory.mktemp("cadsolve")
     out = {}
     cases = {
@@ -114,37 +118,39 @@ def solved_pairs(tmp_path_factory):
         ),
         "sieve": small_sieve(),
     }
-    sizes = COARSE
     for name, lay in cases.items():
-        dm = build_mesh(lay, sizes, cache_dir=root)
+        dm = build_mesh(lay, COARSE, cache_dir=root)
         ref = solve_stokes(dm, flow_rate=Q, solver="amg", rtol=1e-9)
-        for fmt in ("dxf", "gds") if name == "posts" else ("dxf",):
-            layers = LayerMap.for_layout(lay, gds=fmt == "gds")
-            back = read_layout(
-                write_layout(lay, root / f"{name}.{fmt}", layers), layers, height=lay.height
+        for fmt in ("dxf", "gds", "gds_grid") if name == "posts" else ("dxf", "gds"):
+            layers = LayerMap.for_layout(lay, gds=fmt != "dxf")
+            path = write_layout(
+                lay, root / f"{name}_{fmt}.{fmt[:3]}", layers, exact_labels=fmt != "gds_grid"
             )
-            dm1 = build_mesh(back, sizes, cache_dir=root)
+            back = read_layout(path, layers, height=lay.height)
+            dm1 = build_mesh(back, COARSE, cache_dir=root)
             sol = solve_stokes(dm1, flow_rate=Q, solver="amg", rtol=1e-9)
             out[name, fmt] = (dm, ref, dm1, sol)
     return out
 
 
+@pytest.mark.parametrize("fmt", ["dxf", "gds"])
 @pytest.mark.parametrize("name", ["posts", "sieve"])
-def test_dxf_round_trip_gives_the_same_mesh_and_stokes_solution(solved_pairs, name):
-    dm, ref, dm1, sol = solved_pairs[name, "dxf"]
-    # DXF keeps every coordinate's double: the same mesh, node for node
+def test_round_trip_gives_the_same_mesh_and_stokes_solution(solved_pairs, name, fmt):
+    dm, ref, dm1, sol = solved_pairs[name, fmt]
+    # DXF keeps each coordinate's double (to an ulp of the um scaling); GDS its exact-shape
+    # labels: the same mesh, node for node
     assert np.array_equal(dm.mesh.p, dm1.mesh.p) and np.array_equal(dm.mesh.t, dm1.mesh.t)
     du = np.abs(sol.velocity - ref.velocity).max() / np.abs(ref.velocity).max()
     assert du <= 1e-9  # the solver tolerance
     assert sol.diagnostics.mass_balance <= 1e-8
 
 
-def test_gds_round_trip_solution_within_the_mesh_sensitivity(solved_pairs, tmp_path):
-    """GDSII stores integers on its database grid (1 pm here): the geometry moves by <= 0.5 pm,
-    gmsh's mesh changes with it, and so the solution changes as under any remeshing. It must
-    change no more than remeshing the original with mesh sizes 1 % larger does (x2: two
-    remeshings differ at random). DXF keeps the doubles and is exact (test above)."""
-    dm, ref, dm1, sol = solved_pairs["posts", "gds"]
+def test_gds_on_its_grid_alone_changes_the_solution_as_a_remeshing_does(solved_pairs, tmp_path):
+    """Without the exact-shape labels a GDS keeps integers on its grid (1 pm here): the
+    geometry moves by <= 0.5 pm, gmsh's mesh changes with it, and so the solution changes as
+    under any remeshing: no more than remeshing the original with mesh sizes 1 % larger
+    does (x2: two remeshings differ at random)."""
+    dm, ref, dm1, sol = solved_pairs["posts", "gds_grid"]
     lay = post_array(n_rows=2, n_posts=2, inlet_length=8 * UM, outlet_length=8 * UM, height=6 * UM)
     sizes = MeshSizes(h_max=COARSE.h_max * 1.01, h_obstacle=COARSE.h_obstacle * 1.01)
     dm2 = build_mesh(lay, sizes, cache_dir=tmp_path)
@@ -156,9 +162,31 @@ def test_gds_round_trip_solution_within_the_mesh_sensitivity(solved_pairs, tmp_p
     scale = np.abs(u0).max()
     d_gds = np.abs(sol.field().velocity(pts[keep]) - u0).max() / scale
     d_remesh = np.abs(remesh.field().velocity(pts[keep]) - u0).max() / scale
-    assert not np.array_equal(dm.mesh.p.shape, dm1.mesh.p.shape) or d_gds <= 1e-10
     assert d_gds <= 2 * d_remesh
     assert sol.diagnostics.mass_balance <= 1e-8
+
+
+def test_an_edited_gds_polygon_is_read_as_drawn_with_a_warning(tmp_path):
+    """An exact-shape label applies only while its polygon is unchanged."""
+    import gdstk
+
+    lay = LAYOUTS["posts_circular"]
+    layers = LayerMap.for_layout(lay, gds=True)
+    path = write_layout(lay, tmp_path / "d.gds", layers)
+    lib = gdstk.read_gds(path)
+    top = lib.top_level()[0]
+    post = next(p for p in top.polygons if p.layer == 2 and len(p.points) > 16)
+    post.translate(0.5, 0.0)  # moved by 0.5 um in another tool (its label stays behind)
+    lib.write_gds(path)
+    back = read_layout(path, layers, height=lay.height)
+    rep = back.params["import"]
+    n_prims = len(primitives(lay.outline)) + sum(len(primitives(o.shape)) for o in lay.obstacles)
+    assert rep["exact_shapes"] == n_prims - 1
+    assert any("match no polygon" in w for w in rep["warnings"])
+    moved = [o for o in back.obstacles if o not in lay.obstacles]
+    assert len(moved) == 1
+    (circle,) = [p for p in primitives(moved[0].shape) if isinstance(p, Circle)]
+    assert circle.r == pytest.approx(4 * UM, abs=1e-9)  # fitted to the polygon as drawn
 
 
 def _solve(layout):

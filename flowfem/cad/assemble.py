@@ -229,7 +229,13 @@ def assemble(
     name: str,
 ) -> Layout:
     """Build the layout (see the module docstring); its ``params['import']`` is the report."""
-    report = {"merged_vertices": 0, "chained": 0, "curves_recognised": 0, "warnings": []}
+    report = {
+        "merged_vertices": 0,
+        "chained": 0,
+        "curves_recognised": 0,
+        "exact_shapes": drawing.exact,
+        "warnings": list(drawing.warnings),
+    }
     kw = {"merge_tol": merge_tol, "chord_tol": chord_tol, "fit_curves": fit_curves}
     used = set()
     for role, spec in layers.roles():

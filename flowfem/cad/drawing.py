@@ -85,8 +85,8 @@ class Label:
 @dataclass
 class Drawing:
     """Everything a reader found: contours and labels by layer, what it could not read
-    (``unsupported``: layer -> entity descriptions), the unit (metres per drawing unit) and
-    the file's SHA-256."""
+    (``unsupported``: layer -> entity descriptions), the unit (metres per drawing unit), the
+    file's SHA-256, the reader's warnings and how many polygons carried an exact shape."""
 
     path: str
     kind: str
@@ -95,6 +95,8 @@ class Drawing:
     contours: list[Contour] = field(default_factory=list)
     labels: list[Label] = field(default_factory=list)
     unsupported: dict[str, list[str]] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    exact: int = 0  # GDS polygons read as the exact primitive they are annotated with
 
     @property
     def layers(self) -> list[str]:

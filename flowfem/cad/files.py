@@ -154,17 +154,32 @@ def read_layout(
 
 
 def write_layout(
-    layout, path, layers: LayerMap | None = None, *, units: str = "um", chord_tol: float = 1e-9
+    layout,
+    path,
+    layers: LayerMap | None = None,
+    *,
+    units: str = "um",
+    chord_tol: float = 1e-9,
+    exact_labels: bool = True,
 ) -> Path:
     """Write ``layout`` to ``path`` (``.dxf``, ``.gds``, ``.oas`` or ``.svg``) on the layers of
     ``layers`` (default :meth:`LayerMap.for_layout`); curves go to GDS/OASIS/SVG as polygons
-    with chord error <= ``chord_tol`` (m). Returns the path."""
+    with chord error <= ``chord_tol`` (m). ``exact_labels`` (GDS/OASIS): also write each
+    polygon's exact primitive on a documentation layer (:mod:`flowfem.cad.exact`), so that
+    reading the file back gives the layout to the last bit; DXF stores doubles and needs
+    none. Returns the path."""
     path = Path(path)
     ext = path.suffix.lower()
     if ext not in WRITERS:
         raise ParameterError("path", str(path), f"a file name ending in one of {list(WRITERS)}")
     chord_tol = check_positive("chord_tol", chord_tol, unit="m")
     kind = EXTENSIONS.get(ext, "svg")
+    if not exact_labels and kind not in ("gds", "oas"):
+        raise ParameterError(
+            "exact_labels",
+            exact_labels,
+            "True for a DXF or SVG file (only GDS and OASIS carry the labels)",
+        )
     if layers is None:
         layers = LayerMap.for_layout(layout, gds=kind in ("gds", "oas"))
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -179,7 +194,7 @@ def write_layout(
     else:
         from .gds import write_gds
 
-        write_gds(layout, path, layers, chord_tol=chord_tol)
+        write_gds(layout, path, layers, chord_tol=chord_tol, with_exact=exact_labels)
     return path
 
 

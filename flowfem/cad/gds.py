@@ -10,7 +10,10 @@ Write: user unit 1 um, database unit the finest power of ten (down to 1 pm) that
 coordinate inside GDS's 32-bit integers. GDS has no curves: circles and ellipses are written
 as polygons with their vertices on the curve and chord error <= ``chord_tol`` (the reader's
 circle and ellipse recognition, :mod:`flowfem.cad.heal`, gives them back exactly); each port
-is a path along its segment plus a label with its name.
+is a path along its segment plus a label with its name. With ``with_exact`` (default) each
+polygon gets a label on a documentation layer holding the exact primitive it was made from
+(:mod:`flowfem.cad.exact`), so that a layout written and read back is the same to the last
+bit, not only to the grid.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ import re
 
 import numpy as np
 
+from . import exact
 from .drawing import CadError, Contour, Drawing, Label, require
 from .planar import primitives, rings_of
 
@@ -57,9 +61,36 @@ def read_gds(path, *, kind: str, cell: str | None = None, sha256: str) -> Drawin
         top = tops[0]
     d = Drawing(str(path), kind, unit, sha256)
     where = f"cell {top.name!r}"
+    step = float(lib.precision)  # metres per database unit
+    notes = {}  # exact-shape annotations by (layer, first vertex on the grid)
+    labels = top.get_labels(apply_repetitions=True)
+    for lab in labels:
+        if (lab.layer, lab.texttype) == (exact.LAYER, exact.TEXTTYPE):
+            got = exact.decode(lab.text)
+            if got is not None:
+                at = tuple(np.round(np.asarray(lab.origin) * unit / step).astype(np.int64))
+                notes[got[0], at] = got[1]
     for i, poly in enumerate(top.get_polygons(apply_repetitions=True, include_paths=False)):
         key = f"{poly.layer}/{poly.datatype}"
-        d.contours.append(Contour(key, f"polygon {i} of {where}", poly.points * unit, True))
+        name = f"polygon {i} of {where}"
+        pts = poly.points * unit
+        at = tuple(np.round(pts[0] / step).astype(np.int64))
+        shape = notes.pop((key, at), None)
+        if shape is not None:
+            if exact.matches(shape, pts, 2.0 * step):
+                d.exact += 1
+            else:
+                d.warnings.append(
+                    f"{name} on {key!r}: its exact-shape annotation does not match the polygon "
+                    "(edited since it was written); read as drawn"
+                )
+                shape = None
+        d.contours.append(Contour(key, name, pts, True, shape))
+    if notes:
+        d.warnings.append(
+            f"{len(notes)} exact-shape label(s) on {exact.KEY!r} match no polygon (the drawing "
+            "was edited since it was written); those polygons are read as drawn"
+        )
     for i, path_ in enumerate(top.get_paths(apply_repetitions=True)):
         spine = path_.spine() * unit
         widths = np.atleast_2d(path_.widths()) * unit
@@ -73,8 +104,10 @@ def read_gds(path, *, kind: str, cell: str | None = None, sha256: str) -> Drawin
             d.contours.append(
                 Contour(key, f"path {i} of {where}", spine, False, width=w, outline=outline)
             )
-    for i, lab in enumerate(top.get_labels(apply_repetitions=True)):
+    for i, lab in enumerate(labels):
         key = f"{lab.layer}/{lab.texttype}"
+        if key == exact.KEY and lab.text.startswith(exact.TAG):
+            continue
         x, y = lab.origin
         d.labels.append(Label(key, lab.text.strip(), (x * unit, y * unit), f"label {i}"))
     return d
@@ -91,7 +124,7 @@ def _pair(spec, path):
     return spec[0], 0 if spec[1] is None else spec[1]
 
 
-def write_gds(layout, path, layers, *, chord_tol: float = 1e-9) -> None:
+def write_gds(layout, path, layers, *, chord_tol: float = 1e-9, with_exact: bool = True) -> None:
     """Write ``layout`` as GDSII (``.gds``) or OASIS (``.oas``) (see the module docstring)."""
     gdstk = require("gdstk")
     from ..provenance import atomic_write
@@ -107,8 +140,13 @@ def write_gds(layout, path, layers, *, chord_tol: float = 1e-9) -> None:
     def add(shape, spec):
         layer, dtype = _pair(spec, path)
         for p in primitives(shape):
-            for v in rings_of(p, chord_tol):
-                top.add(gdstk.Polygon(np.asarray(v) * 1e6, layer=layer, datatype=dtype))
+            rings = rings_of(p, chord_tol)
+            note = exact.encode(p, f"{layer}/{dtype}") if with_exact and len(rings) == 1 else None
+            for v in rings:
+                xy = np.asarray(v) * 1e6
+                top.add(gdstk.Polygon(xy, layer=layer, datatype=dtype))
+                if note is not None:
+                    top.add(gdstk.Label(note, xy[0], layer=exact.LAYER, texttype=exact.TEXTTYPE))
 
     add(layout.outline, layers.outline[0])
     for o in layout.obstacles:

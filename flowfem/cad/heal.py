@@ -155,7 +155,7 @@ def fit_ellipse(points: np.ndarray, tol: float) -> Ellipse | None:
     angle = math.atan2(V[1, i], V[0, i]) % math.pi
     rx, ry = radii[i] * s, radii[1 - i] * s
     ell = Ellipse(float(c0[0] + centre[0] * s), float(c0[1] + centre[1] * s), rx, ry, angle)
-    if _ellipse_distance(ell, points).max() > tol:
+    if ellipse_distance(ell, points).max() > tol:
         return None
     cs, sn = math.cos(angle), math.sin(angle)
     q = points - [ell.cx, ell.cy]
@@ -163,7 +163,7 @@ def fit_ellipse(points: np.ndarray, tol: float) -> Ellipse | None:
     return ell if _covers(np.arctan2(v / ry, u / rx)) else None
 
 
-def _ellipse_distance(ell: Ellipse, points: np.ndarray) -> np.ndarray:
+def ellipse_distance(ell: Ellipse, points: np.ndarray) -> np.ndarray:
     """Distance of points to the ellipse (Newton on the parameter, from the nearest sample)."""
     cs, sn = math.cos(ell.angle), math.sin(ell.angle)
     q = points - [ell.cx, ell.cy]
