@@ -93,11 +93,11 @@ def cmd_validate(a):
 
 
 def cmd_mesh(a):
-    from cases.build import make_layout, mesh_sizes
+    from cases.build import mesh_sizes
     from flowfem.mesh import build_mesh
 
     case = _case(a)
-    dm = build_mesh(make_layout(case.spec), mesh_sizes(case.spec), force=a.force)
+    dm = build_mesh(case.layout(), mesh_sizes(case.spec), force=a.force)
     src = "cached" if dm.from_cache else "built"
     print(f"{case.name}: mesh {src}, {dm.quality.n_elements} tets, key {dm.key[:20]}")
     if a.vtu:
@@ -202,22 +202,13 @@ def cmd_report(a):
 
 
 def cmd_export(a):
-    from flowfem.cad import LayerMap, write_layout
-    from flowfem.cad.files import EXTENSIONS
+    from flowfem.cad import write_layout
+    from flowfem.cad.files import EXTENSIONS, default_layers
 
     case = _case(a)
     layout = case.layout()
     gds = EXTENSIONS.get(Path(a.out).suffix.lower()) in ("gds", "oas")
-    layers = None
-    own = layout.params.get("layers")  # a drawing's own map, when it suits the format
-    if own is not None:
-        specs = [*own["outline"], *own["inlets"], *own["outlets"]]
-        specs += [v for vs in own["obstacles"].values() for v in vs]
-        numeric = all(str(v).replace("/", "").isdigit() for v in specs)
-        if numeric == gds:
-            layers = LayerMap(**own)
-    if layers is None:
-        layers = LayerMap.for_layout(layout, gds=gds)
+    layers = default_layers(layout, gds=gds)
     path = write_layout(layout, a.out, layers, units=a.units, exact_labels=not a.no_exact_labels)
     d = layers.describe()
     print(

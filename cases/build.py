@@ -36,20 +36,6 @@ BUILDERS = {
     "straight_channel": straight_channel,
     "file": _from_file,
 }
-FILE_KEYS = (
-    "path",
-    "height",
-    "outline",
-    "obstacles",
-    "inlets",
-    "outlets",
-    "wall_bumps",
-    "units",
-    "merge_tol",
-    "chord_tol",
-    "fit_curves",
-    "cell",
-)
 UL_MIN = 1e-9 / 60  # m^3/s per uL/min
 
 
@@ -72,6 +58,8 @@ def make_layout(case: dict):
     spec = dict(case["layout"])
     builder = BUILDERS[spec.pop("builder")]
     if builder is _from_file:
+        from flowfem.cad.files import FILE_KEYS
+
         known = list(FILE_KEYS)
     else:
         known = [p for p in inspect.signature(builder).parameters if p != "name"]

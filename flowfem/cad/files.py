@@ -4,6 +4,7 @@ against the file's first bytes, so a file of the wrong type is refused by name."
 from __future__ import annotations
 
 import hashlib
+import inspect
 from pathlib import Path
 
 from ..errors import ParameterError, check_positive
@@ -49,7 +50,8 @@ def kind_of(path) -> str:
         )
     if not path.is_file():
         raise CadError(path, "file", "an existing file")
-    head = path.read_bytes()[:64]
+    with path.open("rb") as f:
+        head = f.read(64)
     if not head.strip():
         raise CadError(path, "file", "a drawing with content (the file is empty)")
     found = _sniff(head)
@@ -153,6 +155,18 @@ def read_layout(
     )
 
 
+def default_layers(layout, *, gds: bool) -> LayerMap:
+    """The layer map :func:`write_layout` uses when none is given: an imported drawing's own
+    map if its layers suit the format (names for DXF, numbers for GDS/OASIS), else
+    :meth:`LayerMap.for_layout`."""
+    own = layout.params.get("layers")
+    if own is not None:
+        lm = LayerMap(**own)
+        if lm.is_gds == gds:
+            return lm
+    return LayerMap.for_layout(layout, gds=gds)
+
+
 def write_layout(
     layout,
     path,
@@ -163,7 +177,7 @@ def write_layout(
     exact_labels: bool = True,
 ) -> Path:
     """Write ``layout`` to ``path`` (``.dxf``, ``.gds``, ``.oas`` or ``.svg``) on the layers of
-    ``layers`` (default :meth:`LayerMap.for_layout`); curves go to GDS/OASIS/SVG as polygons
+    ``layers`` (default :func:`default_layers`); curves go to GDS/OASIS/SVG as polygons
     with chord error <= ``chord_tol`` (m). ``exact_labels`` (GDS/OASIS): also write each
     polygon's exact primitive on a documentation layer (:mod:`flowfem.cad.exact`), so that
     reading the file back gives the layout to the last bit; DXF stores doubles and needs
@@ -181,7 +195,7 @@ def write_layout(
             "True for a DXF or SVG file (only GDS and OASIS carry the labels)",
         )
     if layers is None:
-        layers = LayerMap.for_layout(layout, gds=kind in ("gds", "oas"))
+        layers = default_layers(layout, gds=kind in ("gds", "oas"))
     path.parent.mkdir(parents=True, exist_ok=True)
     if kind == "dxf":
         from .dxf import write_dxf
@@ -216,3 +230,14 @@ def layout_from_file(
     ``cell``)."""
     layers = LayerMap(outline, dict(obstacles or {}), inlets, outlets, wall_bumps)
     return read_layout(path, layers, height=height, **options)
+
+
+#: The ``[layout]`` keys of a ``builder = "file"`` case (SI names, before the ``_um`` suffix).
+FILE_KEYS = tuple(
+    [p for p in inspect.signature(layout_from_file).parameters if p != "options"]
+    + [
+        p
+        for p in inspect.signature(read_layout).parameters
+        if p not in ("path", "layers", "height", "name")
+    ]
+)

@@ -142,6 +142,11 @@ class LayerMap:
         """The role of a drawing layer, or None when the map does not use it."""
         return next((role for role, spec in self.roles() if matches(spec, key)), None)
 
+    @property
+    def is_gds(self) -> bool:
+        """True when every layer is a GDS number (a map for GDS / OASIS files)."""
+        return all(not isinstance(spec, str) for _, spec in self.roles())
+
     def describe(self) -> dict:
         return {
             "outline": [spelled(s) for s in self.outline],

@@ -139,12 +139,13 @@ def measure(outline, obstacles, height: float, chord: float) -> Measures:
     for r, hole in zip(rings, kinds, strict=True):
         xy = np.asarray(r.coords)[:-1]
         (g, gat), (f, fat) = _ring_widths(xy, fluid, hole if hole is not None else solid)
+        g, f = _pm(g), _pm(f)
         gaps.append((g, gat))
         features.append((f, fat))
         if hole is not None:  # the width of a convex obstacle (a post: its diameter)
             box = np.asarray(hole.minimum_rotated_rectangle.exterior.coords)
             sides = np.linalg.norm(np.diff(box[:3], axis=0), axis=1)
-            features.append((float(sides.min()), tuple(hole.centroid.coords[0])))
+            features.append((_pm(float(sides.min())), tuple(hole.centroid.coords[0])))
         if hole is None and math.isfinite(g):
             walls.append((g, gat))
     tree = sg.STRtree(rings)
@@ -157,17 +158,12 @@ def measure(outline, obstacles, height: float, chord: float) -> Measures:
             continue
         dist = [r.distance(rings[j]) for j in others]
         j = others[int(np.argmin(dist))]
-        g = float(min(dist))
-        at = _gap_centre(r, rings[j], g)
+        at = tuple(map(_pm, _gap_centre(r, rings[j], float(min(dist)))))
+        g = _pm(float(min(dist)))
         gaps.append((g, at))
         if hole is not None:
             size = 2.0 * math.sqrt(hole.area / math.pi)
             (local if g < LOCAL_GAP * size else spacing).append((g, at))
-    gaps = [(_pm(v), at) for v, at in gaps]
-    features = [(_pm(v), at) for v, at in features]
-    local = [(_pm(v), tuple(map(_pm, at))) for v, at in local]
-    spacing = [(_pm(v), at) for v, at in spacing]
-    walls = [(_pm(v), at) for v, at in walls]
     g, gat = min(gaps, key=lambda t: t[0])
     f, fat = min(features, key=lambda t: t[0]) if features else (math.inf, None)
     for wg, at in walls:  # a notch narrower than the features is local, a channel is not

@@ -28,7 +28,8 @@ def n_for_chord(radius: float, chord: float) -> int:
 def ring(shape, chord: float) -> np.ndarray:
     """The boundary of a primitive as an (N, 2) counter-clockwise vertex ring (metres)."""
     if isinstance(shape, Circle):
-        t = 2 * np.pi * np.arange(n_for_chord(shape.r, chord)) / n_for_chord(shape.r, chord)
+        n = n_for_chord(shape.r, chord)
+        t = 2 * np.pi * np.arange(n) / n
         return np.column_stack([shape.cx + shape.r * np.cos(t), shape.cy + shape.r * np.sin(t)])
     if isinstance(shape, Ellipse):
         big, small = max(shape.rx, shape.ry), min(shape.rx, shape.ry)
