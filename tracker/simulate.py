@@ -201,7 +201,7 @@ def simulate(
         w[6:9] = 0.0
     _check_contact_options(m, physics, walls, deposition, contact, contact_tol)
     if integrator in SCIPY_METHODS:
-        _refuse_for_scipy(integrator, physics, walls, deposition, contact)
+        _refuse_for_scipy(integrator, walls)
         from .post import label_exits
         from .scipy_backend import run_scipy
 
@@ -334,20 +334,13 @@ def _check_contact_options(m, physics, walls, deposition, contact, contact_tol):
         )
 
 
-def _refuse_for_scipy(integrator, physics, walls, deposition, contact):
-    """scipy's integrators see only the flow: walls, deposition, near-wall terms and the
-    paper's contact rule are refused by name, never ignored."""
-    other = "a compiled integrator (dopri5, rodas4, ros_nr, rk4, euler)"
-    for name, value, given in (
-        ("walls", walls, walls is not None),
-        ("deposition", deposition, deposition is not None),
-        ("physics.near_wall", True, physics.near_wall),
-        ("contact", contact, contact != "projection"),
-    ):
-        if given:
-            raise ParameterError(
-                name,
-                value,
-                f"left at its default with integrator={integrator!r} (scipy's methods do not "
-                f"see walls or contacts); use {other}",
-            )
+def _refuse_for_scipy(integrator, walls):
+    """scipy's integrators see only the flow: walls are refused by name, never ignored
+    (deposition, near-wall terms and the paper's rule all need walls, checked before)."""
+    if walls is not None:
+        raise ParameterError(
+            "walls",
+            walls,
+            f"None with integrator={integrator!r} (scipy's methods do not see walls or "
+            "contacts); use a compiled integrator (dopri5, rodas4, ros_nr, rk4, euler)",
+        )
