@@ -46,9 +46,8 @@ CODE_OF = {name: code for code, (name, _) in INSUNITS.items()}
 CURVES = ("ARC", "ELLIPSE", "SPLINE")
 
 
-def unit_of(name: str | None, where: str) -> float:
-    if name is None:
-        return None
+def unit_of(name: str, where: str) -> float:
+    """Metres per drawing unit ``name`` (``"um"``, ``"mm"``, ...)."""
     if name not in UNITS:
         raise CadError(where, "units", f"one of {sorted(UNITS)}", hint=f"got {name!r}")
     return UNITS[name]
