@@ -172,7 +172,8 @@ def run_fem(models, quick, walls):
     scene = "fem_walls" if walls else "fem"
     rows, meta = [], {"t_end_s": T, "cells": 3, "beta": BETA}
     tau = fastest_relaxation(cells.shape)
-    for m in ("rodas4", "radau"):  # compile (and import) before timing
+    # compile (and import) before timing; scipy's radau does not see walls (it is refused)
+    for m in ("rodas4",) if walls else ("rodas4", "radau"):
         simulate(field, cells, T / 100, integrator=m, **kw)
     for model in models:
         ref = simulate(field, cells, T, model=model, integrator="rodas4", rtol=1e-11, **kw)
