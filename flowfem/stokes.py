@@ -3,8 +3,10 @@ profile from a 2D Poisson solve on the inlet face) or by pressure drop, no-slip 
 natural (do-nothing) outlets.
 
 The system is solved in scaled units (lengths in micrometres, mu = 1, pressure p' = p L / mu),
-which keeps the velocity and pressure blocks of comparable size (fem-notes: unscaled, Krylov
-solvers stall).
+which keeps the velocity and pressure blocks of comparable size (in SI units, with cells of
+h ~ 1e-6 m, the stiffness entries scale as mu h ~ 1e-9, the divergence blocks as h^2 ~ 1e-12
+and the pressure mass as h^3 ~ 1e-18) and makes the pressure mass matrix the Schur-complement
+approximation of :mod:`flowfem.stokes_solvers` without a 1 / mu factor.
 
 Viscosity default 8.88e-4 Pa s (water at 25 C). The paper prints 8.88e-3 kg/(m s), but its
 own stiffness figure, du/dt = -1.54e7 u for a sphere of a = 0.5 um, equals 6 pi a mu / m_p
@@ -137,7 +139,9 @@ def solve_stokes(
     viscosity : float
         Dynamic viscosity (Pa s); default water, 8.88e-4.
     solver : {"auto", "direct", "amg"}
-        ``auto`` takes ``direct`` up to 30,000 DOFs.
+        ``direct`` is sparse LU, ``amg`` GMRES with a block preconditioner built on a classical
+        (Ruge-Stuben) AMG V-cycle (:mod:`flowfem.stokes_solvers`); ``auto`` takes ``direct``
+        up to 30,000 unknowns after the Dirichlet DOFs are eliminated, ``amg`` above.
     rtol, maxiter, restart : float, int, int
         GMRES relative residual tolerance (true residual), maximum iterations, restart length
         (``amg``). At 1e-9 the velocity agrees with a direct solve to about 5e-9 relative.

@@ -7,7 +7,9 @@ is block diagonal, ``diag(A, A, A)`` with one scalar P2 stiffness matrix ``A``, 
 vector assembly, and the AMG hierarchy is built for ``A`` alone (the 3x3 block structure).
 
 Quadrature order 2 integrates these forms exactly on affine tetrahedra (the integrands are
-products of degree <= 2), which is 1.8x faster than scikit-fem's default (fem-notes).
+products of degree <= 2) with 4 points per tetrahedron instead of scikit-fem's default 11 for
+P2: the assembly is about 1.5x faster (1.4 s against 0.95 s on a 200 x 80 x 20 um duct meshed
+at h_max = 4 um).
 """
 
 from __future__ import annotations

@@ -1,19 +1,24 @@
 """Linear solvers for the condensed Stokes saddle-point system.
 
-``direct``: scipy's sparse LU (SuperLU) on the assembled system; for small systems only
-(fem-notes: 61 s at 1e5 DOFs).
+``direct``: scipy's sparse LU (SuperLU) on the assembled system; for small systems only: on
+the duct of docs/speed_accuracy.md (section 4) it is already 5-15x slower than ``amg`` at
+1.5e4-2.8e4 DOFs (6 s at 2.8e4, docs/charts/flow_error.json), and its time and memory grow
+much faster with size (``benchmarks/bench_stokes.py`` measures both).
 
 ``amg``: GMRES (:mod:`flowfem.krylov`), right-preconditioned so that its residuals are the true
-residuals, with the
-block upper-triangular preconditioner
+residuals, with the block upper-triangular preconditioner
 
     P = [[diag(A, A, A), -B^T], [0, -M_p]]
 
-where ``A^-1`` is one pyamg smoothed-aggregation V-cycle of the scalar P2 stiffness applied
-to each velocity component (the block structure of the vector Laplacian), and the Schur
-complement ``-B A^-1 B^T`` is replaced by the diagonal of the pressure mass matrix (spectrally
-equivalent for Stokes with mu = 1; Elman, Silvester & Wathen, *Finite Elements and Fast
-Iterative Solvers*, ch. 4).
+where ``A^-1`` is one classical (Ruge-Stuben) AMG V-cycle of the scalar P2 stiffness, applied
+to the three velocity components at once (:class:`flowfem.amg.VectorVCycle`, the block
+structure of the vector Laplacian), and the Schur complement ``-B A^-1 B^T`` is replaced by the
+diagonal of the pressure mass matrix (spectrally equivalent for Stokes with mu = 1; Elman,
+Silvester & Wathen, *Finite Elements and Fast Iterative Solvers*, ch. 4).
+
+These two choices are fixed, not options: on a 6.4e4-DOF duct at rtol 1e-8 they took 69 GMRES
+iterations, against 77 with a smoothed-aggregation V-cycle, 90 with the lumped pressure mass
+and 73 with the exact one (a sparse LU solve at every application).
 """
 
 from __future__ import annotations
@@ -91,18 +96,6 @@ def solve_direct(system: CondensedSystem, b: np.ndarray) -> tuple[np.ndarray, So
     return x, SolveReport("direct", 1, res, [res], 0.0, t1 - t0)
 
 
-def _schur_inverse(Mp, mode: str):
-    """Approximate inverse of the pressure Schur complement (mu = 1): the pressure mass."""
-    if mode == "diag":
-        d = Mp.diagonal()
-        return lambda r: r / d
-    if mode == "lumped":
-        d = np.asarray(Mp.sum(axis=1)).ravel()
-        return lambda r: r / d
-    lu = spla.splu(Mp.tocsc())
-    return lu.solve
-
-
 def solve_amg(
     system: CondensedSystem,
     b: np.ndarray,
@@ -111,18 +104,16 @@ def solve_amg(
     maxiter: int,
     restart: int,
     progress=None,
-    schur_mode: str = "diag",
-    amg_method: str = "rs",
 ) -> tuple[np.ndarray, SolveReport]:
     t0 = time.perf_counter()
-    vcycle = VectorVCycle(system.A, method=amg_method)
-    schur = _schur_inverse(system.Mp, schur_mode)
+    vcycle = VectorVCycle(system.A)
+    mp_diag = system.Mp.diagonal()
     n = system.n
     setup = time.perf_counter() - t0
 
     def apply_pinv(r):
         z = np.empty_like(r)
-        zp = -schur(r[3 * n :])
+        zp = -r[3 * n :] / mp_diag
         z[3 * n :] = zp
         ru = r[: 3 * n].reshape(3, n) + np.stack([system.BT[c] @ zp for c in range(3)])
         z[: 3 * n] = vcycle(ru).ravel()

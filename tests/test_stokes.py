@@ -167,3 +167,20 @@ def test_p2_convergence_order():
     rate = np.polyfit(np.log(h_eff), np.log(err), 1)[0]
     assert rate >= 2.8
     assert np.all(np.diff(err) < 0)
+
+
+def test_vector_vcycle_methods():
+    """Both hierarchies approximate A^-1 (a V-cycle reduces the error); a bad name is refused."""
+    import scipy.sparse as sp
+
+    from flowfem.amg import VectorVCycle
+
+    n = 2000
+    A = sp.diags([-np.ones(n - 1), 2.0 * np.ones(n), -np.ones(n - 1)], [-1, 0, 1]).tocsr()
+    R = np.random.default_rng(0).standard_normal((3, n))
+    for method in ("rs", "sa"):
+        Z = VectorVCycle(A, method=method)(R)
+        assert Z.shape == (3, n)
+        assert np.linalg.norm(R - (A @ Z.T).T) < 0.5 * np.linalg.norm(R)
+    with pytest.raises(ParameterError, match=r"method = 'ml': must be one of 'rs', 'sa'"):
+        VectorVCycle(A, method="ml")
