@@ -8,6 +8,8 @@ exact for the P2 field (see :mod:`flowfem.p2eval`), and points outside the mesh 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from . import fieldio
@@ -15,6 +17,37 @@ from .errors import ParameterError, check_points
 from .locate import Locator, raise_status
 from .p2eval import locate_eval_kernel, p1_kernel
 from .walls import WallIndex
+
+
+class FemKernel(NamedTuple):
+    """Compiled view of a :class:`FlowField` (read-only by convention): ``loc``, the
+    arguments of :func:`flowfem.p2eval.locate_eval_kernel` after the points."""
+
+    loc: tuple
+
+
+class FemWalls(NamedTuple):
+    """Compiled view of a :class:`FlowField`'s wall triangles (read-only by convention).
+
+    ``tp`` (T, 3, 3) triangle vertices, ``tn`` (T, 3) unit normals into the fluid, the bins
+    ``glo, ginvh, gdims, bstart, belems`` and the search scratch ``stamp, counter`` of
+    :func:`flowfem.walls.wall_kernel`; ``vox, vlo, vinvh`` the clearance voxels of
+    :func:`flowfem.clearance.clearance_grid`; ``loc`` as in :class:`FemKernel` (a point that
+    is not beside a face is signed by locating it in the mesh)."""
+
+    tp: np.ndarray
+    tn: np.ndarray
+    glo: np.ndarray
+    ginvh: np.ndarray
+    gdims: np.ndarray
+    bstart: np.ndarray
+    belems: np.ndarray
+    stamp: np.ndarray
+    counter: np.ndarray
+    vox: np.ndarray
+    vlo: np.ndarray
+    vinvh: np.ndarray
+    loc: tuple
 
 
 class FlowField:
@@ -127,6 +160,23 @@ class FlowField:
 
             self._clearance = clearance_grid(self)
         return self._clearance
+
+    def kernel(self) -> FemKernel:
+        """The record of the tracker's compiled flow protocol (:mod:`tracker.flow_protocol`)."""
+        return FemKernel(self._args)
+
+    @property
+    def has_walls(self) -> bool:
+        """True if the field knows its wall triangles (``wall_distance`` works)."""
+        return self._walls is not None
+
+    def wall_kernel(self) -> FemWalls | None:
+        """The record of the tracker's compiled wall protocol (:mod:`tracker.wall_protocol`),
+        or None without wall triangles. Builds the clearance voxels on first use."""
+        args = self.wall_kernel_args
+        if args is None:
+            return None
+        return FemWalls(*args, *self.wall_clearance_args, self._args)
 
     @property
     def kernel_args(self):

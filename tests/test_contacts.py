@@ -313,6 +313,6 @@ def test_a_fresh_contact_workspace_starts_every_bead_at_a_query():
     from tracker.wall_projection import contact_workspace
 
     ws = contact_workspace(32)
-    g0, p0 = ws[21], ws[22]
+    g0, p0 = ws.g0, ws.p0
     net = g0 - np.sqrt((p0**2).sum(axis=1))
     assert np.all(net == -np.inf)

@@ -8,16 +8,42 @@ Contact modes (Fig. 2): a contact at a bead of the outermost rings (nearest a po
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from .beads import K_P, spring_contact
-from .dynamics import BETA, INERTIAL, K11, K22, MU, P1, P2, rotation4
+from .dynamics import BETA, K11, K22, MU, P1, P2, rotation4
+from .state import q_at, x_at
 from .steppers import exp_map
-from .walls import N_PARAMS as N_WALL_PARAMS
+from .walls import no_walls
 
 NO_CONTACT, LYING, STANDING = 0, 1, 2
+
+
+class ContactParams(NamedTuple):
+    """The numbers of the contact rules (SI units)."""
+
+    r_b: float  # bead radius
+    tol: float  # allowed overlap after the projection (contact_tol x a)
+    b_half: float  # largest distance of a bead centre from the cell's centre
+    cdrag: float  # pi a mu
+    dep_speed: float  # Deposition.speed (0: no deposition)
+    dep_duration: float  # Deposition.duration (0: no deposition)
+    stiffness: float  # k_p of the eq. 7 springs
+    paper_rule: bool  # eq. 18-22 instead of the projection
+    box: np.ndarray  # (6,) Deposition region: lower then upper corner
+    h_stable: float  # largest stable explicit step of one eq. 7 spring
+
+
+class ContactData(NamedTuple):
+    """What the driver needs for contacts: the bead model and the walls."""
+
+    beads: np.ndarray  # (nb, 3) body-frame bead centres
+    params: ContactParams
+    tips: np.ndarray  # (nb,) 1.0 for the beads of the two outermost rings
+    walls: tuple  # a wall record (tracker.wall_protocol); no walls: n_walls = 0
 
 
 @dataclass(frozen=True)
@@ -76,49 +102,33 @@ def _spring_step(shape, P, beads, k_p):
     return 0.5 / (k_p * m)
 
 
-def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False):
-    """The ``con`` tuple of :func:`tracker.kernels.integrate_cell` (empty walls: off);
-    ``paper_rule``: eq. 18-22 (:mod:`tracker.paper_contact`) instead of the projection."""
+def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False) -> ContactData:
+    """The :class:`ContactData` of a run. ``walls``: a wall record of
+    :mod:`tracker.wall_protocol` (None: no walls, contacts off); ``paper_rule``: eq. 18-22
+    (:mod:`tracker.paper_contact`) instead of the projection."""
     from .beads import BeadModel
 
-    if walls is None or walls == "field":
-        kinds, params = np.zeros(0, np.int64), np.zeros((0, N_WALL_PARAMS))
-    else:
-        if not hasattr(walls, "kernel"):
-            from flowfem.errors import ParameterError
-
-            raise ParameterError(
-                "walls",
-                walls if isinstance(walls, str) else type(walls).__name__,
-                "a tracker.walls wall set, or 'field' for a FlowField's own walls",
-            )
-        kinds, params = walls.kernel()
     bm = BeadModel(shape)
     beads = bm.body_positions()
     nr, pr = bm.n_rings, bm.per_ring
     ring = np.repeat(np.arange(nr), pr)
     tips = ((ring == 0) | (ring == nr - 1)).astype(np.float64)
-    cp = np.array(
-        [
-            bm.bead_radius,
-            tol * shape.a,
-            float(np.linalg.norm(beads, axis=1).max()),
-            np.pi * shape.a * P[MU],
-            0.0 if deposition is None else deposition.speed,
-            0.0 if deposition is None else deposition.duration,
-            K_P if deposition is None else deposition.stiffness,
-            1.0 if paper_rule else 0.0,
-            *(Deposition().box() if deposition is None else deposition.box()),
-            _spring_step(shape, P, beads, K_P if deposition is None else deposition.stiffness),
-        ]
+    k_p = K_P if deposition is None else deposition.stiffness
+    cp = ContactParams(
+        r_b=float(bm.bead_radius),
+        tol=float(tol * shape.a),
+        b_half=float(np.linalg.norm(beads, axis=1).max()),
+        cdrag=float(np.pi * shape.a * P[MU]),
+        dep_speed=0.0 if deposition is None else float(deposition.speed),
+        dep_duration=0.0 if deposition is None else float(deposition.duration),
+        stiffness=float(k_p),
+        paper_rule=bool(paper_rule),
+        box=np.ascontiguousarray(
+            Deposition().box() if deposition is None else deposition.box(), dtype=np.float64
+        ),
+        h_stable=float(_spring_step(shape, P, beads, k_p)),
     )
-    return (
-        beads,
-        cp,
-        tips,
-        np.ascontiguousarray(kinds, dtype=np.int64),
-        np.ascontiguousarray(params, dtype=np.float64),
-    )
+    return ContactData(beads, cp, tips, no_walls() if walls is None else walls)
 
 
 @njit(cache=True, inline="always")
@@ -135,8 +145,8 @@ def body_mobilities(P, cdrag, out):
 @njit(cache=True)
 def bead_world(model, y, beads, out):
     """Bead centres of the cell in ``y`` in the global frame, into ``out`` (nb, 3)."""
-    xo = 3 if model == INERTIAL else 0
-    qo = 9 if model == INERTIAL else 3
+    xo = x_at(model)
+    qo = q_at(model)
     R = np.empty((3, 3))
     rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
     for k in range(beads.shape[0]):
@@ -159,8 +169,8 @@ def push_by_deposited(model, y, P, beads, r_b, k_p, obs, obs_t, n_obs, t, h, cdr
     pushed against a deposited one by the flow settles at the springs' true equilibrium."""
     if n_obs == 0:
         return 0
-    xo = 3 if model == INERTIAL else 0
-    qo = 9 if model == INERTIAL else 3
+    xo = x_at(model)
+    qo = q_at(model)
     xa = np.empty((beads.shape[0], 3))
     R = np.empty((3, 3))
     mob = np.empty(6)

@@ -28,22 +28,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from flowfem.p2eval import locate_eval_kernel
-
-from .flows import KIND_FEM, analytic_point
+from . import flows as _flows  # noqa: F401 - registers the built-in flow records
+from .flow_protocol import flow_eval
+from .state import FB_G, FB_SIZE, FB_UF, FB_W, INERTIAL, q_at, x_at
+from .state import N_STATE as N_STATE  # re-exported: the model constants live in .state
+from .state import OVERDAMPED as OVERDAMPED
 
 # indices into the model parameter vector P
 A, BETA, MU, MP, MF, I11, I22, K11, K22, P1, P2, P3, GX, GY, GZ = range(15)
 SW_DRAG, SW_PG, SW_GRAV, LAM, SW_WALL = 15, 16, 17, 18, 19
 N_PARAMS = 20
-INERTIAL, OVERDAMPED = 0, 1
-N_STATE = (13, 7)
 OK, OUTSIDE = 0, 1
-# layout of the float scratch array ``fb`` of a workspace
-FB_PTS, FB_UB, FB_GB, FB_UF, FB_G = 0, 3, 6, 16, 19
-# near-wall factors (tracker.near_wall): 1/sqrt(f_par), 1/sqrt(f_perp), wall normal, drift
-FB_W = 28
-FB_SIZE = 40
 
 
 @njit(cache=True)
@@ -69,37 +64,6 @@ def wall_c(fb, v0, v1, v2, inverse):
     return cp * v0 + k * n0, cp * v1 + k * n1, cp * v2 + k * n2
 
 
-@njit(cache=True)
-def _fem_point(loc, fb, ib, x0, x1, x2):
-    pts = fb[FB_PTS : FB_PTS + 3].reshape((1, 3))
-    pts[0, 0], pts[0, 1], pts[0, 2] = x0, x1, x2
-    ub = fb[FB_UB : FB_UB + 3].reshape((1, 3))
-    gb = fb[FB_GB : FB_GB + 9].reshape((1, 3, 3))
-    code = locate_eval_kernel(pts, ib[0:1], True, loc, True, True, ib[4:5], ub, gb, ib[1:4])
-    if code != 0 or ib[4] < 0:
-        return False
-    ib[0] = ib[4]
-    for i in range(3):
-        fb[FB_UF + i] = fb[FB_UB + i]
-    for i in range(9):
-        fb[FB_G + i] = fb[FB_GB + i]
-    return True
-
-
-@njit(cache=True, inline="always")
-def flow_point(kind, prm, loc, fb, ib, x0, x1, x2):
-    """Evaluate the flow at ``(x0, x1, x2)`` into ``fb`` (u_f at ``FB_UF``, grad u_f at
-    ``FB_G``); the FEM lookup walks from the cell's last element. False outside.
-
-    Analytic flows pass ``loc=None``: numba prunes the FEM branch at compile time, which keeps
-    the locator's arrays (and their reference counting) out of the hot loop."""
-    if loc is None:
-        return analytic_point(kind, prm, x0, x1, x2, fb, FB_UF)
-    if kind != KIND_FEM:
-        return analytic_point(kind, prm, x0, x1, x2, fb, FB_UF)
-    return _fem_point(loc, fb, ib, x0, x1, x2)
-
-
 @njit(cache=True, inline="always")
 def rotation4(e1, e2, e3, et, R):
     """Eq. 4: rotation matrix (global -> body) of ``q = (eps1, eps2, eps3, eta)`` into R."""
@@ -121,11 +85,12 @@ def rotation(q, R):
 
 
 @njit(cache=True, inline="always")
-def rhs(model, t, y, dy, P, kind, prm, loc, fb, ib):
-    """``dy/dt`` of the inertial (``model`` 0) or overdamped (1) equations; returns
-    ``OUTSIDE`` (and zero rates) when the cell's centre leaves the flow domain."""
-    xo = 3 if model == INERTIAL else 0
-    if not flow_point(kind, prm, loc, fb, ib, y[xo], y[xo + 1], y[xo + 2]):
+def rhs(model, t, y, dy, P, flow, fb, ib):
+    """``dy/dt`` of the inertial (``model`` 0) or overdamped (1) equations in the flow of
+    record ``flow`` (:mod:`tracker.flow_protocol`); returns ``OUTSIDE`` (and zero rates) when
+    the cell's centre leaves the flow domain."""
+    xo = x_at(model)
+    if not flow_eval(flow, fb, ib, y[xo], y[xo + 1], y[xo + 2]):
         for i in range(dy.shape[0]):
             dy[i] = 0.0
         return OUTSIDE
@@ -136,7 +101,7 @@ def rhs(model, t, y, dy, P, kind, prm, loc, fb, ib):
 @njit(cache=True, inline="always")
 def rates(model, y, fb, P, dy):
     """``dy/dt`` given u_f and grad u_f in ``fb`` at the cell's centre. Scalar code."""
-    qo = 9 if model == INERTIAL else 3
+    qo = q_at(model)
     e1, e2, e3, et = y[qo], y[qo + 1], y[qo + 2], y[qo + 3]
     # eq. 4
     r00 = 1 - 2 * (e2 * e2 + e3 * e3)
@@ -241,13 +206,13 @@ def rates(model, y, fb, P, dy):
 
 
 @njit(cache=True)
-def angular_velocity(model, y, P, kind, prm, loc, fb, ib, out):
+def angular_velocity(model, y, P, flow, fb, ib, out):
     """Body angular velocity of the state (the state's own for the inertial model)."""
     if model == INERTIAL:
         out[0], out[1], out[2] = y[6], y[7], y[8]
         return True
     dy = np.empty(y.shape[0])
-    if not flow_point(kind, prm, loc, fb, ib, y[0], y[1], y[2]):
+    if not flow_eval(flow, fb, ib, y[0], y[1], y[2]):
         out[:] = np.nan
         return False
     out[0], out[1], out[2] = rates(model, y, fb, P, dy)

@@ -2,9 +2,11 @@
 
 Every flow has ``velocity(points) -> (N, 3)`` and ``gradient(points) -> (N, 3, 3)`` with
 ``grad[n, i, j] = du_i/dx_j`` (SI units), the interface of :class:`flowfem.field.FlowField`;
-``kernel()`` returns ``(kind, params, loc)`` for the compiled evaluation :func:`flow_point`
-used inside the integrators. Any other object with ``velocity`` and ``gradient`` also works
-(through the slower Python path of :func:`tracker.simulate`).
+``kernel()`` returns its record of the compiled flow protocol (:mod:`tracker.flow_protocol`),
+used inside the integrators. This module registers the records of the analytic flows
+(:class:`AnalyticKernel`), of :class:`flowfem.field.FlowField` and of
+:class:`flowfem.depth_averaged.DepthAveragedField`. Any other object with ``velocity`` and
+``gradient`` runs through the scipy reference path of :func:`tracker.simulate` (no walls).
 
 Analytic flows (``kind``):
 
@@ -19,14 +21,27 @@ Analytic flows (``kind``):
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
 from flowfem.analytic import duct_pressure_gradient
 from flowfem.errors import ParameterError, check_points, check_positive
+from flowfem.field import FemKernel
+from flowfem.p2eval import locate_eval_kernel
 
-KIND_FEM = 10
+from .flow_protocol import register_flow
+from .state import FB_G, FB_GB, FB_PTS, FB_UB, FB_UF
+
 N_DUCT_TERMS = 60
+
+
+class AnalyticKernel(NamedTuple):
+    """Flow record of an analytic flow: its ``kind`` (0-4, see above) and parameters."""
+
+    kind: int
+    prm: np.ndarray
 
 
 @njit(cache=True, inline="always")
@@ -76,6 +91,35 @@ def analytic_point(kind, prm, x0, x1, x2, out, o):
 
 
 @njit(cache=True)
+def analytic_evaluate(rec, fb, ib, x0, x1, x2):
+    """The flow protocol's ``evaluate`` for :class:`AnalyticKernel` (no lookup state)."""
+    return analytic_point(rec.kind, rec.prm, x0, x1, x2, fb, FB_UF)
+
+
+@njit(cache=True)
+def fem_evaluate(rec, fb, ib, x0, x1, x2):
+    """The flow protocol's ``evaluate`` for :class:`flowfem.field.FemKernel`: locate the
+    point by a walk from the element in ``ib[0]`` (:mod:`flowfem.locate`), evaluate P2."""
+    pts = fb[FB_PTS : FB_PTS + 3].reshape((1, 3))
+    pts[0, 0], pts[0, 1], pts[0, 2] = x0, x1, x2
+    ub = fb[FB_UB : FB_UB + 3].reshape((1, 3))
+    gb = fb[FB_GB : FB_GB + 9].reshape((1, 3, 3))
+    code = locate_eval_kernel(pts, ib[0:1], True, rec.loc, True, True, ib[4:5], ub, gb, ib[1:4])
+    if code != 0 or ib[4] < 0:
+        return False
+    ib[0] = ib[4]
+    for i in range(3):
+        fb[FB_UF + i] = fb[FB_UB + i]
+    for i in range(9):
+        fb[FB_G + i] = fb[FB_GB + i]
+    return True
+
+
+register_flow(AnalyticKernel, analytic_evaluate)
+register_flow(FemKernel, fem_evaluate)
+
+
+@njit(cache=True)
 def _analytic_batch(kind, prm, pts, buf, inside):
     for n in range(pts.shape[0]):
         inside[n] = analytic_point(kind, prm, pts[n, 0], pts[n, 1], pts[n, 2], buf[n], 0)
@@ -89,8 +133,9 @@ class AnalyticFlow:
     def params(self) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def kernel(self):
-        return self.kind, self.params(), None
+    def kernel(self) -> AnalyticKernel:
+        """The record of the compiled flow protocol."""
+        return AnalyticKernel(self.kind, self.params())
 
     def _eval(self, points):
         pts = np.ascontiguousarray(check_points("points", points))
@@ -213,9 +258,8 @@ class DuctFlow(AnalyticFlow):
 
 
 def kernel_of(flow):
-    """``(kind, params, loc)`` for compiled evaluation, or None for a Python-only flow."""
-    if hasattr(flow, "kernel"):
-        return flow.kernel()
-    if hasattr(flow, "kernel_args"):
-        return KIND_FEM, np.zeros(1), flow.kernel_args
-    return None
+    """The flow's record of the compiled flow protocol, or None for a Python-only flow."""
+    from .flow_protocol import is_flow_record
+
+    rec = flow.kernel() if callable(getattr(flow, "kernel", None)) else None
+    return rec if is_flow_record(rec) else None

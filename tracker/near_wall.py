@@ -32,9 +32,10 @@ import math
 
 from numba import njit
 
-from .dynamics import BETA, FB_W, INERTIAL, K11, K22, A
-from .wall_projection import fem_wall_point
-from .walls import wall_point
+from . import fem_walls as _fem_walls  # noqa: F401 - registers the FEM wall record
+from .dynamics import BETA, FB_W, K11, K22, A
+from .state import q_at, x_at
+from .wall_protocol import wall_at
 
 GCB_PAR = (-8.0 / 15.0, 0.9588)
 D_MIN = 1e-6  # gaps below this fraction of r are clamped (contact)
@@ -85,17 +86,14 @@ def brenner_series(h_over_r, terms=None):
 
 
 @njit(cache=True)
-def update_wall_factors(model, y, P, wkinds, wparams, wfem, loc, ib, ws, fb, D):
+def update_wall_factors(model, y, P, walls, ib, ws, fb, D):
     """Store ``1/sqrt(f_par)``, ``1/sqrt(f_perp)``, the wall normal and the Ito drift speed
     ``dD_perp/dh`` for the cell in ``y`` at ``fb[FB_W:]`` (see the module docstring)."""
-    xo = 3 if model == INERTIAL else 0
-    qo = 9 if model == INERTIAL else 3
+    xo = x_at(model)
+    qo = q_at(model)
     x0, x1, x2 = y[xo], y[xo + 1], y[xo + 2]
     a, b = P[A], P[A] * P[BETA]
-    if wfem is None:
-        h, n0, n1, n2, _ = wall_point(wkinds, wparams, x0, x1, x2)
-    else:
-        h, n0, n1, n2 = fem_wall_point(wfem, loc, ib, x0, x1, x2, b, *ws[9:15])
+    h, n0, n1, n2 = wall_at(walls, ib, ws, x0, x1, x2, b)
     e1, e2, e3, et = y[qo], y[qo + 1], y[qo + 2], y[qo + 3]
     # rows of R (eq. 4) dotted with n: the normal in body coordinates
     bn0 = (

@@ -35,16 +35,17 @@ DELTA_FACTOR = 1.5  # eq. 19
 
 
 @njit(cache=True)
-def paper_walls(y, P, beads, r_b, tip_mask, wkinds, wparams, b_half, wfem, loc, ib, ws):
-    """Apply eq. 18-22 to the inertial state ``y`` in place; returns ``(mode, min_gap)``."""
-    if walls_clear(INERTIAL, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):
+def paper_walls(y, P, beads, r_b, tip_mask, walls, b_half, ib, ws):
+    """Apply eq. 18-22 to the inertial state ``y`` in place; returns ``(mode, min_gap)``.
+    ``walls`` a wall record (:mod:`tracker.wall_protocol`), ``ws`` the contact workspace."""
+    if walls_clear(INERTIAL, y, ws, b_half, beads, r_b, walls):
         return NO_CONTACT, np.inf
-    R = ws[7]
+    R = ws.R
     rotation4(y[9], y[10], y[11], y[12], R)
-    worst, wk = bead_gaps(INERTIAL, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws)
+    worst, wk = bead_gaps(INERTIAL, y, beads, r_b, walls, ib, ws)
     if worst >= 0.0:  # eq. 19: h_b >= r_b, no contact
         return NO_CONTACT, worst
-    nrm = ws[3]
+    nrm = ws.nrm
     n0, n1, n2 = nrm[wk, 0], nrm[wk, 1], nrm[wk, 2]
     un = y[0] * n0 + y[1] * n1 + y[2] * n2
     ub = -un if un < 0.0 else 0.0  # eq. 18

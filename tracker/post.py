@@ -7,6 +7,7 @@ from numba import njit
 
 from . import dynamics as dyn
 from .result import S_EXITED, S_OUTSIDE, Result
+from .state import Q_OFFSET, X_OFFSET
 
 
 def label_exits(res, flow):
@@ -29,7 +30,7 @@ def label_exits(res, flow):
         ],
         axis=1,
     )
-    walls = getattr(flow, "wall_kernel_args", None) is not None
+    walls = bool(getattr(flow, "has_walls", False))
     dwall = flow.wall_distance(x)[0] if walls else np.full(len(x), np.inf)
     near = np.argmin(dport, axis=1)
     for j, c in enumerate(idx):
@@ -40,7 +41,7 @@ def label_exits(res, flow):
 
 
 @njit(cache=True)
-def _rates(model, out, P, kind, prm, loc, vel, omg):
+def _rates(model, out, P, flow, vel, omg):
     fb, ib = dyn.workspace()
     n = out.shape[2]
     dy = np.empty(n)
@@ -50,7 +51,7 @@ def _rates(model, out, P, kind, prm, loc, vel, omg):
             y = out[c, k]
             if not np.isfinite(y[0]):
                 continue
-            if dyn.rhs(model, 0.0, y, dy, P, kind, prm, loc, fb, ib) == dyn.OUTSIDE:
+            if dyn.rhs(model, 0.0, y, dy, P, flow, fb, ib) == dyn.OUTSIDE:
                 continue
             if model == dyn.INERTIAL:
                 vel[c, k] = y[0:3]
@@ -58,7 +59,7 @@ def _rates(model, out, P, kind, prm, loc, vel, omg):
             else:
                 vel[c, k] = dy[0:3]
                 w = np.empty(3)
-                dyn.angular_velocity(model, y, P, kind, prm, loc, fb, ib, w)
+                dyn.angular_velocity(model, y, P, flow, fb, ib, w)
                 omg[c, k] = w
 
 
@@ -72,11 +73,13 @@ def orientation_of(q):
 
 
 def assemble_result(
-    out, t_save, model, P, kind, prm, loc, status, t_final, stats, wall, settings, final, modes
+    out, t_save, model, P, flow, status, t_final, stats, wall, settings, final, modes
 ):
+    """A :class:`Result` from the driver's outputs; ``flow`` the flow record (velocities and
+    angular velocities at the saves come from the compiled right-hand side)."""
     vel = np.full(out.shape[:2] + (3,), np.nan)
     omg = np.full(out.shape[:2] + (3,), np.nan)
-    _rates(model, out, P, kind, prm, loc, vel, omg)
+    _rates(model, out, P, flow, vel, omg)
     st = {
         "accepted": int(stats[:, 0].sum()),
         "rejected": int(stats[:, 1].sum()),
@@ -97,8 +100,7 @@ def result_from_states(
 ):
     """A :class:`Result` from raw states ``out`` (N, T, n), the final states (N, n) and the
     contact modes at the saves (N, T) (None: no contact handling, all 0)."""
-    qo = 9 if model == dyn.INERTIAL else 3
-    xo = 3 if model == dyn.INERTIAL else 0
+    qo, xo = Q_OFFSET[model], X_OFFSET[model]
     q = out[:, :, qo : qo + 4]
     return Result(
         t=t_save,

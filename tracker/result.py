@@ -2,33 +2,56 @@
 
 from __future__ import annotations
 
+import enum
 from dataclasses import dataclass, field
 
 import numpy as np
 
-STATUS_NAMES = {
-    0: "not run",
-    1: "done",
-    2: "outside",
-    3: "max_steps",
-    4: "step_underflow",
-    5: "nonfinite",
-    6: "deposited",
-    7: "exited",
+
+class Status(enum.IntEnum):
+    """How a cell's run ended: the one list of statuses, for the compiled driver (as the
+    integer constants ``S_*``), results (``Result.status``), files and docs."""
+
+    NOT_RUN = 0
+    DONE = 1
+    OUTSIDE = 2
+    MAX_STEPS = 3
+    STEP_UNDERFLOW = 4
+    NONFINITE = 5
+    DEPOSITED = 6
+    EXITED = 7
+
+    @property
+    def label(self) -> str:
+        """The name results and files use (``"done"``, ``"not run"``, ...)."""
+        return "not run" if self is Status.NOT_RUN else self.name.lower()
+
+    @property
+    def advice(self) -> str:
+        return _ADVICE.get(self, "")
+
+
+_ADVICE = {
+    Status.DONE: "reached t_end",
+    Status.OUTSIDE: "the cell's centre left the flow domain, not through a port (out of "
+    "domain); see t_final and final_position",
+    Status.MAX_STEPS: "hit max_steps: raise max_steps, loosen rtol, or use a stiff integrator "
+    "(rodas4)",
+    Status.STEP_UNDERFLOW: "the step size underflowed: the problem is too stiff for this "
+    "method; use rodas4",
+    Status.NONFINITE: "the state became non-finite: the step is beyond the method's stability "
+    "limit",
+    Status.DEPOSITED: "deposited (trapped): in wall contact and slower than the Deposition "
+    "rule for its duration; see final_position",
+    Status.EXITED: "left through a port of the device: see exit_port (the port's name) and t_final",
 }
-S_DONE, S_OUTSIDE, S_MAX_STEPS, S_UNDERFLOW, S_NONFINITE, S_DEPOSITED, S_EXITED = range(1, 8)
+STATUS_NAMES = {int(s): s.label for s in Status}
+STATUS_ADVICE = {int(s): s.advice for s in Status if s.advice}
+# plain integers for compiled code
+S_DONE, S_OUTSIDE, S_MAX_STEPS = int(Status.DONE), int(Status.OUTSIDE), int(Status.MAX_STEPS)
+S_UNDERFLOW, S_NONFINITE = int(Status.STEP_UNDERFLOW), int(Status.NONFINITE)
+S_DEPOSITED, S_EXITED = int(Status.DEPOSITED), int(Status.EXITED)
 CONTACT_NAMES = ("moving", "lying", "standing")
-STATUS_ADVICE = {
-    1: "reached t_end",
-    2: "the cell's centre left the flow domain, not through a port (out of domain); see "
-    "t_final and final_position",
-    3: "hit max_steps: raise max_steps, loosen rtol, or use a stiff integrator (rodas4)",
-    4: "the step size underflowed: the problem is too stiff for this method; use rodas4",
-    5: "the state became non-finite: the step is beyond the method's stability limit",
-    6: "deposited (trapped): in wall contact and slower than the Deposition rule for its "
-    "duration; see final_position",
-    7: "left through a port of the device: see exit_port (the port's name) and t_final",
-}
 
 
 @dataclass

@@ -10,44 +10,25 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from flowfem.errors import ParameterError, check_positive, check_range
 
 from . import dynamics as dyn
-from . import kernels as K
-from . import tableaus
 from .cells import Cells
 from .contacts import Deposition, contact_data
+from .driver import StepControl, integrate_batch
 from .flows import kernel_of
+from .methods import METHODS
 from .params import Physics, model_vector
 from .result import Result
 from .shape import Fluid
+from .wall_protocol import is_wall_record
 
-INTEGRATORS = {
-    "euler": K.EULER,
-    "euler_maruyama": K.EULER,
-    "rk4": K.RK4,
-    "dopri5": K.DOPRI5,
-    "rodas4": K.RODAS4,
-    "ros_nr": K.ROS_NR,
-}
+INTEGRATORS = tuple(METHODS)
 SCIPY_METHODS = ("radau", "bdf", "lsoda", "rk45")
 MODELS = {"inertial": dyn.INERTIAL, "overdamped": dyn.OVERDAMPED}
-
-
-@dataclass(frozen=True)
-class _Tables:
-    ros: tuple
-    dopri: tuple
-
-
-def _tables(method):
-    tab = tableaus.packed(tableaus.ros_nr() if method == K.ROS_NR else tableaus.rodas4())
-    d = tableaus.dopri5()
-    return tab, (d["a"], d["b"], d["e"])
 
 
 def _brownian_flags(brownian):
@@ -164,8 +145,8 @@ def simulate(
     fluid = fluid or Fluid()
     physics = physics or Physics()
     P = model_vector(cells.shape, fluid, physics)
-    method = INTEGRATORS.get(integrator, -1)
-    fixed = method in (K.EULER, K.RK4)
+    meth = METHODS.get(integrator)
+    fixed = meth is not None and not meth.adaptive
     if fixed or bt or br:
         if dt is None:
             raise ParameterError(
@@ -209,33 +190,23 @@ def simulate(
             flow, cells, Y0, m, P, t_save, t_end, integrator, rtol, atol, scales, w, D, seeds, t0
         )
         return label_exits(res, flow)
-    kern = kernel_of(flow)
-    if kern is None:
+    flow_rec = kernel_of(flow)
+    if flow_rec is None:
         raise ParameterError(
             "integrator",
             integrator,
             "one of scipy's " + ", ".join(SCIPY_METHODS) + " for a flow without a compiled kernel",
         )
-    kind, prm, loc = kern
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
-    tab, dtab = _tables(method)
-    con = contact_data(cells.shape, walls, P, contact_tol, deposition, contact == "paper")
-    wfem = None
-    if isinstance(walls, str):
-        if walls != "field" or not hasattr(flow, "wall_kernel_args") or loc is None:
-            raise ParameterError(
-                "walls", walls, "a tracker.walls wall set, or 'field' for a FlowField's own walls"
-            )
-        wfem = flow.wall_kernel_args
-        if wfem is None:
-            raise ParameterError("walls", "'field'", "a FlowField with wall triangles")
-        wfem = wfem + flow.wall_clearance_args
+    con = contact_data(
+        cells.shape, _wall_record(walls, flow), P, contact_tol, deposition, contact == "paper"
+    )
     if walls is not None:
         # no step may carry a cell further than a quarter bead radius (no tunnelling)
         sh = cells.shape
         v_g = (sh.mass - sh.displaced_fluid_mass(fluid)) * float(np.linalg.norm(physics.g))
         drag = np.pi * sh.a * fluid.viscosity * sh.drag_coefficients.min()
-        h_wall = 0.25 * con[1][0] / (U + physics.gravity * v_g / drag)
+        h_wall = 0.25 * con.params.r_b / (U + physics.gravity * v_g / drag)
         if fixed and dt > h_wall:
             raise ParameterError(
                 "dt",
@@ -256,29 +227,22 @@ def simulate(
     status = np.zeros(N, dtype=np.int64)
     t_final = np.zeros(N)
     Y = Y0.copy()
-    K.integrate_batch(
-        method,
+    ctl = StepControl(
+        float(t_end), float(hmax), float(rtol), float(atol), scales, w, int(max_steps)
+    )
+    integrate_batch(
+        meth.props(),
+        meth.tableau(),
         m,
         Y,
         0.0,
-        t_end,
-        t_save,
         h0,
-        hmax,
-        rtol,
-        atol,
-        scales,
-        w,
-        int(max_steps),
-        tab,
-        dtab,
+        ctl,
+        t_save,
         P,
-        kind,
-        prm,
-        loc,
+        flow_rec,
         D,
         con,
-        wfem,
         seeds,
         out,
         modes,
@@ -293,9 +257,7 @@ def simulate(
         t_save,
         m,
         P,
-        kind,
-        prm,
-        loc,
+        flow_rec,
         status,
         t_final,
         stats,
@@ -332,6 +294,30 @@ def _check_contact_options(m, physics, walls, deposition, contact, contact_tol):
             contact,
             "'paper' only with model='inertial' and walls (eq. 18-22 act on the cell's velocity)",
         )
+
+
+def _wall_record(walls, flow):
+    """The wall record (:mod:`tracker.wall_protocol`) of ``walls``: None, an analytic wall
+    set (``kernel()``), or ``"field"`` for a FlowField's own walls."""
+    if walls is None:
+        return None
+    if isinstance(walls, str):
+        if walls != "field" or not callable(getattr(flow, "wall_kernel", None)):
+            raise ParameterError(
+                "walls", walls, "a tracker.walls wall set, or 'field' for a FlowField's own walls"
+            )
+        rec = flow.wall_kernel()
+        if rec is None:
+            raise ParameterError("walls", "'field'", "a FlowField with wall triangles")
+        return rec
+    rec = walls.kernel() if callable(getattr(walls, "kernel", None)) else None
+    if not is_wall_record(rec):
+        raise ParameterError(
+            "walls",
+            type(walls).__name__,
+            "a tracker.walls wall set, or 'field' for a FlowField's own walls",
+        )
+    return rec
 
 
 def _refuse_for_scipy(integrator, walls):

@@ -1,9 +1,13 @@
-"""One step of each integrator (compiled, inlined into the driver of :mod:`tracker.kernels`).
+"""One step of each integrator (compiled; the driver :mod:`tracker.driver` calls the one of
+its method through the table of :mod:`tracker.methods`).
 
-Each stepper takes the state ``y`` at ``t`` with its rate ``f0``, the step ``h``, writes the
-new state into ``y1`` (and, if adaptive, the local error estimate into ``err``), and returns
-the status of its right-hand-side evaluations (``OUTSIDE`` if a stage left the domain).
-``yi`` and ``K`` are scratch.
+Every stepper has the signature ``step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow,
+fb, ib) -> status``: it takes the state ``y`` at ``t`` with its rate ``f0``, the step ``h``
+and its method's record ``tab`` (:mod:`tracker.tableaus`), writes the new state into ``y1``
+(and, if adaptive, the local error estimate into ``err``), and returns the status of its
+right-hand-side evaluations (``OUTSIDE`` if a stage left the domain). ``J`` is the Jacobian
+(methods that declare one), ``yi`` and ``K`` are scratch, ``P, flow, fb, ib`` go to
+:func:`tracker.dynamics.rhs`.
 
 - :func:`euler_step`: explicit Euler for the position, the exact exponential map for the
   quaternion (with ``omega = 2 conj(q) (x) dq/dt``); with Brownian increments this is
@@ -19,6 +23,7 @@ import numpy as np
 from numba import njit
 
 from .dynamics import OUTSIDE, rhs
+from .state import q_at
 
 
 @njit(cache=True, inline="always")
@@ -47,8 +52,10 @@ def omega_from_rate(y, f, o, out):
     out[2] = 2.0 * (et * d3 - dt * e3 - (e1 * d2 - e2 * d1))
 
 
-@njit(cache=True, inline="always")
-def euler_step(y, f0, h, qo, y1, yi):
+@njit(cache=True)
+def euler_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
+    """Explicit Euler (the rate ``f0`` is the driver's: no RHS evaluation here)."""
+    qo = q_at(model)
     for i in range(y.shape[0]):
         y1[i] = y[i] + h * f0[i]
     omega_from_rate(y, f0, qo, yi)
@@ -60,8 +67,9 @@ def euler_step(y, f0, h, qo, y1, yi):
     return 0
 
 
-@njit(cache=True, inline="always")
-def rk4_step(model, t, y, f0, h, y1, yi, K, P, kind, prm, loc, fb, ib):
+@njit(cache=True)
+def rk4_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
+    """Classical RK4 (three new RHS evaluations)."""
     n = y.shape[0]
     status = 0
     for i in range(n):
@@ -70,14 +78,16 @@ def rk4_step(model, t, y, f0, h, y1, yi, K, P, kind, prm, loc, fb, ib):
         c = 0.5 if st < 3 else 1.0
         for i in range(n):
             yi[i] = y[i] + c * h * K[st - 1, i]
-        status |= rhs(model, t + c * h, yi, K[st], P, kind, prm, loc, fb, ib)
+        status |= rhs(model, t + c * h, yi, K[st], P, flow, fb, ib)
     for i in range(n):
         y1[i] = y[i] + h / 6.0 * (K[0, i] + 2 * K[1, i] + 2 * K[2, i] + K[3, i])
     return status
 
 
-@njit(cache=True, inline="always")
-def dopri5_step(model, t, y, f0, h, y1, yi, err, K, da, de, P, kind, prm, loc, fb, ib):
+@njit(cache=True)
+def dopri5_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
+    """Dormand-Prince 5(4), FSAL (six new RHS evaluations); ``tab`` an ``ExplicitRK``."""
+    da, de = tab.a, tab.e
     n = y.shape[0]
     status = 0
     for i in range(n):
@@ -88,7 +98,7 @@ def dopri5_step(model, t, y, f0, h, y1, yi, err, K, da, de, P, kind, prm, loc, f
             for j in range(st):
                 acc += da[st, j] * K[j, i]
             yi[i] = y[i] + h * acc
-        status |= rhs(model, t, yi, K[st], P, kind, prm, loc, fb, ib)
+        status |= rhs(model, t, yi, K[st], P, flow, fb, ib)
     for i in range(n):
         y1[i] = yi[i]  # the stage-7 point is the 5th-order solution (FSAL)
         acc = 0.0
@@ -99,7 +109,7 @@ def dopri5_step(model, t, y, f0, h, y1, yi, err, K, da, de, P, kind, prm, loc, f
 
 
 @njit(cache=True)
-def jacobian(model, t, y, f0, J, ysc, P, kind, prm, loc, fb, ib):
+def jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib):
     """Forward-difference Jacobian (backward where the forward point leaves the domain)."""
     n = y.shape[0]
     yj = y.copy()
@@ -107,9 +117,9 @@ def jacobian(model, t, y, f0, J, ysc, P, kind, prm, loc, fb, ib):
     for j in range(n):
         d = 1.5e-8 * max(abs(y[j]), ysc[j])
         yj[j] = y[j] + d
-        if rhs(model, t, yj, fj, P, kind, prm, loc, fb, ib) == OUTSIDE:
+        if rhs(model, t, yj, fj, P, flow, fb, ib) == OUTSIDE:
             yj[j] = y[j] - d
-            rhs(model, t, yj, fj, P, kind, prm, loc, fb, ib)
+            rhs(model, t, yj, fj, P, flow, fb, ib)
             d = -d
         for i in range(n):
             J[i, j] = (fj[i] - f0[i]) / d
@@ -117,15 +127,15 @@ def jacobian(model, t, y, f0, J, ysc, P, kind, prm, loc, fb, ib):
 
 
 @njit(cache=True)
-def rosenbrock_step(model, t, y, f0, h, J, y1, yi, err, K, tab, P, kind, prm, loc, fb, ib):
+def rosenbrock_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     """``(I/(h gamma) - J) k_i = f(y + sum a_ij k_j) + sum (c_ij/h) k_j``; ``y1 = y + sum m_j
-    k_j``, ``err = sum e_j k_j`` (see :mod:`tracker.tableaus`)."""
-    ta, tc, tm, te, tal, tnf, tg = tab
+    k_j``, ``err = sum e_j k_j`` (``tab`` a ``Rosenbrock``, see :mod:`tracker.tableaus`)."""
+    ta, tc, tm, te, tal, tnf = tab.a, tab.c, tab.m, tab.e, tab.alpha, tab.new_f
     n = y.shape[0]
-    s = int(tg[2])
+    s = tab.stages
     M = -J.copy()
     for i in range(n):
-        M[i, i] += 1.0 / (h * tg[0])
+        M[i, i] += 1.0 / (h * tab.gamma)
     Minv = np.linalg.inv(M)
     fi = f0.copy()
     status = 0
@@ -136,7 +146,7 @@ def rosenbrock_step(model, t, y, f0, h, J, y1, yi, err, K, tab, P, kind, prm, lo
                 for j in range(st):
                     acc += ta[st, j] * K[j, i]
                 yi[i] = y[i] + acc
-            status |= rhs(model, t + tal[st] * h, yi, fi, P, kind, prm, loc, fb, ib)
+            status |= rhs(model, t + tal[st] * h, yi, fi, P, flow, fb, ib)
         for i in range(n):
             acc = fi[i]
             for j in range(st):

@@ -15,7 +15,45 @@ function value.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+
+
+class Euler(NamedTuple):
+    """Record of explicit Euler (no coefficients): its order."""
+
+    order: float
+
+
+class RK4(NamedTuple):
+    """Record of the classical Runge-Kutta method (coefficients in the stepper): its order."""
+
+    order: float
+
+
+class ExplicitRK(NamedTuple):
+    """Embedded explicit Runge-Kutta pair: stage matrix ``a``, error weights ``e = b - bh``
+    (the last stage is the new solution: FSAL)."""
+
+    a: np.ndarray
+    e: np.ndarray
+    order: float
+
+
+class Rosenbrock(NamedTuple):
+    """Rosenbrock method in the form above: ``a``, ``c`` (s, s), ``m``, ``e``, ``alpha``,
+    ``new_f`` (s,), ``gamma``, ``order``, ``stages`` (s)."""
+
+    a: np.ndarray
+    c: np.ndarray
+    m: np.ndarray
+    e: np.ndarray
+    alpha: np.ndarray
+    new_f: np.ndarray
+    gamma: float
+    order: float
+    stages: int
 
 
 def _lower(rows, s):
@@ -99,14 +137,14 @@ def dopri5():
     return dict(a=a, b=b, e=b - bh, order=5.0)
 
 
-def packed(tab):
-    """Arrays for the compiled stepper: ``(a, c, m, e, alpha, new_f, [gamma, order, s])``."""
-    return (
-        tab["a"],
-        tab["c"],
-        tab["m"],
-        tab["e"],
-        tab["alpha"],
-        tab["new_f"],
-        np.array([tab["gamma"], tab["order"], float(tab["s"])]),
+def rosenbrock(tab) -> Rosenbrock:
+    """The compiled stepper's record of a Rosenbrock table (:func:`rodas4`, :func:`ros_nr`)."""
+    keys = ("a", "c", "m", "e", "alpha", "new_f")
+    return Rosenbrock(
+        *(tab[k] for k in keys), float(tab["gamma"]), float(tab["order"]), int(tab["s"])
     )
+
+
+def explicit_rk(tab) -> ExplicitRK:
+    """The compiled stepper's record of an embedded explicit pair (:func:`dopri5`)."""
+    return ExplicitRK(tab["a"], tab["e"], float(tab["order"]))

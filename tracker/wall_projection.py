@@ -25,35 +25,58 @@ Contact modes (Fig. 2): a contact at a bead of the outermost rings (nearest a po
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
-from flowfem.clearance import clearance_bound
-from flowfem.locate import locate_range
-from flowfem.walls import triangle_dist2, wall_candidates, wall_kernel
-
+from . import fem_walls as _fem_walls  # noqa: F401 - registers the FEM wall record
 from .contacts import LYING, NO_CONTACT, STANDING, body_mobilities
 from .dynamics import INERTIAL, rotation4
+from .state import q_at, x_at
 from .steppers import exp_map
-from .walls import wall_point
+from .wall_protocol import bead_wall, quick_gap
 
 # layout of the pose array of a contact workspace
 ST_ACC, ST_X, ST_Q, ST_MIN, ST_ETA = 0, 1, 4, 8, 9
 N_CAND = 160  # capacity of a bead's list of nearby FEM wall triangles
 
 
+class ContactWorkspace(NamedTuple):
+    """Scratch of one cell's wall projection (:func:`contact_workspace`; ``nb`` beads)."""
+
+    lbq: np.ndarray  # (nb,) per bead: gap lower bound plus the motion bound at its query
+    st: np.ndarray  # (15,) motion bound, last pose, min(lbq), displacement (ST_* indices)
+    gaps: np.ndarray  # (nb,) bead gaps h_k - r_b
+    nrm: np.ndarray  # (nb, 3) wall normals
+    B: np.ndarray  # (nb, 6) constraint rows
+    gs: np.ndarray  # (nb,) gaps of the rows
+    lam: np.ndarray  # (nb,) impulses
+    R: np.ndarray  # (3, 3) rotation
+    sq: np.ndarray  # (6,) square roots of the body mobilities
+    qp: np.ndarray  # (1, 3) FEM query point
+    qd: np.ndarray  # (1,) its distance
+    qn: np.ndarray  # (1, 3) its normal
+    qt: np.ndarray  # (1,) int64 its triangle
+    qf: np.ndarray  # (1,) bool: inside a face
+    qe: np.ndarray  # (1,) int64 its element
+    act: np.ndarray  # (6,) int64 active set
+    G: np.ndarray  # (6, 6) Cholesky buffer
+    cand: np.ndarray  # (nb, N_CAND) int64 per bead: nearby FEM wall triangles
+    ncand: np.ndarray  # (nb,) int64 their count (-1: no list)
+    cref: np.ndarray  # (nb, 3) the list's reference point
+    cskin: np.ndarray  # (nb,) its validity radius
+    g0: np.ndarray  # (nb,) gap at the bead's last query
+    p0: np.ndarray  # (nb, 3) bead position at its last query
+
+
 @njit(cache=True)
 def contact_workspace(nb):
-    """Scratch of one cell's wall projection. ``lbq``: per bead, the gap lower bound plus the
-    accumulated motion bound at its query (``-inf``: query); ``st``: [accumulated motion
-    bound, last position (3), last quaternion (4), min(lbq), displacement buffer (6)]; then
-    per-bead gaps, normals, constraint rows, impulses; the rotation; FEM query buffers;
-    active-set buffers; per bead a list of nearby FEM wall triangles (indices, count or -1,
-    reference point, validity radius)."""
+    """A :class:`ContactWorkspace` for ``nb`` beads."""
     st = np.zeros(15)
     st[ST_MIN] = -np.inf
     st[ST_Q + 3] = 1.0
-    return (
+    return ContactWorkspace(
         np.full(nb, -np.inf),
         st,
         np.empty(nb),
@@ -83,90 +106,6 @@ def contact_workspace(nb):
     )
 
 
-@njit(cache=True)
-def fem_wall_point(wfem, loc, ib, x, y, z, reach, pts, d, n, tri, face, e):
-    """Signed distance to the nearest FEM wall triangle and the normal into the fluid.
-
-    The sign comes from the closest point's face normal when it lies inside a triangle, else
-    from locating the point in the mesh (walking from the cell's last element, ``ib[0]``). A
-    point outside the mesh but farther than ``reach`` from every wall has left through a port
-    (inlet/outlet), not into a wall: it counts as clear of the walls. ``pts .. e``: buffers."""
-    tp, tn, glo, ginvh, gdims, bstart, belems, stamp, counter = wfem[:9]
-    pts[0, 0], pts[0, 1], pts[0, 2] = x, y, z
-    wall_kernel(pts, tp, tn, glo, ginvh, gdims, bstart, belems, stamp, counter, d, n, tri, face)
-    if face[0]:
-        t = tri[0]
-        dd = (
-            (x - tp[t, 0, 0]) * tn[t, 0]
-            + (y - tp[t, 0, 1]) * tn[t, 1]
-            + (z - tp[t, 0, 2]) * tn[t, 2]
-        )
-        return dd, n[0, 0], n[0, 1], n[0, 2]
-    code = locate_range(pts, ib[0:1], True, 0, 1, loc, e, ib[1:4])
-    if (code == 0 and e[0] >= 0) or d[0] > reach:
-        return d[0], n[0, 0], n[0, 1], n[0, 2]
-    return -d[0], -n[0, 0], -n[0, 1], -n[0, 2]
-
-
-@njit(cache=True, inline="always")
-def _list_point(wfem, ws, k, x, y, z):
-    """Distance and normal from bead ``k``'s neighbour list, with ``valid`` False when the
-    list does not apply (see :func:`fem_bead_point`)."""
-    cand, ncand, cref, cskin = ws[17:21]
-    tp, tn = wfem[0], wfem[1]
-    nc = ncand[k]
-    if (
-        nc > 0
-        and (x - cref[k, 0]) ** 2 + (y - cref[k, 1]) ** 2 + (z - cref[k, 2]) ** 2 < cskin[k] ** 2
-    ):
-        best = np.inf
-        bt = -1
-        bface = False
-        bqx = bqy = bqz = 0.0
-        for j in range(nc):
-            t = cand[k, j]
-            d2, qx, qy, qz, face = triangle_dist2(x, y, z, tp, tn, t)
-            if d2 < best:
-                best, bt, bface = d2, t, face
-                bqx, bqy, bqz = qx, qy, qz
-        d = np.sqrt(best)
-        if bface or d == 0.0:
-            return d, tn[bt, 0], tn[bt, 1], tn[bt, 2], True
-        return d, (x - bqx) / d, (y - bqy) / d, (z - bqz) / d, True
-    return 0.0, 0.0, 0.0, 0.0, False
-
-
-@njit(cache=True, inline="always")
-def fem_bead_point(wfem, loc, ib, k, x, y, z, r_b, ws):
-    """:func:`fem_wall_point` for bead ``k``, exact, through a neighbour list where valid.
-
-    ``wfem`` = the field's ``wall_kernel_args + wall_clearance_args``. A bead that the
-    clearance voxels already prove clear gets that lower bound (and no normal) instead.
-
-    A full search at ``p0`` that finds the bead in the fluid at distance ``d0 < 2 r_b`` lists
-    the triangles within ``d0 + 2 s`` (``s = min(r_b, d0) / 2``). While the bead stays within
-    ``s`` of ``p0`` its nearest triangle is in that list (the old nearest is within
-    ``d0 + s``, every unlisted one farther than ``d0 + s``) and it is still in the fluid
-    (distance ``>= d0 - s > 0``), so the few listed triangles give the exact answer."""
-    qp, qd, qn, qt, qf, qe = ws[9:15]
-    cand, ncand, cref, cskin = ws[17:21]
-    lbv = clearance_bound(wfem[9], wfem[10], wfem[11], x, y, z)
-    if lbv > r_b:  # the voxel bound alone shows the bead clear (no normal needed)
-        return lbv, 0.0, 0.0, 0.0
-    d, n0, n1, n2, valid = _list_point(wfem, ws, k, x, y, z)
-    if valid:
-        return d, n0, n1, n2
-    d, n0, n1, n2 = fem_wall_point(wfem, loc, ib, x, y, z, r_b, qp, qd, qn, qt, qf, qe)
-    ncand[k] = -1
-    if 0.0 < d < 4.0 * r_b:  # near contact: worth a list
-        s = 0.5 * min(r_b, d)
-        m = wall_candidates(x, y, z, d + 2.0 * s, *wfem[:9], cand[k])
-        ncand[k] = m
-        cref[k, 0], cref[k, 1], cref[k, 2] = x, y, z
-        cskin[k] = s
-    return d, n0, n1, n2
-
-
 @njit(cache=True, inline="always")
 def motion_bound(a, ao, aq, b, bo, bq, b_half):
     """Bound on any bead's motion between two poses: centre ``a[ao:ao+3]`` to
@@ -185,8 +124,8 @@ def motion_bound(a, ao, aq, b, bo, bq, b_half):
 @njit(cache=True, inline="always")
 def _track(model, y, st, b_half):
     """Add the motion bound of every bead since the last call to ``st[ST_ACC]``."""
-    xo = 3 if model == INERTIAL else 0
-    qo = 9 if model == INERTIAL else 3
+    xo = x_at(model)
+    qo = q_at(model)
     st[ST_ACC] += motion_bound(st, ST_X, ST_Q, y, xo, qo, b_half) * (1.0 + 1e-12) + 1e-300
     for i in range(3):
         st[ST_X + i] = y[xo + i]
@@ -195,13 +134,13 @@ def _track(model, y, st, b_half):
 
 
 @njit(cache=True, inline="always")
-def bead_gaps(model, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws):
-    """Gaps ``h_k - r_b`` (into ``ws[2]``) and wall normals (``ws[3]``) of the beads that are
-    not provably clear (the others get a positive lower bound and no normal); the rotation
-    must be in ``ws[7]``. Returns ``(worst gap, its bead)``."""
-    lbq, st, gaps, nrm, R = ws[0], ws[1], ws[2], ws[3], ws[7]
-    g0, p0 = ws[21], ws[22]
-    xo = 3 if model == INERTIAL else 0
+def bead_gaps(model, y, beads, r_b, walls, ib, ws):
+    """Gaps ``h_k - r_b`` (into ``ws.gaps``) and wall normals (``ws.nrm``) of the beads that
+    are not provably clear (the others get a positive lower bound and no normal); the
+    rotation must be in ``ws.R``. Returns ``(worst gap, its bead)``."""
+    lbq, st, gaps, nrm, R = ws.lbq, ws.st, ws.gaps, ws.nrm, ws.R
+    g0, p0 = ws.g0, ws.p0
+    xo = x_at(model)
     nb = beads.shape[0]
     acc = st[ST_ACC]
     worst = np.inf
@@ -222,12 +161,7 @@ def bead_gaps(model, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws):
                 lbq[k] = net + acc
                 mn = min(mn, lbq[k])
                 continue
-            if wfem is None:
-                d, nrm[k, 0], nrm[k, 1], nrm[k, 2], _ = wall_point(wkinds, wparams, bx, by, bz)
-            else:
-                d, nrm[k, 0], nrm[k, 1], nrm[k, 2] = fem_bead_point(
-                    wfem, loc, ib, k, bx, by, bz, r_b, ws
-                )
+            d, nrm[k, 0], nrm[k, 1], nrm[k, 2] = bead_wall(walls, ib, ws, k, bx, by, bz, r_b)
             gaps[k] = d - r_b
             lbq[k] = gaps[k] + acc
             g0[k] = gaps[k]
@@ -240,7 +174,7 @@ def bead_gaps(model, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws):
 
 
 @njit(cache=True, inline="always")
-def walls_clear(model, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):
+def walls_clear(model, y, ws, b_half, beads, r_b, walls):
     """Account for the cell's motion since the last call; True if every bead is provably
     clear of the walls (then :func:`resolve_walls` has nothing to do).
 
@@ -249,14 +183,14 @@ def walls_clear(model, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):
     their own net motion since their last query, then by the cheap exact tests (an analytic
     wall; a FEM bead's clearance voxel or neighbour list). Only if one of them may touch, or
     needs a full triangle search, is the projection called."""
-    st = ws[1]
+    st = ws.st
     _track(model, y, st, b_half)
     acc = st[ST_ACC]
     if st[ST_MIN] - acc > 0.0:
         return True
-    lbq, R, g0, p0 = ws[0], ws[7], ws[21], ws[22]
-    xo = 3 if model == INERTIAL else 0
-    qo = 9 if model == INERTIAL else 3
+    lbq, R, g0, p0 = ws.lbq, ws.R, ws.g0, ws.p0
+    xo = x_at(model)
+    qo = q_at(model)
     rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
     mn = np.inf
     for k in range(beads.shape[0]):
@@ -268,14 +202,9 @@ def walls_clear(model, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):
                 (bx - p0[k, 0]) ** 2 + (by - p0[k, 1]) ** 2 + (bz - p0[k, 2]) ** 2
             )
             if net <= 0.0:  # cheap exact tests, else the projection must look
-                if wfem is None:
-                    d, _, _, _, _ = wall_point(wkinds, wparams, bx, by, bz)
-                else:
-                    d = clearance_bound(wfem[9], wfem[10], wfem[11], bx, by, bz)
-                    if d <= r_b:
-                        d, _, _, _, valid = _list_point(wfem, ws, k, bx, by, bz)
-                        if not valid:
-                            return False
+                d, valid = quick_gap(walls, ws, k, bx, by, bz, r_b)
+                if not valid:
+                    return False
                 net = d - r_b
                 if net <= 0.0:
                     return False
@@ -288,15 +217,13 @@ def walls_clear(model, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):
 
 
 @njit(cache=True)
-def resolve_walls(
-    model, y, P, beads, r_b, tip_mask, wkinds, wparams, tol, b_half, cdrag, wfem, loc, ib, ws
-):
+def resolve_walls(model, y, P, beads, r_b, tip_mask, walls, tol, b_half, cdrag, ib, ws):
     """Project the cell in ``y`` out of the walls; returns ``(mode, min_gap_before)``.
 
     ``beads`` (nb, 3) body-frame bead centres, ``tip_mask`` (nb,) 1 for tip beads,
-    ``wkinds``/``wparams`` the walls (see :mod:`tracker.walls`), ``wfem`` the FEM wall arrays
-    (or None), ``b_half`` the largest distance of a bead centre from the cell's centre,
-    ``cdrag = pi a mu``, ``ws`` :func:`contact_workspace`.
+    ``walls`` a wall record (:mod:`tracker.wall_protocol`), ``b_half`` the largest distance
+    of a bead centre from the cell's centre, ``cdrag = pi a mu``, ``ws`` a
+    :class:`ContactWorkspace`.
 
     All overlapping beads are treated at once: with ``B = J M^(1/2)`` (``J`` the rows
     ``[n_k, r_k x n_k]`` in body coordinates, ``M`` the diagonal body-frame mobility), contact
@@ -306,10 +233,11 @@ def resolve_walls(
     every pushing contact closes to first order. Three passes, then a pure translation removes
     whatever is left.
     """
-    lbq, st, gaps, nrm, B, gs, lam, R, sq, qp, qd, qn, qt, qf, qe, act, G = ws[:17]
-    xo = 3 if model == INERTIAL else 0
-    qo = 9 if model == INERTIAL else 3
-    if walls_clear(model, y, ws, b_half, beads, r_b, wkinds, wparams, wfem):  # all clear
+    st, gaps, nrm, B, gs, lam, R, sq = ws.st, ws.gaps, ws.nrm, ws.B, ws.gs, ws.lam, ws.R, ws.sq
+    act, G = ws.act, ws.G
+    xo = x_at(model)
+    qo = q_at(model)
+    if walls_clear(model, y, ws, b_half, beads, r_b, walls):  # all clear
         return NO_CONTACT, st[ST_MIN] - st[ST_ACC]
     nb = beads.shape[0]
     mode = NO_CONTACT
@@ -317,7 +245,7 @@ def resolve_walls(
     eta = st[ST_ETA : ST_ETA + 6]
     for it in range(4):
         rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
-        worst, wk = bead_gaps(model, y, beads, r_b, wkinds, wparams, wfem, loc, ib, ws)
+        worst, wk = bead_gaps(model, y, beads, r_b, walls, ib, ws)
         if it == 0:
             first_gap = worst
         if worst >= -tol:

@@ -27,11 +27,14 @@ root of a convex, decreasing function, found by Newton's method started below th
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
 
 from flowfem.errors import ParameterError, check_points, check_positive
+
+from .wall_protocol import register_walls
 
 KIND_PLANE, KIND_CIRCLE, KIND_ELLIPSE = 0, 1, 2
 N_PARAMS = 8
@@ -132,6 +135,45 @@ def wall_point(kinds, params, x, y, z):
     return best, bn0, bn1, bn2, bi
 
 
+class AnalyticWalls(NamedTuple):
+    """Wall record of analytic walls (:mod:`tracker.wall_protocol`): ``kinds (n,)`` and
+    ``params (n, N_PARAMS)``; ``n = 0``: no walls."""
+
+    kinds: np.ndarray
+    params: np.ndarray
+
+
+@njit(cache=True)
+def _wall_at(rec, ib, ws, x, y, z, reach):
+    d, n0, n1, n2, _ = wall_point(rec.kinds, rec.params, x, y, z)
+    return d, n0, n1, n2
+
+
+@njit(cache=True)
+def _bead_wall(rec, ib, ws, k, x, y, z, r_b):
+    d, n0, n1, n2, _ = wall_point(rec.kinds, rec.params, x, y, z)
+    return d, n0, n1, n2
+
+
+@njit(cache=True)
+def _quick_gap(rec, ws, k, x, y, z, r_b):
+    d, _, _, _, _ = wall_point(rec.kinds, rec.params, x, y, z)
+    return d, True
+
+
+@njit(cache=True)
+def _n_walls(rec):
+    return rec.kinds.shape[0]
+
+
+register_walls(AnalyticWalls, _wall_at, _bead_wall, _quick_gap, _n_walls)
+
+
+def no_walls() -> AnalyticWalls:
+    """The empty wall record (contact handling off)."""
+    return AnalyticWalls(np.zeros(0, np.int64), np.zeros((0, N_PARAMS)))
+
+
 @njit(cache=True)
 def _wall_points(kinds, params, pts):
     n = pts.shape[0]
@@ -160,9 +202,10 @@ class _Wall:
         """The wall's parameter row ``(N_PARAMS,)`` for the kernels."""
         return np.concatenate([self._row, np.zeros(N_PARAMS - len(self._row))])
 
-    def kernel(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(kinds (n,), params (n, N_PARAMS))`` for :func:`wall_point`."""
-        return np.array([self.kind], np.int64), self.params()[None, :]
+    def kernel(self) -> AnalyticWalls:
+        """``(kinds (n,), params (n, N_PARAMS))`` for :func:`wall_point`: the wall record of
+        :mod:`tracker.wall_protocol`."""
+        return AnalyticWalls(np.array([self.kind], np.int64), self.params()[None, :])
 
     @property
     def wall_names(self) -> tuple[str, ...]:
@@ -290,9 +333,9 @@ class Walls(_Wall):
             raise ParameterError("walls", walls, "at least one wall")
         self.walls = tuple(flat)
 
-    def kernel(self) -> tuple[np.ndarray, np.ndarray]:
+    def kernel(self) -> AnalyticWalls:
         kinds = np.array([w.kind for w in self.walls], np.int64)
-        return kinds, np.stack([w.params() for w in self.walls])
+        return AnalyticWalls(kinds, np.stack([w.params() for w in self.walls]))
 
     @property
     def wall_names(self) -> tuple[str, ...]:

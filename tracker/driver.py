@@ -1,0 +1,416 @@
+"""The compiled driver: one cell from t0 to t_end, saving, post-step behaviours, statuses.
+
+:func:`integrate_cell` runs the stepper of a method of :mod:`tracker.methods` (resolved at
+compile time from the method's record, so a run compiles its own method only) on either
+model, under the step-size control of :mod:`tracker.control`, and composes the post-step
+behaviours, each a separate compiled function: quaternion renormalisation,
+:func:`brownian_kick`, :func:`wall_step` (the projection of :mod:`tracker.wall_projection`
+or the paper's rule, contact modes, near-wall factors) and :func:`deposition_step`.
+:func:`integrate_batch` loops over cells, compiled. Rosenbrock methods get a
+finite-difference Jacobian once per accepted step (reused after rejections). Steps are
+shortened to land on the save times.
+
+Brownian motion (eq. 8-9): after every accepted step, body-frame displacements with variance
+``2 D_i dt`` and a body-frame rotation vector with variance ``2 D_r,i dt`` applied with the
+exact exponential map.
+
+Records passed between the pieces: :class:`StepControl`, :class:`tracker.methods.MethodProps`,
+the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
+:class:`tracker.contacts.ContactData` (with its wall record, :mod:`tracker.wall_protocol`) and
+:class:`Deposited`. Statuses: :class:`tracker.result.Status`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from .contacts import LYING, STANDING, bead_world, push_by_deposited
+from .control import error_norm, propose_step
+from .dynamics import FB_W, INERTIAL, OUTSIDE, SW_WALL, rhs, rotation, wall_c, workspace
+from .methods import take_step
+from .near_wall import update_wall_factors
+from .paper_contact import paper_walls
+from .result import S_DEPOSITED, S_DONE, S_MAX_STEPS, S_NONFINITE, S_OUTSIDE, S_UNDERFLOW
+from .state import q_at, x_at
+from .steppers import exp_map, jacobian
+from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
+from .wall_protocol import n_walls
+
+
+class StepControl(NamedTuple):
+    """Tolerances and limits of the step-size control (SI units)."""
+
+    t_end: float
+    hmax: float  # largest step (s)
+    rtol: float
+    atol: float  # relative to each component's scale ysc
+    ysc: np.ndarray  # (n,) component scales: cell size, flow speed, shear rate, 1
+    w: np.ndarray  # (n,) 1 where a component enters the error norm, else 0
+    max_steps: int
+
+
+class Deposited(NamedTuple):
+    """Cells deposited so far in a batch: their world-frame beads and deposition times."""
+
+    beads: np.ndarray  # (N, nb, 3)
+    t: np.ndarray  # (N,)
+    n: np.ndarray  # (1,) int64: how many
+
+
+@njit(cache=True)
+def brownian_kick(model, y, h, D, P, fb):
+    """Body-frame Brownian translation and rotation over ``h`` (D: Dt1..3, Dr1..3); near a
+    wall (``P[SW_WALL]``) the displacement is ``C`` times the free one plus the Ito drift."""
+    xo = x_at(model)
+    qo = q_at(model)
+    R = np.empty((3, 3))
+    rotation(y[qo : qo + 4], R)
+    if D[0] > 0.0 or D[1] > 0.0:
+        db = np.empty(3)
+        for i in range(3):
+            db[i] = np.sqrt(2.0 * D[i] * h) * np.random.standard_normal()  # noqa: NPY002
+        g0 = R[0, 0] * db[0] + R[1, 0] * db[1] + R[2, 0] * db[2]
+        g1 = R[0, 1] * db[0] + R[1, 1] * db[1] + R[2, 1] * db[2]
+        g2 = R[0, 2] * db[0] + R[1, 2] * db[1] + R[2, 2] * db[2]
+        if P[SW_WALL] != 0.0:
+            g0, g1, g2 = wall_c(fb, g0, g1, g2, False)
+            v = fb[FB_W + 5] * h
+            g0 += v * fb[FB_W + 2]
+            g1 += v * fb[FB_W + 3]
+            g2 += v * fb[FB_W + 4]
+        y[xo] += g0
+        y[xo + 1] += g1
+        y[xo + 2] += g2
+    if D[3] > 0.0 or D[4] > 0.0:
+        th = np.empty(3)
+        for i in range(3):
+            th[i] = np.sqrt(2.0 * D[3 + i] * h) * np.random.standard_normal()  # noqa: NPY002
+        exp_map(y, th, qo)
+
+
+@njit(cache=True)
+def wall_step(model, y, P, con, ib, cws, fb, D, stats, initial):
+    """Wall contacts after an accepted step (``initial``: before the first step, always the
+    projection); returns the contact mode (0 none, LYING, STANDING)."""
+    cp = con.params
+    mode = 0
+    if model == INERTIAL and cp.paper_rule and not initial:  # the paper's eq. 18-22
+        mode, _ = paper_walls(y, P, con.beads, cp.r_b, con.tips, con.walls, cp.b_half, ib, cws)
+    elif initial or not walls_clear(model, y, cws, cp.b_half, con.beads, cp.r_b, con.walls):
+        mode, _ = resolve_walls(
+            model,
+            y,
+            P,
+            con.beads,
+            cp.r_b,
+            con.tips,
+            con.walls,
+            cp.tol,
+            cp.b_half,
+            cp.cdrag,
+            ib,
+            cws,
+        )
+    if P[SW_WALL] != 0.0:
+        update_wall_factors(model, y, P, con.walls, ib, cws, fb, D)
+    if not initial:
+        if mode == LYING:
+            stats[4] += 1
+        elif mode == STANDING:
+            stats[5] += 1
+    return mode
+
+
+@njit(cache=True)
+def deposition_step(model, y, P, con, dep, window, mode, t, h):
+    """The deposition rule after an accepted step of length ``h`` ending at ``t``: pushes by
+    deposited cells (eq. 7 springs), then True if the cell is held: in contact and inside the
+    region for a window of ``Deposition.duration`` with a net displacement below
+    ``Deposition.speed`` x window (a held cell may jitter between flow and wall every step).
+    ``window`` = [elapsed time in contact (-1: not in contact), start position (3)]."""
+    cp = con.params
+    xo = x_at(model)
+    pairs = push_by_deposited(
+        model,
+        y,
+        P,
+        con.beads,
+        cp.r_b,
+        cp.stiffness,
+        dep.beads,
+        dep.t,
+        dep.n[0],
+        t,
+        h,
+        cp.cdrag,
+        cp.h_stable,
+    )
+    touching = mode != 0 or pairs > 0
+    inside = True
+    for i in range(3):
+        if y[xo + i] < cp.box[i] or y[xo + i] > cp.box[3 + i]:
+            inside = False
+    held = False
+    if not (touching and inside):
+        window[0] = -1.0
+    elif window[0] < 0.0:
+        window[0] = 0.0
+        for i in range(3):
+            window[1 + i] = y[xo + i]
+    else:
+        window[0] += h
+        if window[0] >= cp.dep_duration:
+            net = np.sqrt(
+                (y[xo] - window[1]) ** 2
+                + (y[xo + 1] - window[2]) ** 2
+                + (y[xo + 2] - window[3]) ** 2
+            )
+            held = net <= cp.dep_speed * window[0]
+            window[0] = 0.0
+            for i in range(3):
+                window[1 + i] = y[xo + i]
+    return held
+
+
+@njit(cache=True)
+def _deposit(model, y, con, dep, t):
+    """Record the cell in ``y`` as an obstacle for the cells after it."""
+    if dep.n[0] < dep.beads.shape[0]:
+        bead_world(model, y, con.beads, dep.beads[dep.n[0]])
+        dep.t[dep.n[0]] = t
+        dep.n[0] += 1
+
+
+@njit(cache=True)
+def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
+    """One trial step of the method (Jacobian first if ``jac`` asks for it); returns the
+    stages' status."""
+    if meth.jacobian and jac:
+        jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib)
+        st[2] += y.shape[0]
+        st[3] += 1
+    status = take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
+    st[2] += meth.rhs_per_step
+    return status
+
+
+@njit(cache=True)
+def _renormalise(y, qo):
+    """Unit quaternion after a step; False if it degenerated (a status, not a crash)."""
+    qn = np.sqrt(y[qo] ** 2 + y[qo + 1] ** 2 + y[qo + 2] ** 2 + y[qo + 3] ** 2)
+    if not (qn > 1e-150 and qn < 1e150):
+        return False
+    for i in range(4):
+        y[qo + i] /= qn
+    return True
+
+
+@njit(cache=True)
+def _all_finite(v):
+    for i in range(v.shape[0]):
+        if not np.isfinite(v[i]):
+            return False
+    return True
+
+
+@njit(cache=True)
+def integrate_cell(
+    meth, tab, model, y, t0, h0, ctl, t_save, P, flow, D, con, dep, seed, out, cmode, stats
+):
+    """Integrate one cell from ``t0`` to ``ctl.t_end`` in place; save at ``t_save`` into
+    ``out``; returns ``(status, t_reached)``. Fixed-step methods use ``h0`` as their step.
+
+    ``stats`` += [accepted, rejected, rhs evaluations, jacobians, steps ending in lying
+    contact, in standing contact]; ``cmode[k]`` the strongest contact mode (0 none, 1 lying,
+    2 standing) since the save before save ``k``. Contacts are handled when the wall record
+    of ``con`` has walls. The loop is long by nature: its state (t, h, save index, rejection
+    history) is shared by every branch; each behaviour it composes is its own function."""
+    n = y.shape[0]
+    qo = q_at(model)
+    xo = x_at(model)
+    if seed >= 0:
+        np.random.seed(seed)  # noqa: NPY002 - numba has no Generator; per-cell seeds
+    fb, ib = workspace()
+    ns = t_save.shape[0]
+    k = 0
+    t = t0
+    contacts = n_walls(con.walls) > 0
+    window = np.array([-1.0, 0.0, 0.0, 0.0])  # deposition window: elapsed, start position
+    cws = contact_workspace(con.beads.shape[0])
+    if contacts:  # a cell seeded overlapping a wall is moved out first
+        wall_step(model, y, P, con, ib, cws, fb, D, stats, True)
+    while k < ns and t_save[k] <= t0:
+        out[k, :] = y
+        k += 1
+    seg_mode = 0  # contact mode since the last save (max: standing > lying > none)
+    f0, y1, err, yi = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    J = np.empty((n, n))
+    K = np.empty((meth.stages, n))
+    if rhs(model, t, y, f0, P, flow, fb, ib) == OUTSIDE:
+        return S_OUTSIDE, t
+    stats[2] += 1
+    h = h0
+    need_jac = True
+    rejected_last = False
+    steps = 0
+    r_b = con.params.r_b  # no bead may move more than a quarter bead radius a step
+    t_out = -1.0  # time of the last step rejected for leaving the domain
+    while t < ctl.t_end:
+        if steps >= ctl.max_steps:
+            return S_MAX_STEPS, t
+        target = t_save[k] if k < ns else ctl.t_end
+        last = False
+        hh = min(h, ctl.hmax)
+        if t + hh >= target * (1 - 1e-14) - 1e-300:
+            hh = target - t
+            last = True
+        # a step landing on a save time may be tiny (the rest of a roundoff): not underflow
+        if (hh <= 1e-14 * max(abs(t), 1e-30) and not last) or not np.isfinite(hh):
+            # steps that collapsed against the domain's boundary (accepted short of it,
+            # rejected across it, ever shorter): the cell is leaving, not stuck
+            if t_out >= 0.0 and t - t_out <= 1e-9 * max(abs(t), 1e-30):
+                return S_OUTSIDE, t
+            return S_UNDERFLOW, t
+        status = _trial_step(
+            meth,
+            tab,
+            model,
+            t,
+            y,
+            f0,
+            hh,
+            J,
+            y1,
+            yi,
+            err,
+            K,
+            P,
+            flow,
+            fb,
+            ib,
+            ctl.ysc,
+            need_jac,
+            stats,
+        )
+        need_jac = False
+        if status == OUTSIDE:
+            t_out = t
+            if meth.adaptive and hh > 1e-6 * h0:
+                h = 0.5 * hh
+                stats[1] += 1
+                continue
+            return S_OUTSIDE, t
+        if not _all_finite(y1):
+            if meth.adaptive and hh > 1e-6 * h0:
+                h = 0.25 * hh
+                stats[1] += 1
+                continue
+            return S_NONFINITE, t
+        reach = 0.0
+        if meth.adaptive and contacts:
+            reach = motion_bound(y, xo, qo, y1, xo, qo, con.params.b_half)
+            if reach > 0.25 * r_b:
+                h = 0.9 * hh * 0.25 * r_b / reach
+                stats[1] += 1
+                continue
+        if meth.adaptive:
+            accepted, h_new = propose_step(
+                hh, error_norm(err, y, y1, ctl.rtol, ctl.atol, ctl.ysc, ctl.w), meth.order
+            )
+            if accepted and reach > 0.0:
+                h_new = min(h_new, 0.9 * hh * 0.25 * r_b / reach)
+            if not accepted:
+                stats[1] += 1
+                h = h_new
+                rejected_last = True
+                continue
+            h_next = min(h_new, hh) if rejected_last else h_new
+            rejected_last = False
+        else:
+            h_next = h
+        steps += 1  # accept
+        stats[0] += 1
+        t = target if last else t + hh
+        y[:] = y1
+        if not _renormalise(y, qo):
+            return S_NONFINITE, t
+        if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
+            brownian_kick(model, y, hh, D, P, fb)
+        if contacts:
+            mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, False)
+            seg_mode = max(seg_mode, mode)
+            if con.params.dep_duration > 0.0 and deposition_step(
+                model, y, P, con, dep, window, mode, t, hh
+            ):
+                if last and k < ns:
+                    out[k, :] = y
+                    cmode[k] = seg_mode
+                _deposit(model, y, con, dep, t)
+                return S_DEPOSITED, t
+        if last and k < ns:
+            out[k, :] = y
+            cmode[k] = seg_mode
+            seg_mode = 0
+            k += 1
+        if rhs(model, t, y, f0, P, flow, fb, ib) == OUTSIDE:
+            return S_OUTSIDE, t
+        stats[2] += 1
+        need_jac = True
+        if meth.adaptive:
+            h = h_next if not last else max(h, h_next)
+    return S_DONE, t
+
+
+@njit(cache=True)
+def integrate_batch(
+    meth,
+    tab,
+    model,
+    Y,
+    t0,
+    h0,
+    ctl,
+    t_save,
+    P,
+    flow,
+    D,
+    con,
+    seeds,
+    out,
+    modes,
+    stats,
+    status,
+    t_final,
+):
+    """:func:`integrate_cell` for every row of ``Y`` (N, n); per-cell outputs. Cells run in
+    order; deposited cells become obstacles for the cells after them."""
+    nb = con.beads.shape[0]
+    dep = Deposited(np.empty((Y.shape[0], nb, 3)), np.empty(Y.shape[0]), np.zeros(1, np.int64))
+    for c in range(Y.shape[0]):
+        y = Y[c].copy()
+        out[c, :, :] = np.nan
+        st, tf = integrate_cell(
+            meth,
+            tab,
+            model,
+            y,
+            t0,
+            h0[c],
+            ctl,
+            t_save,
+            P,
+            flow,
+            D,
+            con,
+            dep,
+            seeds[c],
+            out[c],
+            modes[c],
+            stats[c],
+        )
+        Y[c, :] = y
+        status[c] = st
+        t_final[c] = tf

@@ -1,0 +1,157 @@
+"""The integrator table: one record per method; the driver reads its properties.
+
+Each :class:`Method` says whether the step is adaptive, the order its step-size control uses,
+how many new right-hand-side evaluations a step costs, whether it needs the Jacobian, how many
+stage rows of scratch it needs, its coefficient record (:mod:`tracker.tableaus`) and its
+stepper (:mod:`tracker.steppers`). The driver (:mod:`tracker.driver`) calls
+:func:`take_step`, which numba resolves at compile time from the class of the method's
+record: a run compiles the stepper of its own method only. An unknown name is an error
+(:func:`method`), never a default.
+
+How to add an integrator
+------------------------
+Write its stepper with the common signature (``tracker.steppers``), give it a record class
+(a ``typing.NamedTuple`` in ``tracker.tableaus``, or reuse one if the stepper is the same),
+and add one entry to ``METHODS``::
+
+    "heun": Method("heun", adaptive=True, order=2.0, rhs_per_step=1, jacobian=False,
+                   stages=2, tableau=lambda: HeunTableau(...), step=heun_step),
+
+``tracker.simulate`` takes ``integrator="heun"`` from then on (``INTEGRATORS`` is this
+table's keys).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import NamedTuple
+
+from numba.extending import overload
+
+from flowfem.errors import ParameterError
+
+from . import steppers, tableaus
+
+
+class MethodProps(NamedTuple):
+    """What the compiled driver reads of a method."""
+
+    adaptive: bool
+    order: float
+    rhs_per_step: int
+    jacobian: bool
+    stages: int
+
+
+@dataclass(frozen=True)
+class Method:
+    """One integrator of the table (see the module docstring)."""
+
+    name: str
+    adaptive: bool
+    order: float
+    rhs_per_step: int
+    jacobian: bool
+    stages: int
+    tableau: Callable[[], tuple]
+    step: Callable
+    stiff: bool = False
+
+    def props(self) -> MethodProps:
+        return MethodProps(self.adaptive, self.order, self.rhs_per_step, self.jacobian, self.stages)
+
+    def __repr__(self):
+        kind = "adaptive" if self.adaptive else "fixed step"
+        jac = ", Jacobian" if self.jacobian else ""
+        return f"Method({self.name!r}, {kind}, order {self.order:g}, {self.rhs_per_step} RHS{jac})"
+
+
+def _rodas4():
+    return tableaus.rosenbrock(tableaus.rodas4())
+
+
+def _ros_nr():
+    return tableaus.rosenbrock(tableaus.ros_nr())
+
+
+def _new_f(tab) -> int:
+    """New RHS evaluations of a Rosenbrock step (stage 1 reuses the step's ``f0``)."""
+    return int(tab["new_f"][1:].sum())
+
+
+_EULER = Method("euler", False, 1.0, 0, False, 1, lambda: tableaus.Euler(1.0), steppers.euler_step)
+METHODS = {
+    "euler": _EULER,
+    "euler_maruyama": _EULER,
+    "rk4": Method("rk4", False, 4.0, 3, False, 4, lambda: tableaus.RK4(4.0), steppers.rk4_step),
+    "dopri5": Method(
+        "dopri5",
+        True,
+        5.0,
+        6,
+        False,
+        7,
+        lambda: tableaus.explicit_rk(tableaus.dopri5()),
+        steppers.dopri5_step,
+    ),
+    "rodas4": Method(
+        "rodas4",
+        True,
+        4.0,
+        _new_f(tableaus.rodas4()),
+        True,
+        6,
+        _rodas4,
+        steppers.rosenbrock_step,
+        stiff=True,
+    ),
+    "ros_nr": Method(
+        "ros_nr",
+        True,
+        4.0,
+        _new_f(tableaus.ros_nr()),
+        True,
+        4,
+        _ros_nr,
+        steppers.rosenbrock_step,
+        stiff=True,
+    ),
+}
+
+
+def _stepper_table(methods) -> dict:
+    """Record class -> stepper; a record class belongs to one stepper."""
+    table = {}
+    for m in methods.values():
+        cls = type(m.tableau())
+        if table.setdefault(cls, m.step) is not m.step:
+            raise RuntimeError(f"{cls.__name__} is the record of two steppers")
+    return table
+
+
+_STEPPERS = _stepper_table(METHODS)
+
+
+def method(name) -> Method:
+    """The table's entry ``name``; an unknown name raises a ParameterError listing them."""
+    if name not in METHODS:
+        raise ParameterError("integrator", name, "one of " + ", ".join(METHODS))
+    return METHODS[name]
+
+
+def take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):  # pragma: no cover
+    """Compiled dispatch to the stepper of ``tab``'s record class."""
+    raise NotImplementedError("take_step is called from compiled code only")
+
+
+@overload(take_step, jit_options={"cache": True})
+def _take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
+    step = _STEPPERS.get(getattr(tab, "instance_class", None))
+    if step is None:
+        return None
+
+    def call(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
+        return step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
+
+    return call

@@ -1,0 +1,98 @@
+"""The compiled wall protocol: what a wall set implements for contacts in the compiled tracker.
+
+A wall set (:class:`tracker.walls.Walls`, a :class:`flowfem.field.FlowField`'s own walls)
+gives a **wall record**, a ``typing.NamedTuple`` of arrays, registered here with three
+compiled functions (SI units; the signed distance is positive in the fluid, the normal is
+its gradient, pointing into the fluid)::
+
+    wall_at(rec, ib, ws, x, y, z, reach) -> (d, nx, ny, nz)
+        exact signed distance and normal at a point; a point outside the flow domain but
+        farther than ``reach`` from every wall has left through a port and counts as clear.
+    bead_wall(rec, ib, ws, k, x, y, z, r_b) -> (d, nx, ny, nz)
+        the same for bead ``k`` of radius ``r_b``, which may use per-bead caches in the
+        contact workspace ``ws`` (:class:`tracker.wall_projection.ContactWorkspace`) and may
+        return a lower bound ``d > r_b`` without a normal when the bead is provably clear.
+    quick_gap(rec, ws, k, x, y, z, r_b) -> (d, valid)
+        a cheap exact distance if one is at hand (``valid``), else ``valid`` False.
+
+and a count ``n_walls(rec)`` (0: no contact handling). ``ib`` is the cell's integer scratch
+(``ib[0]`` its mesh element hint, as in :mod:`tracker.flow_protocol`). The contact code
+(:mod:`tracker.wall_projection`, :mod:`tracker.paper_contact`, :mod:`tracker.near_wall`)
+calls only these, resolved at compile time from the record's class.
+
+Registered: :class:`tracker.walls.AnalyticWalls` (planes, circular and elliptical posts:
+closed-form distances) and :class:`flowfem.field.FemWalls` (wall triangles: exact
+nearest-triangle search, clearance voxels and per-bead neighbour lists, see
+:mod:`tracker.fem_walls`). To add a wall type, define its record, write the four functions
+with ``@njit(cache=True)`` and call :func:`register_walls`.
+"""
+
+from __future__ import annotations
+
+from numba.extending import overload
+
+_IMPLS: dict[type, tuple] = {}
+
+
+def register_walls(record_class: type, wall_at, bead_wall, quick_gap, n_walls) -> None:
+    """Register the compiled functions of a wall record class (see the module docstring)."""
+    if not (isinstance(record_class, type) and hasattr(record_class, "_fields")):
+        raise TypeError(f"a wall record is a NamedTuple class, not {record_class!r}")
+    _IMPLS[record_class] = (wall_at, bead_wall, quick_gap, n_walls)
+
+
+def is_wall_record(rec) -> bool:
+    return type(rec) in _IMPLS
+
+
+def _impl(rec, i):
+    impls = _IMPLS.get(getattr(rec, "instance_class", None))
+    return None if impls is None else impls[i]
+
+
+def wall_at(rec, ib, ws, x, y, z, reach):  # pragma: no cover - compiled code only
+    raise NotImplementedError
+
+
+def bead_wall(rec, ib, ws, k, x, y, z, r_b):  # pragma: no cover - compiled code only
+    raise NotImplementedError
+
+
+def quick_gap(rec, ws, k, x, y, z, r_b):  # pragma: no cover - compiled code only
+    raise NotImplementedError
+
+
+def n_walls(rec):  # pragma: no cover - compiled code only
+    raise NotImplementedError
+
+
+@overload(wall_at, jit_options={"cache": True})
+def _wall_at(rec, ib, ws, x, y, z, reach):
+    f = _impl(rec, 0)
+    if f is None:
+        return None
+    return lambda rec, ib, ws, x, y, z, reach: f(rec, ib, ws, x, y, z, reach)
+
+
+@overload(bead_wall, jit_options={"cache": True})
+def _bead_wall(rec, ib, ws, k, x, y, z, r_b):
+    f = _impl(rec, 1)
+    if f is None:
+        return None
+    return lambda rec, ib, ws, k, x, y, z, r_b: f(rec, ib, ws, k, x, y, z, r_b)
+
+
+@overload(quick_gap, jit_options={"cache": True})
+def _quick_gap(rec, ws, k, x, y, z, r_b):
+    f = _impl(rec, 2)
+    if f is None:
+        return None
+    return lambda rec, ws, k, x, y, z, r_b: f(rec, ws, k, x, y, z, r_b)
+
+
+@overload(n_walls, jit_options={"cache": True})
+def _n_walls(rec):
+    f = _impl(rec, 3)
+    if f is None:
+        return None
+    return lambda rec: f(rec)
