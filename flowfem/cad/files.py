@@ -3,11 +3,13 @@ against the file's first bytes, so a file of the wrong type is refused by name."
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import inspect
 from pathlib import Path
 
 from ..errors import ParameterError, check_positive
+from ..geometry.layout import BuilderParams
 from .assemble import assemble
 from .drawing import CadError, Drawing
 from .layers import LayerMap
@@ -22,6 +24,52 @@ EXTENSIONS = {
 }
 WRITERS = (*EXTENSIONS, ".svg")
 DEFAULTS = {"merge_tol": 1e-9, "chord_tol": 5e-8}
+
+
+@dataclasses.dataclass(frozen=True)
+class DrawingParams(BuilderParams):
+    """The parameters of a layout read from a mask drawing (:func:`read_layout`), its
+    :attr:`~flowfem.geometry.Layout.spec`.
+
+    Attributes
+    ----------
+    source, sha256, format : str
+        The file's name, the SHA-256 of its bytes and its format (``dxf``, ``gds``, ``oas``).
+    unit_m : float
+        The drawing unit (m).
+    layers : dict
+        The layer map (:meth:`LayerMap.describe`).
+    merge_tol, chord_tol : float
+        The import tolerances (m).
+    fit_curves : bool
+        Whether polygons were read as circles and ellipses where they fit.
+    report : dict
+        The import report (``params["import"]``): healing counts, warnings, the smallest gap
+        and feature and the mesh defaults they set.
+    """
+
+    builder = "file"
+    source: str
+    sha256: str
+    format: str
+    unit_m: float
+    layers: dict
+    merge_tol: float
+    chord_tol: float
+    fit_curves: bool
+    report: dict
+
+    def as_dict(self) -> dict:
+        """The record as ``layout.params`` (the report under ``"import"``)."""
+        d = super().as_dict()
+        d["import"] = d.pop("report")
+        return d
+
+    @classmethod
+    def from_params(cls, params: dict) -> DrawingParams:
+        """The record of an imported layout's ``params`` (:func:`assemble`'s)."""
+        kw = {f.name: params[f.name] for f in dataclasses.fields(cls) if f.name != "report"}
+        return cls(**kw, report=params["import"])
 
 
 def _sniff(head: bytes) -> str | None:
@@ -133,10 +181,10 @@ def read_layout(
     name : str, optional
         The layout's name (default: the file's stem).
 
-    The layout's ``params`` record the file name, its SHA-256 (so the mesh cache key covers
-    the file's bytes), the layer map, the tolerances and the import report: healing counts,
-    warnings, the smallest gap and feature (``min_gap_um``, ``min_feature_um``) and the mesh
-    defaults they set.
+    The layout's :class:`DrawingParams` (``layout.spec``, and ``layout.params`` as a dict)
+    record the file name, its SHA-256 (so the mesh cache key covers the file's bytes), the
+    layer map, the tolerances and the import report: healing counts, warnings, the smallest
+    gap and feature (``min_gap_um``, ``min_feature_um``) and the mesh defaults they set.
     """
     if not isinstance(layers, LayerMap):
         raise ParameterError("layers", type(layers).__name__, "a flowfem.cad.LayerMap")
@@ -144,7 +192,7 @@ def read_layout(
     merge_tol = check_positive("merge_tol", merge_tol, unit="m")
     chord_tol = check_positive("chord_tol", chord_tol, unit="m")
     drawing = read_drawing(path, units=units, chord_tol=chord_tol, cell=cell)
-    return assemble(
+    layout = assemble(
         drawing,
         layers,
         height=height,
@@ -153,13 +201,14 @@ def read_layout(
         fit_curves=bool(fit_curves),
         name=name or Path(path).stem,
     )
+    return dataclasses.replace(layout, spec=DrawingParams.from_params(layout.params))
 
 
 def default_layers(layout, *, gds: bool) -> LayerMap:
     """The layer map :func:`write_layout` uses when none is given: an imported drawing's own
     map if its layers suit the format (names for DXF, numbers for GDS/OASIS), else
     :meth:`LayerMap.for_layout`."""
-    own = layout.params.get("layers")
+    own = layout.spec.layers if isinstance(layout.spec, DrawingParams) else None
     if own is not None:
         lm = LayerMap(**own)
         if lm.is_gds == gds:

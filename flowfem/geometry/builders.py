@@ -1,17 +1,106 @@
 """Parametrised layouts used by the case studies: a straight channel, a U-sieve trap
-(paper Fig. 3) and a staggered post array (paper Fig. 4). All lengths in metres."""
+(paper Fig. 3) and a staggered post array (paper Fig. 4). All lengths in metres.
+
+Each builder attaches its typed parameter record to the layout (:attr:`Layout.spec`:
+:class:`StraightChannelParams`, :class:`SieveTrapParams`, :class:`PostArrayParams`); read it
+with ``layout.params_of(PostArrayParams)``. ``layout.params`` is the same record as a dict.
+"""
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..errors import GeometryError, ParameterError, check_int, check_positive, check_range
-from .layout import Layout, Obstacle, Port, RefineZone, size_for_gap
+from .layout import BuilderParams, Layout, Obstacle, Port, RefineZone, size_for_gap
 from .shapes import Circle, Ellipse, Polygon, Rectangle, Union
 
 UM = 1e-6
+
+
+@dataclass(frozen=True)
+class StraightChannelParams(BuilderParams):
+    """The parameters of a :func:`straight_channel` layout (m)."""
+
+    builder = "straight_channel"
+    length: float
+    width: float
+    height: float
+
+
+@dataclass(frozen=True)
+class SieveTrapParams(BuilderParams):
+    """The parameters of a :func:`sieve_trap` layout (m; see its arguments)."""
+
+    builder = "sieve_trap"
+    chamber_radius: float
+    height: float
+    channel_width: float
+    channel_length: float
+    sieve_width: float
+    sieve_depth: float
+    wall_thickness: float
+    aperture_width: float
+    aperture_offset: float
+    sieve_center: tuple[float, float]
+
+    @property
+    def aperture_x(self) -> float:
+        """x of the aperture's centre (m)."""
+        return self.sieve_center[0] + self.aperture_offset
+
+
+@dataclass(frozen=True)
+class PostArrayParams(BuilderParams):
+    """The parameters of a :func:`post_array` layout (m, radians), defaults resolved.
+
+    ``post_radii`` are the posts' semi-axes (rx, ry) before rotation, ``centres`` the
+    (x, y) of every post kept (wall bumps included).
+    """
+
+    builder = "post_array"
+    post_radii: tuple[float, float]
+    post_angle: float
+    gap: float
+    row_shift: float
+    n_rows: int
+    n_posts: int
+    lateral_period: float
+    row_period: float
+    height: float
+    inlet_length: float
+    outlet_length: float
+    centres: tuple[tuple[float, float], ...]
+
+    def as_dict(self) -> dict:
+        """The record as ``layout.params`` (``centres`` as a list, as it always was)."""
+        return super().as_dict() | {"centres": list(self.centres)}
+
+    @property
+    def width(self) -> float:
+        """Channel width between the side walls, ``n_posts * lateral_period`` (m)."""
+        return self.n_posts * self.lateral_period
+
+    @property
+    def bump(self) -> float:
+        """Lateral displacement per row of a bumping particle, ``row_shift *
+        lateral_period`` (m)."""
+        return self.row_shift * self.lateral_period
+
+    def row_starts(self) -> np.ndarray:
+        """x of each row's upstream cell boundary (m)."""
+        return self.inlet_length + np.arange(self.n_rows) * self.row_period
+
+    def row_centres(self) -> np.ndarray:
+        """x of each row's post centres (m)."""
+        return self.inlet_length + (np.arange(self.n_rows) + 0.5) * self.row_period
+
+    def row_offsets(self) -> np.ndarray:
+        """Lateral shift of each row's posts, ``(i * eps * lambda) mod lambda`` (m)."""
+        lam = self.lateral_period
+        return (np.arange(self.n_rows) * self.row_shift * lam) % lam
 
 
 def straight_channel(length: float, width: float, height: float, *, name: str = "channel"):
@@ -29,7 +118,7 @@ def straight_channel(length: float, width: float, height: float, *, name: str = 
         outlets=(Port("outlet", (L, 0.0), (L, W)),),
         min_gap=min(W, H),
         name=name,
-        params={"length": L, "width": W, "height": H},
+        spec=StraightChannelParams(length=L, width=W, height=H),
     )
 
 
@@ -122,7 +211,7 @@ def sieve_trap(
         obstacle_size=min(t / 2, H / 4),
         refine=(RefineZone(xa, yc, radius=max(g, t / 2), size=size_for_gap(g)),),
         name=name,
-        params=dict(
+        spec=SieveTrapParams(
             chamber_radius=R,
             height=H,
             channel_width=w,
@@ -270,7 +359,7 @@ def post_array(
         obstacles=tuple(obstacles),
         min_gap=min_gap,
         name=name,
-        params=dict(
+        spec=PostArrayParams(
             post_radii=(rx, ry),
             post_angle=post_angle,
             gap=G,
@@ -282,6 +371,6 @@ def post_array(
             height=H,
             inlet_length=Lin,
             outlet_length=Lout,
-            centres=centres,
+            centres=tuple(centres),
         ),
     )

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import asdict, dataclass, field, is_dataclass
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from typing import ClassVar, TypeVar
 
 import numpy as np
 
@@ -88,6 +89,27 @@ class RefineZone:
         check_positive("RefineZone size", self.size, unit="m")
 
 
+@dataclass(frozen=True)
+class BuilderParams:
+    """Base of the typed parameter record a layout builder attaches to its layout
+    (:attr:`Layout.spec`): one frozen dataclass per builder, SI units.
+
+    Code that needs a builder's dimensions reads them from the record
+    (``layout.params_of(PostArrayParams).row_shift``), not by string from
+    :attr:`Layout.params`, which stays the plain-dict copy kept in metadata and mesh keys.
+    """
+
+    #: the builder's name, as a case file's ``[layout].builder`` writes it
+    builder: ClassVar[str] = "layout"
+
+    def as_dict(self) -> dict:
+        """The record as the builder's ``params`` dict (field name -> value)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+P = TypeVar("P", bound=BuilderParams)
+
+
 def _plain(obj):
     """Recursively convert dataclasses / tuples to JSON-friendly data (for hashing/metadata)."""
     if is_dataclass(obj):
@@ -126,7 +148,12 @@ class Layout:
     name : str
         A label used in file names and metadata.
     params : dict
-        The builder's parameters, recorded in metadata.
+        The builder's parameters, recorded in metadata (and in the mesh cache key); filled
+        from ``spec`` when not given.
+    spec : BuilderParams, optional
+        The builder's typed parameter record (e.g.
+        :class:`~flowfem.geometry.builders.PostArrayParams`); read it with
+        :meth:`params_of`. Not part of equality, the hash or :meth:`describe`.
     """
 
     outline: Shape
@@ -139,8 +166,13 @@ class Layout:
     refine: tuple[RefineZone, ...] = ()
     name: str = "layout"
     params: dict = field(default_factory=dict, compare=False, hash=False)
+    spec: BuilderParams | None = field(default=None, compare=False, hash=False, repr=False)
 
     def __post_init__(self):
+        if self.spec is not None and not isinstance(self.spec, BuilderParams):
+            raise ParameterError("spec", type(self.spec).__name__, "a BuilderParams record")
+        if self.spec is not None and not self.params:
+            object.__setattr__(self, "params", self.spec.as_dict())
         check_positive("height", self.height, unit="m")
         object.__setattr__(self, "inlets", tuple(self.inlets))
         object.__setattr__(self, "outlets", tuple(self.outlets))
@@ -170,6 +202,14 @@ class Layout:
         for o in self.obstacles:
             if not isinstance(o, Obstacle):
                 raise ParameterError("obstacles", o, "a tuple of Obstacle")
+
+    def params_of(self, kind: type[P]) -> P:
+        """The builder's parameter record, checked to be a ``kind`` (e.g.
+        ``layout.params_of(SieveTrapParams)``); a :class:`ParameterError` names the layout
+        otherwise."""
+        if not isinstance(self.spec, kind):
+            raise ParameterError("layout", self.name, f"a {kind.builder} layout")
+        return self.spec
 
     @property
     def ports(self) -> tuple[Port, ...]:
