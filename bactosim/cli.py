@@ -78,8 +78,10 @@ def _plain(o):
 def cmd_validate(a):
     case = _case(a)
     print(f"{case.name}: valid ({case.path}), preset {case.preset!r}, digest {case.digest()}")
-    rep = case.layout().params.get("import")
-    if rep is not None:  # a drawing: what the import found and healed
+    if case.spec["layout"].get("builder") == "file":  # a drawing: what the import found and healed
+        from flowfem.cad.files import DrawingParams
+
+        rep = case.layout().params_of(DrawingParams).report
         print(
             f"  drawing: smallest gap {rep['min_gap_um']:.4g} um at "
             f"({rep['min_gap_at_um'][0]:.4g}, {rep['min_gap_at_um'][1]:.4g}) um, smallest "

@@ -19,6 +19,7 @@ import numpy as np
 from scipy import optimize, stats
 
 from flowfem.errors import check_range
+from flowfem.geometry import PostArrayParams
 
 Z95 = 1.959963984540054
 
@@ -83,8 +84,15 @@ def row_crossings(x_path: np.ndarray, y_path: np.ndarray, row_x: np.ndarray) -> 
     return out
 
 
+def post_rows(layout) -> PostArrayParams:
+    """The post-array record of ``layout`` (a :class:`~flowfem.geometry.Layout` built by
+    :func:`~flowfem.geometry.post_array`, or its :class:`~flowfem.geometry.PostArrayParams`)."""
+    return layout if isinstance(layout, PostArrayParams) else layout.params_of(PostArrayParams)
+
+
 def displacement_per_row(res, layout, first: int = 1) -> np.ndarray:
-    """Per cell: mean lateral displacement per post row (m).
+    """Per cell: mean lateral displacement per post row (m); ``layout`` a post array's
+    layout or its :class:`~flowfem.geometry.PostArrayParams`.
 
     Measured over whole shift periods ``P = 1/eps`` rows, from the crossing of row
     ``first`` (skipping the entry transient) to the last crossing a whole number of periods
@@ -93,9 +101,9 @@ def displacement_per_row(res, layout, first: int = 1) -> np.ndarray:
     (or with a non-integer 1/eps), the least-squares slope through the crossings. NaN where
     a cell crossed fewer than 3 rows.
     """
-    p = layout.params
-    row_x = p["inlet_length"] + np.arange(p["n_rows"]) * p["row_period"]  # row's upstream cell
-    inv = 1.0 / p["row_shift"]
+    rows = post_rows(layout)
+    row_x = rows.row_starts()  # each row's upstream cell boundary
+    inv = 1.0 / rows.row_shift
     period = int(round(inv)) if abs(inv - round(inv)) < 1e-6 else 0
     out = np.full(res.n_cells, np.nan)
     for c in range(res.n_cells):
@@ -115,9 +123,8 @@ def displacement_per_row(res, layout, first: int = 1) -> np.ndarray:
 
 def bump_fraction(disp_per_row: np.ndarray, layout) -> np.ndarray:
     """Displacement per row in units of the bump displacement ``eps * lateral_period``
-    (1: bumping, 0: zigzag)."""
-    p = layout.params
-    return disp_per_row / (p["row_shift"] * p["lateral_period"])
+    (1: bumping, 0: zigzag); ``layout`` as in :func:`displacement_per_row`."""
+    return disp_per_row / post_rows(layout).bump
 
 
 def critical_diameter(diameters, bump_frac) -> float:

@@ -17,16 +17,15 @@ from pathlib import Path
 import numpy as np
 
 from flowfem.errors import ParameterError
-from flowfem.geometry import UM
-from tracker import Cells, CellShape, Deposition, Physics, Result, simulate
+from flowfem.geometry import UM, SieveTrapParams
+from tracker import CellShape, Deposition, Physics, Result
 
 from .build import CaseField, case_field, make_layout
+from .plan import plan_run
 from .schema import merge, read_case
-from .seeding import cell_seeds, seed_group
 
 log = logging.getLogger(__name__)
 HERE = Path(__file__).parent
-CHUNK = 64  # cells per simulate call (fixed, so that results do not depend on progress)
 
 
 def case_path(name_or_path) -> Path:
@@ -79,7 +78,9 @@ class Case:
         """Content hash of the merged case (what makes two runs comparable)."""
         body = {k: v for k, v in self.spec.items() if k != "_source"}
         if self.spec["layout"].get("builder") == "file":  # the drawing's bytes, not its name
-            body["_drawing_sha256"] = self.layout().params["sha256"]
+            from flowfem.cad.files import DrawingParams
+
+            body["_drawing_sha256"] = self.layout().params_of(DrawingParams).sha256
         return hashlib.sha256(json.dumps(body, sort_keys=True).encode()).hexdigest()[:16]
 
     def with_overrides(self, overrides: dict) -> Case:
@@ -126,11 +127,10 @@ class Case:
             return None
         region = None
         if d.get("region", "none") == "aperture":
-            pr = layout.params
-            if "aperture_offset" not in pr:
+            sieve = layout.spec
+            if not isinstance(sieve, SieveTrapParams):
                 raise ParameterError("[deposition].region", "aperture", "a sieve_trap layout")
-            xa = pr["sieve_center"][0] + pr["aperture_offset"]
-            ya = pr["sieve_center"][1]
+            xa, ya = sieve.aperture_x, sieve.sieve_center[1]
             h = d.get("region_half_um", 3.0) * UM
             region = ((xa - h, ya - h, 0.0), (xa + h, ya + h, layout.height))
         return Deposition(
@@ -159,45 +159,24 @@ class Case:
         """Seed and track every cell group (or the labels in ``groups``).
 
         ``count`` replaces ``[seeding].count``; other keywords replace the
-        :func:`tracker.simulate` arguments built from ``[track]`` (e.g. ``model``).
+        :func:`tracker.simulate` arguments built from ``[track]`` (e.g. ``model``). The cells
+        are planned by :func:`cases.plan.plan_run` and tracked in chunks of
+        :data:`cases.plan.CHUNK` cells: a cell's trajectory equals
+        :func:`cases.ensemble.run_ensemble`'s for the same seed.
         """
-        cf = self.field()
-        layout, fld = cf.layout, cf.field
-        seeding = dict(self.spec["seeding"])
-        if count is not None:
-            seeding["count"] = int(count)
-        t_end = overrides.pop("t_end", self.spec["track"]["t_end_s"])
-        kw = self.track_kwargs(layout) | overrides
-        seed = seeding.get("seed", 0)
+        plan = plan_run(self, count=count, groups=groups, overrides=overrides)
+        fld = plan.field.field
         out = {}
-        shapes = self.shapes()
-        known = [lab for lab, _ in shapes]
-        for lab in groups or []:
-            if lab not in known:
-                raise ParameterError("groups", lab, f"one of {known}")
-        for gi, (label, shape) in enumerate(shapes):
-            if groups is not None and label not in groups:
-                continue
-            ss = np.random.SeedSequence([seed, gi])
-            rng = np.random.default_rng(ss)
-            x, p = seed_group(fld, layout, seeding, shape.a, rng)
-            n = len(x)
+        for g in plan.groups:
             t0 = time.perf_counter()
             parts = []
-            # deposited cells are obstacles only to later cells of the same call: one call
-            chunk = n if kw["deposition"] is not None else CHUNK
-            # per-cell streams and the group's flow scales: a cell's trajectory does not
-            # depend on its chunk, and equals run_ensemble's for the same seed
-            seeds = cell_seeds(seed, gi, n)
-            scale = Cells(x, p, shape).flow_scales(fld)
-            for c0 in range(0, n, chunk):
-                sl = slice(c0, min(n, c0 + chunk))
-                cells = Cells(x[sl], p[sl], shape, flow_scale=scale)
-                parts.append(simulate(fld, cells, t_end, seed=seeds[sl], **kw))
+            for chunk in g.chunks:
+                parts.append(plan.chunk_run(g, chunk).simulate(fld))
                 if progress:
-                    log.info("%s / %s: %d of %d cells", self.name, label, sl.stop, n)
+                    log.info("%s / %s: %d of %d cells", self.name, g.label, chunk.hi, g.n)
             res = parts[0] if len(parts) == 1 else concat_results(parts)
-            out[label] = GroupRun(label, shape, res, x, time.perf_counter() - t0)
+            wall = time.perf_counter() - t0
+            out[g.label] = GroupRun(g.label, shape=g.shape, result=res, seeds=g.x, wall_s=wall)
         return out
 
 

@@ -26,16 +26,21 @@ ARRAYS = ("final_position", "status", "t_final", "disp_per_row")
 SCALARS = ("lo", "hi", "accepted", "rejected", "compute_s")
 
 
-def _manifest(variants, plans, n_cells, chunk, overrides) -> dict:
-    """What identifies a run (see the module docstring)."""
+def _manifest(variants, n_cells, chunk, overrides) -> dict:
+    """What identifies a run (see the module docstring); ``variants``: the run's
+    :class:`cases.ensemble.Variant` records."""
     return {
         "variants": [
-            {"case": c.name, "digest": c.digest(), "params": {k: repr(v) for k, v in p.items()}}
-            for p, c in variants
+            {
+                "case": v.case.name,
+                "digest": v.case.digest(),
+                "params": {k: repr(x) for k, x in v.params.items()},
+            }
+            for v in variants
         ],
-        "seeds": [int(pl[2]) for pl in plans],
-        "t_end": [float(pl[3]) for pl in plans],
-        "groups": [[job["label"] for job in pl[4]] for pl in plans],
+        "seeds": [int(v.plan.seed) for v in variants],
+        "t_end": [float(v.plan.t_end) for v in variants],
+        "groups": [[g.label for g in v.plan.groups] for v in variants],
         "n_cells": int(n_cells),
         "chunk": int(chunk),
         "overrides": {k: repr(v) for k, v in sorted(overrides.items())},

@@ -3,11 +3,13 @@
 >>> ens = run_ensemble(load_case("posts_circular"), n_cells=10_000)   # doctest: +SKIP
 >>> print(ens.summary())                                             # doctest: +SKIP
 
-Cells are seeded by the case's ``[seeding]`` (flux-weighted over the inlet for
-``inlet_flux``) with ``count = n_cells``, split into chunks and tracked chunk by chunk. Every
-cell's random stream is seeded from (seed, group index, cell index) only, and every chunk
-gets the flow scales of its whole group (:attr:`tracker.Cells.flow_scale`), so a cell's
-trajectory is bit-identical whatever the chunking and wherever its chunk runs.
+Cells are planned by :func:`cases.plan.plan_run`, as :meth:`cases.Case.run` plans them:
+seeded by the case's ``[seeding]`` (flux-weighted over the inlet for ``inlet_flux``) with
+``count = n_cells``, split into chunks of ``chunk`` cells and tracked chunk by chunk, each
+chunk one task. Every cell's random stream is seeded from (seed, group index, cell index)
+only, and every chunk gets the flow scales of its whole group
+(:attr:`tracker.Cells.flow_scale`), so a cell's trajectory is bit-identical whatever the
+chunking and wherever its chunk runs.
 
 The field is sent once per worker: its arrays are scattered with ``broadcast=True`` (so a
 remote scheduler needs no shared cache folder) and each worker process builds its
@@ -25,17 +27,20 @@ import itertools
 import logging
 import time
 from dataclasses import dataclass, field
-from types import SimpleNamespace
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from flowfem.errors import ParameterError
-from tracker import Cells, simulate
+from flowfem.geometry import PostArrayParams
 from tracker.result import STATUS_NAMES
 
 from .analysis import displacement_per_row, mean_interval, wilson_interval
 from .checkpoint import Checkpoint, _manifest
-from .seeding import cell_seeds, seed_group
+from .plan import Chunk, ChunkRun, GroupPlan, RunPlan, plan_run
+
+if TYPE_CHECKING:
+    from .case import Case
 
 log = logging.getLogger(__name__)
 THREAD_ENV = {k: "1" for k in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")}
@@ -153,92 +158,139 @@ def _field_of(key, data):
     return _FIELDS[key]
 
 
-def _task(job, lo, hi) -> dict:
-    """What one task needs: the group's settings and its own cells only."""
-    small = {k: job[k] for k in ("key", "shape", "scale", "t_end", "kw", "rows")}
-    return small | {k: job[k][lo:hi] for k in ("x", "p", "seeds")} | {"lo": lo, "hi": hi}
+@dataclass(frozen=True)
+class OutletAxis:
+    """The first outlet port as an axis of the plane: its end ``origin`` (m), unit
+    ``direction``, ``name`` and ``length`` (m)."""
+
+    origin: np.ndarray
+    direction: np.ndarray
+    name: str
+    length: float
+
+    @classmethod
+    def of(cls, layout) -> OutletAxis:
+        out = layout.outlets[0]
+        o0, o1 = np.asarray(out.p0), np.asarray(out.p1)
+        return cls(origin=o0, direction=(o1 - o0) / out.length, name=out.name, length=out.length)
 
 
-def _track(data, job):
-    """Track the cells of one task (:func:`_task`); their final states."""
-    fld = _field_of(job["key"], data)
-    lo, hi = job["lo"], job["hi"]
-    cells = Cells(job["x"], job["p"], job["shape"], flow_scale=job["scale"])
+@dataclass(frozen=True)
+class Variant:
+    """One case of an ensemble or sweep: its sweep ``params``, the case, its
+    :class:`~cases.plan.RunPlan`, the post rows (post arrays, else None) and the outlet."""
+
+    params: dict
+    case: Case
+    plan: RunPlan
+    rows: PostArrayParams | None
+    outlet: OutletAxis
+
+
+class TaskRef(NamedTuple):
+    """A task's place: variant index, group index (in the plan) and chunk."""
+
+    variant: int
+    group: int
+    chunk: Chunk
+
+
+@dataclass(frozen=True)
+class ChunkTask:
+    """What one task needs: the key of its field, its simulate call (its own cells only)
+    and the post rows for :func:`cases.analysis.displacement_per_row`."""
+
+    key: str
+    run: ChunkRun
+    rows: PostArrayParams | None
+
+
+def _task(variant: Variant, ref: TaskRef) -> ChunkTask:
+    plan = variant.plan
+    run = plan.chunk_run(plan.groups[ref.group], ref.chunk)
+    return ChunkTask(key=plan.field.key, run=run, rows=variant.rows)
+
+
+def _track(data, task: ChunkTask) -> dict:
+    """Track the cells of one task; their final states (a checkpoint's chunk)."""
+    fld = _field_of(task.key, data)
     t0 = time.perf_counter()
-    res = simulate(fld, cells, job["t_end"], seed=job["seeds"], **job["kw"])
+    res = task.run.simulate(fld)
     disp = np.full(res.n_cells, np.nan)
-    if job["rows"] is not None:
-        disp = displacement_per_row(res, job["rows"])
+    if task.rows is not None:
+        disp = displacement_per_row(res, task.rows)
     out = {k: getattr(res, k) for k in ("final_position", "status", "t_final")}
     steps = {k: int(res.stats.get(k, 0)) for k in ("accepted", "rejected")}
+    lo, hi = task.run.chunk.lo, task.run.chunk.hi
     out |= dict(lo=lo, hi=hi, exit_port=list(res.exit_port or [None] * res.n_cells))
     return out | steps | dict(disp_per_row=disp, compute_s=time.perf_counter() - t0)
 
 
-def _jobs(case, n_cells, seed, groups, chunk, overrides):
-    """Seed every group; one job (with its chunk bounds) per group."""
-    cf = case.field()
-    layout, fld = cf.layout, cf.field
-    seeding = dict(case.spec["seeding"], count=int(n_cells))
-    seed = int(seeding.get("seed", 0) if seed is None else seed)
-    over = dict(overrides)
-    t_end = over.pop("t_end", case.spec["track"]["t_end_s"])
-    kw = case.track_kwargs(layout) | over
-    shapes = case.shapes()
-    known = [lab for lab, _ in shapes]
-    for lab in groups or []:
-        if lab not in known:
-            raise ParameterError("groups", lab, f"one of {known}")
-    out = layout.outlets[0]
-    o0, o1 = np.asarray(out.p0), np.asarray(out.p1)
-    rows = SimpleNamespace(params=layout.params) if "row_shift" in layout.params else None
-    jobs = []
-    for gi, (label, shape) in enumerate(shapes):
-        if groups is not None and label not in groups:
-            continue
-        x, p = seed_group(fld, layout, seeding, shape.a, np.random.default_rng([seed, gi]))
-        n = len(x)
-        seeds = cell_seeds(seed, gi, n)  # whatever n and the chunks
-        size = chunk
-        if kw.get("deposition") is not None:
-            log.warning("%s / %s: deposition couples the cells: one task", case.name, label)
-            size = n
-        bounds = [(lo, min(n, lo + size)) for lo in range(0, n, size)]
-        scale = Cells(x, p, shape).flow_scales(fld)  # the whole group's: chunks run alike
-        port = (o0, (o1 - o0) / out.length, out.name, out.length)
-        jobs.append(dict(key=cf.key, label=label, shape=shape, x=x, p=p, seeds=seeds, t_end=t_end))
-        jobs[-1] |= dict(scale=scale, kw=kw, rows=rows, port=port, bounds=bounds)
-    return cf, seed, t_end, jobs
+def _variant(params, case, n_cells, seed, groups, chunk, overrides) -> Variant:
+    """Plan ``case`` (:func:`cases.plan.plan_run`) with ``n_cells`` cells per group."""
+    plan = plan_run(
+        case, count=int(n_cells), seed=seed, groups=groups, chunk=chunk, overrides=overrides
+    )
+    for g in plan.groups:
+        if g.coupled:
+            log.warning("%s / %s: deposition couples the cells: one task", case.name, g.label)
+    layout = plan.field.layout
+    rows = layout.spec if isinstance(layout.spec, PostArrayParams) else None
+    return Variant(params=params, case=case, plan=plan, rows=rows, outlet=OutletAxis.of(layout))
 
 
-def _stats(job, parts) -> GroupStats:
-    """Assemble a group's chunks, check the cell accounting, compute the statistics."""
-    n = len(job["x"])
+def _cells(group: GroupPlan, parts: list) -> dict:
+    """A group's chunks joined in cell order, checked to cover its cells once."""
     parts = sorted(parts, key=lambda r: r["lo"])
     cover = [(r["lo"], r["hi"]) for r in parts]
-    if cover != job["bounds"]:
-        raise RuntimeError(f"{job['label']}: chunks {cover} do not cover cells 0..{n - 1} once")
+    if cover != [(c.lo, c.hi) for c in group.chunks]:
+        n = group.n
+        raise RuntimeError(f"{group.label}: chunks {cover} do not cover cells 0..{n - 1} once")
     cat = lambda k: np.concatenate([r[k] for r in parts])  # noqa: E731
-    status, xf = cat("status"), cat("final_position")
+    out = {k: cat(k) for k in ("status", "final_position", "t_final", "disp_per_row")}
+    out["exit_port"] = sum((r["exit_port"] for r in parts), [])
+    out["steps"] = {k: sum(r[k] for r in parts) for k in ("accepted", "rejected")}
+    return out | {"compute_s": sum(r["compute_s"] for r in parts)}
+
+
+def _stats(group: GroupPlan, outlet: OutletAxis, parts: list) -> GroupStats:
+    """Assemble a group's chunks, check the cell accounting, compute the statistics."""
+    n = group.n
+    c = _cells(group, parts)
+    status, xf = c["status"], c["final_position"]
     names = np.array([STATUS_NAMES[int(s)] for s in status])
     counts = {v: int(np.sum(names == v)) for v in STATUS_NAMES.values()}
     if sum(counts.values()) != n or len(status) != n:
-        raise RuntimeError(f"{job['label']}: seeded {n} cells, statuses {counts}")
-    o0, d, oname, olen = job["port"]
-    ports = sum((r["exit_port"] for r in parts), [])
-    out = np.array([p == oname for p in ports], dtype=bool)
-    s_out = (xf[out, :2] - o0) @ d
-    lateral = (xf[:, :2] - job["x"][:, :2]) @ d
+        raise RuntimeError(f"{group.label}: seeded {n} cells, statuses {counts}")
+    out = np.array([p == outlet.name for p in c["exit_port"]], dtype=bool)
+    s_out = (xf[out, :2] - outlet.origin) @ outlet.direction
+    lateral = (xf[:, :2] - group.x[:, :2]) @ outlet.direction
     fin = lateral[np.isfinite(lateral)]
     lat_h, lat_e = np.histogram(fin, bins=40) if len(fin) else (np.zeros(0, int), np.zeros(1))
-    out_h, out_e = np.histogram(s_out, bins=20, range=(0.0, olen))
+    out_h, out_e = np.histogram(s_out, bins=20, range=(0.0, outlet.length))
     k = counts["deposited"]
-    disp = cat("disp_per_row")
-    head = (job["label"], n, counts, k / n, wilson_interval(k, n), out_h, out_e, lat_h, lat_e)
-    cells = (job["x"], xf, status, cat("t_final"), ports, lateral, disp)
-    steps = {k: sum(r[k] for r in parts) for k in ("accepted", "rejected")}
-    means = (mean_interval(lateral), mean_interval(disp))
-    return GroupStats(*head, *means, *cells, steps, sum(r["compute_s"] for r in parts))
+    return GroupStats(
+        label=group.label,
+        n_seeded=n,
+        counts=counts,
+        trapped_fraction=k / n,
+        trapped_ci=wilson_interval(k, n),
+        outlet_hist=out_h,
+        outlet_edges=out_e,
+        lateral_hist=lat_h,
+        lateral_edges=lat_e,
+        lateral_mean=mean_interval(lateral),
+        disp_per_row_mean=mean_interval(c["disp_per_row"]),
+        initial_position=group.x,
+        final_position=xf,
+        status=status,
+        t_final=c["t_final"],
+        exit_port=c["exit_port"],
+        lateral=lateral,
+        disp_per_row=c["disp_per_row"],
+        steps=c["steps"],
+        compute_s=c["compute_s"],
+    )
 
 
 def _client(scheduler, n_workers):
@@ -263,99 +315,128 @@ def _client(scheduler, n_workers):
     return client, [client], f"dask scheduler {scheduler}"
 
 
+def _resume(ckpt: Checkpoint, tasks: list[TaskRef], finished) -> list[TaskRef]:
+    """Pass the chunks ``ckpt`` holds to ``finished``; the tasks still to run."""
+    todo = []
+    for t in tasks:
+        part = ckpt.load(t.variant, t.group, t.chunk.lo, t.chunk.hi)
+        if part is None:
+            todo.append(t)
+        else:
+            finished(t, part, save=False)
+    if len(todo) < len(tasks):
+        n_done = len(tasks) - len(todo)
+        log.info("resumed %d chunks from %s; %d to run", n_done, ckpt.path, len(todo))
+    return todo
+
+
+def _run_serial(variants, tasks, finished, pb, progress) -> None:
+    for n_done, t in enumerate(tasks, 1):
+        v = variants[t.variant]
+        finished(t, _track(v.plan.field.field, _task(v, t)))
+        pb.update()
+        if progress:
+            log.info("serial: %d of %d chunks", n_done, len(tasks))
+
+
+def _run_dask(variants, tasks, finished, pb, progress, scheduler, n_workers, t0):
+    """Every task on a Dask cluster at once (one graph); the scheduler's description and
+    the set-up time (s: cluster start and field scatter)."""
+    from distributed import as_completed
+
+    client, closers, what = _client(scheduler, n_workers)
+    try:
+        data = {}
+        for v in variants:
+            cf = v.plan.field
+            if cf.key not in data:
+                arrays = dict(cf.field.arrays(), metadata=cf.field.metadata)
+                [data[cf.key]] = client.scatter([arrays], broadcast=True)
+        setup = time.perf_counter() - t0
+        futs = {}
+        for t in tasks:
+            v = variants[t.variant]
+            futs[client.submit(_track, data[v.plan.field.key], _task(v, t), pure=False)] = t
+        for n_done, fut in enumerate(as_completed(futs), 1):
+            finished(futs[fut], fut.result())
+            pb.update()
+            if progress:
+                log.info("%s: %d of %d chunks", what, n_done, len(tasks))
+    finally:
+        for c in closers:
+            c.close()
+    return what, setup
+
+
 def _run(
-    variants, n_cells, seed, groups, scheduler, n_workers, chunk, progress, overrides,
+    pairs, n_cells, seed, groups, scheduler, n_workers, chunk, progress, overrides,
     checkpoint=None,
 ):  # fmt: skip
+    """Plan every ``(params, case)`` of ``pairs``, track all their chunks, and gather one
+    :class:`EnsembleResult` per case."""
     if int(chunk) < 1:
         raise ParameterError("chunk", chunk, "an integer >= 1 (cells per task)")
     if int(n_cells) < 1:
         raise ParameterError("n_cells", n_cells, "an integer >= 1 (cells per group)")
     t0 = time.perf_counter()
-    plans = [(v, *_jobs(c, n_cells, seed, groups, int(chunk), overrides)) for v, c in variants]
-    flat = [(i, j, job) for i, pl in enumerate(plans) for j, job in enumerate(pl[4])]
-    tasks = [(i, j, lo, hi) for i, j, job in flat for lo, hi in job["bounds"]]
-    parts = {}
+    opts = (n_cells, seed, groups, int(chunk), overrides)
+    variants = [_variant(params, c, *opts) for params, c in pairs]
+    tasks = [
+        TaskRef(i, j, ch)
+        for i, v in enumerate(variants)
+        for j, g in enumerate(v.plan.groups)
+        for ch in g.chunks
+    ]
+    parts: dict = {}  # (variant, group) -> finished chunks
     ckpt = None
-    if checkpoint is not None:
-        ckpt = Checkpoint(checkpoint, _manifest(variants, plans, n_cells, chunk, overrides))
-        for i, j, lo, hi in tasks:
-            part = ckpt.load(i, j, lo, hi)
-            if part is not None:
-                parts.setdefault((i, j), []).append(part)
-        done = {(i, j, r["lo"], r["hi"]) for (i, j), rs in parts.items() for r in rs}
-        tasks = [t for t in tasks if t not in done]
-        if done:
-            log.info("resumed %d chunks from %s; %d to run", len(done), ckpt.path, len(tasks))
 
-    def finished(i, j, part):
-        if ckpt is not None:
-            ckpt.save(i, j, part)
-        parts.setdefault((i, j), []).append(part)
+    def finished(t: TaskRef, part: dict, save: bool = True):
+        if ckpt is not None and save:
+            ckpt.save(t.variant, t.group, part)
+        parts.setdefault((t.variant, t.group), []).append(part)
+
+    n_resumed = 0
+    if checkpoint is not None:
+        ckpt = Checkpoint(checkpoint, _manifest(variants, n_cells, chunk, overrides))
+        todo = _resume(ckpt, tasks, finished)
+        n_resumed, tasks = len(tasks) - len(todo), todo
 
     from flowfem.progress import bar
 
     pb = bar(len(tasks), "ensemble", "chunk", enabled=progress)
     if scheduler == "serial":
         what, setup = "serial", time.perf_counter() - t0
-        for n_done, (i, j, lo, hi) in enumerate(tasks, 1):
-            job = _task(plans[i][4][j], lo, hi)
-            finished(i, j, _track(plans[i][1].field, job))
-            pb.update()
-            if progress:
-                log.info("serial: %d of %d chunks", n_done, len(tasks))
+        _run_serial(variants, tasks, finished, pb, progress)
     else:
-        from distributed import as_completed
-
-        client, closers, what = _client(scheduler, n_workers)
-        try:
-            data = {}
-            for _, cf, *_ in plans:
-                if cf.key not in data:
-                    arrays = dict(cf.field.arrays(), metadata=cf.field.metadata)
-                    [data[cf.key]] = client.scatter([arrays], broadcast=True)
-            setup = time.perf_counter() - t0
-            futs = {}  # every (variant, group, chunk) task at once: one graph
-            for i, j, lo, hi in tasks:
-                job = _task(plans[i][4][j], lo, hi)
-                futs[client.submit(_track, data[plans[i][1].key], job, pure=False)] = (i, j)
-            for n_done, fut in enumerate(as_completed(futs), 1):
-                finished(*futs[fut], fut.result())
-                pb.update()
-                if progress:
-                    log.info("%s: %d of %d chunks", what, n_done, len(tasks))
-        finally:
-            for c in closers:
-                c.close()
+        what, setup = _run_dask(variants, tasks, finished, pb, progress, scheduler, n_workers, t0)
     pb.close()
     wall = time.perf_counter() - t0 - setup
-    out = []
-    for i, (params, _, s, t_end, jobs) in enumerate(plans):
-        case = variants[i][1]
-        grp = {job["label"]: _stats(job, parts.get((i, j), [])) for j, job in enumerate(jobs)}
-        head = (case.name, case.digest(), params, s, int(n_cells), t_end, what, int(chunk))
-        out.append(EnsembleResult(*head, grp, wall, setup))
-    if ckpt is not None:
-        n_resumed = sum(len(rs) for rs in parts.values()) - (len(tasks))
-        for r in out:
-            r.resumed_chunks = n_resumed
-    return out
+    return [
+        EnsembleResult(
+            case=v.case.name,
+            digest=v.case.digest(),
+            params=v.params,
+            seed=v.plan.seed,
+            n_cells=int(n_cells),
+            t_end=v.plan.t_end,
+            scheduler=what,
+            chunk=int(chunk),
+            groups={
+                g.label: _stats(g, v.outlet, parts.get((i, j), []))
+                for j, g in enumerate(v.plan.groups)
+            },
+            wall_s=wall,
+            setup_s=setup,
+            resumed_chunks=n_resumed,
+        )
+        for i, v in enumerate(variants)
+    ]
 
 
-def run_ensemble(
-    case,
-    *,
-    n_cells,
-    seed=None,
-    groups=None,
-    scheduler=None,
-    n_workers=2,
-    chunk=128,
-    progress=True,
-    checkpoint=None,
-    **track_overrides,
-) -> EnsembleResult:
+def run_ensemble(case, *, n_cells, **options) -> EnsembleResult:
     """Seed ``n_cells`` cells per group of ``case`` and track them in chunks.
+
+    The same as ``run_sweep(case, {}, n_cells=n_cells, **options)[0]``.
 
     Parameters
     ----------
@@ -368,14 +449,15 @@ def run_ensemble(
     groups : list of str, optional
         Labels of the groups to run (default all).
     scheduler : None, "local", "serial", str or distributed.Client
-        ``None``/``"local"``: a LocalCluster of ``n_workers`` processes x 1 thread, closed
-        at the end; ``"serial"``: this process; a scheduler address, or a Client (left open).
+        ``None``/``"local"`` (default): a LocalCluster of ``n_workers`` processes x 1
+        thread, closed at the end; ``"serial"``: this process; a scheduler address, or a
+        Client (left open).
     n_workers : int
-        Workers of the LocalCluster.
+        Workers of the LocalCluster (default 2).
     chunk : int
-        Cells per task (results do not depend on it).
+        Cells per task (default 128; results do not depend on it).
     progress : bool
-        Log each finished chunk (``logging.INFO``).
+        Log each finished chunk (``logging.INFO``; default True).
     checkpoint : path, optional
         Folder where every finished chunk is saved (:mod:`cases.checkpoint`); a rerun with
         the same folder resumes, reading the finished chunks instead of tracking them.
@@ -389,8 +471,7 @@ def run_ensemble(
         Wall time of the tracking (``wall_s``; seeding, cluster start and field scatter are
         ``setup_s``).
     """
-    opts = (n_cells, seed, groups, scheduler, n_workers, chunk, progress, track_overrides)
-    return _run([({}, case)], *opts, checkpoint=checkpoint)[0]
+    return run_sweep(case, {}, n_cells=n_cells, **options)[0]
 
 
 def run_sweep(
@@ -411,13 +492,18 @@ def run_sweep(
 
     ``param_grid`` maps ``"table.key"`` of the case file (e.g. ``"layout.row_shift"``,
     ``"track.t_end_s"``) to a list of values; variants are built with
-    :meth:`Case.with_overrides`. Returns one result per variant, its values in ``params``.
-    ``checkpoint`` (a folder) saves every finished chunk of every variant, and resumes.
+    :meth:`Case.with_overrides`. Returns one result per variant, its values in ``params``
+    (an empty grid: ``case`` itself, one result). The other parameters are
+    :func:`run_ensemble`'s; ``checkpoint`` (a folder) saves every finished chunk of every
+    variant, and resumes.
     """
     keys = list(param_grid)
     for k in keys:
         if k.count(".") != 1:
             raise ParameterError("param_grid", k, "keys 'table.key' of the case file")
+    opts = (n_cells, seed, groups, scheduler, n_workers, chunk, progress, track_overrides)
+    if not keys:  # run_ensemble: the case itself
+        return _run([({}, case)], *opts, checkpoint=checkpoint)
     variants = []
     for vals in itertools.product(*(param_grid[k] for k in keys)):
         over = {}
@@ -428,5 +514,4 @@ def run_sweep(
         if all(var.spec.get(t) == case.spec.get(t) for t in ("layout", "mesh", "flow")):
             var._field = case.field()  # same field: solve or load it once
         variants.append((dict(zip(keys, vals, strict=True)), var))
-    opts = (n_cells, seed, groups, scheduler, n_workers, chunk, progress, track_overrides)
     return _run(variants, *opts, checkpoint=checkpoint)

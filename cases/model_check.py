@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from flowfem.geometry import UM
+from flowfem.geometry import UM, PostArrayParams, SieveTrapParams
 from tracker import Cells, Physics, simulate
 from tracker.inertia_estimate import inertia_shift
 from tracker.selection import ModelChoice, select_model
@@ -36,8 +36,11 @@ def scene(case) -> dict:
     cent = arr["vertices"][arr["tets"]].mean(axis=1)
     G = fld.gradient(cent)
     gamma = float(np.nanmax(np.linalg.norm(G, axis=(1, 2))))
-    p = layout.params
-    L = p["aperture_width"] if "aperture_width" in p else p["gap"]
+    sieve = layout.spec
+    if isinstance(sieve, SieveTrapParams):
+        L = sieve.aperture_width
+    else:
+        L = layout.params_of(PostArrayParams).gap
     return {
         "speed": U,
         "shear_rate": gamma,
@@ -64,6 +67,86 @@ def _axis_deg(p, q):
     return np.degrees(np.arctan2(s, np.abs(np.sum(p * q, axis=-1))))
 
 
+def _kwargs(base: dict, choice: ModelChoice) -> tuple[dict, dict]:
+    """The simulate keywords of the full model and of the chosen one."""
+    full = base | dict(model="inertial", integrator="rodas4", physics=Physics())
+    sel = base | dict(
+        model=choice.model,
+        integrator="rodas4" if choice.model == "inertial" else "dopri5",
+        physics=Physics(gravity=choice.physics_gravity),
+    )
+    return full, sel
+
+
+def _timed(fld, cells, T, kw) -> float:
+    """Wall time (s) of one simulate call."""
+    t0 = time.perf_counter()
+    simulate(fld, cells, T, **kw)
+    return time.perf_counter() - t0
+
+
+def _estimate(fld, sel, before, shape, choice) -> tuple[float, float]:
+    """Largest predicted position (um) and axis (deg) shift along the chosen model's paths
+    before the first contact (:func:`tracker.inertia_estimate.inertia_shift`)."""
+    est_um = est_deg = 0.0
+    for c in range(len(before)):
+        m = np.flatnonzero(before[c])
+        if len(m) >= 3:
+            pu, pd = inertia_shift(
+                fld,
+                sel.t[m],
+                sel.position[c, m],
+                sel.orientation[c, m],
+                shape,
+                gravity=None if choice.physics_gravity else Physics().g,
+                inertia=choice.model != "inertial",
+            )
+            est_um, est_deg = max(est_um, pu.max()), max(est_deg, pd.max())
+    return est_um, est_deg
+
+
+def _compare(case, fld, group, choice, base, T, fine, own_save, safety) -> dict:
+    """One group's row of :func:`check`."""
+    cells = Cells(group.x, group.p, group.shape)
+    full_kw, sel_kw = _kwargs(base, choice)
+    full = simulate(fld, cells, T, **(full_kw | {"save_every": fine}))
+    sel = simulate(fld, cells, T, **(sel_kw | {"save_every": fine}))
+    t_full = _timed(fld, cells, T, full_kw | {"save_every": own_save})
+    t_sel = _timed(fld, cells, T, sel_kw | {"save_every": own_save})
+    dx = np.linalg.norm(full.position - sel.position, axis=-1) / UM
+    da = _axis_deg(full.orientation, sel.orientation)
+    ok = np.isfinite(dx) & np.isfinite(da)
+    k = np.minimum(_first_contact(full), _first_contact(sel))
+    before = ok & (np.arange(dx.shape[1])[None] < k[:, None])
+    mx = lambda a, m: float(a[m].max()) if m.any() else 0.0  # noqa: E731
+    est_um, est_deg = _estimate(fld, sel, before, group.shape, choice)
+    return {
+        "case": case.name,
+        "group": group.label,
+        "cells": cells.n,
+        "t_end_s": T,
+        "selected": choice.model,
+        "gravity": choice.physics_gravity,
+        "brownian": choice.brownian,
+        "stokes": choice.numbers["stokes"],
+        "bound_2tauU_um": choice.errors["inertia_um"],
+        "predicted_um": est_um,
+        "predicted_deg": est_deg,
+        "estimate_um": safety * est_um,
+        "estimate_deg": safety * est_deg,
+        "diff_um_before_contact": mx(dx, before),
+        "diff_deg_before_contact": mx(da, before),
+        "diff_um": mx(dx, ok),
+        "diff_deg": mx(da, ok),
+        "cells_in_contact": int((k < dx.shape[1]).sum()),
+        "same_status": bool(np.all(full.status == sel.status)),
+        "wall_full_s": t_full,
+        "wall_selected_s": t_sel,
+        "speedup": t_full / max(t_sel, 1e-9),
+        "choice": str(choice),
+    }
+
+
 def check(
     case, *, count: int = 3, t_end: float | None = None, groups=None, safety: float = 2.0
 ) -> list[dict]:
@@ -74,89 +157,23 @@ def check(
     of inertia and, when gravity is left out, of settling. Paths are saved every
     ``0.02 / gamma_max`` s (the prediction's explicit update needs ``dt gamma << 1``, and a
     contact shorter than the save interval would go unseen); the speed-up is timed in a
-    second pair of runs at the case's own save interval.
+    second pair of runs at the case's own save interval. The cells are seeded as
+    :meth:`cases.Case.run` seeds them (:func:`cases.plan.plan_run`), ``count`` per group.
     """
-    from .seeding import seed_group
+    from .plan import plan_run
 
     cf = case.field()
-    fld, layout = cf.field, cf.layout
     sc = scene(case)
     T = t_end or sc["transit_time"]
-    base = case.track_kwargs(layout)
+    base = case.track_kwargs(cf.layout)
     for k in ("model", "integrator", "brownian", "dt", "physics"):
         base.pop(k)
     own_save = base["save_every"] or T / 100
-    seeding = dict(case.spec["seeding"]) | {"count": count}
+    fine = 0.02 / sc["shear_rate"]
     rows = []
-    for gi, (label, shape) in enumerate(case.shapes()):
-        if groups is not None and label not in groups:
-            continue
-        choice = select_model(shape, **(sc | {"transit_time": T}))
-        rng = np.random.default_rng(np.random.SeedSequence([seeding.get("seed", 0), gi]))
-        x, p = seed_group(fld, layout, seeding, shape.a, rng)
-        cells = Cells(x, p, shape)
-        full_kw = base | dict(model="inertial", integrator="rodas4", physics=Physics())
-        sel_kw = base | dict(
-            model=choice.model,
-            integrator="rodas4" if choice.model == "inertial" else "dopri5",
-            physics=Physics(gravity=choice.physics_gravity),
-        )
-        fine = 0.02 / sc["shear_rate"]
-        full = simulate(fld, cells, T, **(full_kw | {"save_every": fine}))
-        sel = simulate(fld, cells, T, **(sel_kw | {"save_every": fine}))
-        t0 = time.perf_counter()
-        simulate(fld, cells, T, **(full_kw | {"save_every": own_save}))
-        t_full = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        simulate(fld, cells, T, **(sel_kw | {"save_every": own_save}))
-        t_sel = time.perf_counter() - t0
-        dx = np.linalg.norm(full.position - sel.position, axis=-1) / UM
-        da = _axis_deg(full.orientation, sel.orientation)
-        ok = np.isfinite(dx) & np.isfinite(da)
-        k = np.minimum(_first_contact(full), _first_contact(sel))
-        before = ok & (np.arange(dx.shape[1])[None] < k[:, None])
-        mx = lambda a, m: float(a[m].max()) if m.any() else 0.0  # noqa: E731
-        est_um = est_deg = 0.0
-        for c in range(cells.n):
-            m = np.flatnonzero(before[c])
-            if len(m) >= 3:
-                pu, pd = inertia_shift(
-                    fld,
-                    sel.t[m],
-                    sel.position[c, m],
-                    sel.orientation[c, m],
-                    shape,
-                    gravity=None if choice.physics_gravity else Physics().g,
-                    inertia=choice.model != "inertial",
-                )
-                est_um, est_deg = max(est_um, pu.max()), max(est_deg, pd.max())
-        rows.append(
-            {
-                "case": case.name,
-                "group": label,
-                "cells": cells.n,
-                "t_end_s": T,
-                "selected": choice.model,
-                "gravity": choice.physics_gravity,
-                "brownian": choice.brownian,
-                "stokes": choice.numbers["stokes"],
-                "bound_2tauU_um": choice.errors["inertia_um"],
-                "predicted_um": est_um,
-                "predicted_deg": est_deg,
-                "estimate_um": safety * est_um,
-                "estimate_deg": safety * est_deg,
-                "diff_um_before_contact": mx(dx, before),
-                "diff_deg_before_contact": mx(da, before),
-                "diff_um": mx(dx, ok),
-                "diff_deg": mx(da, ok),
-                "cells_in_contact": int((k < dx.shape[1]).sum()),
-                "same_status": bool(np.all(full.status == sel.status)),
-                "wall_full_s": t_full,
-                "wall_selected_s": t_sel,
-                "speedup": t_full / max(t_sel, 1e-9),
-                "choice": str(choice),
-            }
-        )
+    for g in plan_run(case, count=count, groups=groups).groups:
+        choice = select_model(g.shape, **(sc | {"transit_time": T}))
+        rows.append(_compare(case, cf.field, g, choice, base, T, fine, own_save, safety))
     return rows
 
 

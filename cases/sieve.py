@@ -12,21 +12,18 @@ from __future__ import annotations
 import numpy as np
 
 from flowfem.errors import ParameterError
-from flowfem.geometry import UM
+from flowfem.geometry import UM, SieveTrapParams
 
 
 def aperture(layout) -> dict:
     """Centre x, the y of the bar's upstream face (the aperture's mouth), width, thickness."""
-    p = layout.params
-    if "aperture_width" not in p:
-        raise ParameterError("layout", layout.name, "a sieve_trap layout")
-    xc, yc = p["sieve_center"]
-    t = p["wall_thickness"]
+    sieve = layout.params_of(SieveTrapParams)
+    yc, t = sieve.sieve_center[1], sieve.wall_thickness
     return {
-        "x": xc + p["aperture_offset"],
+        "x": sieve.aperture_x,
         "y_mouth": yc + t / 2,
         "y_exit": yc - t / 2,
-        "width": p["aperture_width"],
+        "width": sieve.aperture_width,
         "thickness": t,
     }
 

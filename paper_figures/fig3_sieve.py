@@ -27,6 +27,7 @@ import time
 
 import numpy as np
 
+from flowfem.geometry import SieveTrapParams
 from paper_figures import drawing
 from paper_figures.drawing import MM_S, UM
 from tracker.result import STATUS_NAMES
@@ -37,9 +38,9 @@ ZOOM = (40 * UM, 30 * UM)
 
 def zoom_box(layout):
     """A 40 um x 30 um box (m) around the sieve's U."""
-    p = layout.params
-    xc, yc = p["sieve_center"]
-    ym = yc + (p["sieve_depth"] - p["wall_thickness"]) / 2
+    sieve = layout.params_of(SieveTrapParams)
+    xc, yc = sieve.sieve_center
+    ym = yc + (sieve.sieve_depth - sieve.wall_thickness) / 2
     return (xc - ZOOM[0] / 2, ym - ZOOM[1] / 2, xc + ZOOM[0] / 2, ym + ZOOM[1] / 2)
 
 
@@ -76,8 +77,8 @@ def collect(layout, field, runs, *, every=3, aimed=(), meta=None):
     box = zoom_box(layout)
     whole = drawing.speed_grid(field, layout, step=1.0 * UM)
     zoom = drawing.speed_grid(field, layout, box=box, step=0.1 * UM)
-    p = layout.params
-    ap = np.array([p["sieve_center"][0] + p["aperture_offset"], p["sieve_center"][1]])
+    sieve = layout.params_of(SieveTrapParams)
+    ap = np.array([sieve.aperture_x, sieve.sieve_center[1]])
     u_ap = field.velocity(np.array([[ap[0], ap[1], layout.height / 2]]))[0]
     arrays = {
         **whole,
@@ -96,7 +97,7 @@ def collect(layout, field, runs, *, every=3, aimed=(), meta=None):
         "cell_b": np.repeat([g.shape.b / UM for g, _ in groups], n_of),
         "aimed": np.repeat([a for _, a in groups], n_of),
         "aperture": ap / UM,
-        "aperture_width": p["aperture_width"] / UM,
+        "aperture_width": sieve.aperture_width / UM,
         "zoom_box": np.asarray(box) / UM,
         "height": layout.height / UM,
         "lapse_dt": every * (res[0].t[1] - res[0].t[0]) if len(res[0].t) > 1 else 0.0,

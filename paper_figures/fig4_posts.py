@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 
+from flowfem.geometry import PostArrayParams
 from paper_figures import drawing
 from paper_figures.drawing import MM_S, UM
 from tracker.result import STATUS_NAMES
@@ -37,6 +38,7 @@ def collect(layout, field, runs, meta=None):
     """The arrays and JSON summary of one design from its Layout, FlowField and GroupRuns."""
     from cases.analysis import bump_fraction, displacement_per_row
 
+    posts = layout.params_of(PostArrayParams)
     gs = list(runs.values())
     cat = lambda f: np.concatenate([f(g) for g in gs])  # noqa: E731
     rep = lambda f: np.concatenate([[f(g)] * g.result.n_cells for g in gs])  # noqa: E731
@@ -70,8 +72,8 @@ def collect(layout, field, runs, meta=None):
             }
             for i, g in enumerate(gs)
         },
-        "lateral_period_um": layout.params["lateral_period"] / UM,
-        "row_shift": layout.params["row_shift"],
+        "lateral_period_um": posts.lateral_period / UM,
+        "row_shift": posts.row_shift,
     }
     return arrays, summary
 

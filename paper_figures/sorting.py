@@ -34,7 +34,7 @@ from cases.analysis import (
     inglis_dc,
     mean_interval,
 )
-from flowfem.geometry import UM
+from flowfem.geometry import UM, PostArrayParams
 from tracker import Cells, CellShape, simulate
 from tracker.beads import BeadModel
 
@@ -47,7 +47,7 @@ def period_starts(layout, count, x=6 * UM, margin=0.08, period=1):
     posts ``period`` and ``period + 1`` (centres at ``(period + 1/2) lambda`` and
     ``(period + 3/2) lambda``), at ``x`` and the mid-plane. The default keeps the cells a
     period clear of the side wall y = 0, whose gaps (wider than the array's) bend the flow."""
-    lam = layout.params["lateral_period"]
+    lam = layout.params_of(PostArrayParams).lateral_period
     y = lam * (period + 0.5 + margin + (1 - 2 * margin) * (np.arange(count) + 0.5) / count)
     return np.column_stack([np.full(count, x), y, np.full(count, layout.height / 2)])
 
@@ -178,7 +178,7 @@ def critical(preset, diameters_um, eps_values, count):
         case = critical_case(preset, eps)
         rows = case.spec["layout"]["n_rows"]
         cf = case.field()
-        G = cf.layout.params["gap"]
+        G = cf.layout.params_of(PostArrayParams).gap
         fr = []
         for D in diameters_um:
             shape = CellShape(a=D / 2 * UM, beta=1.0)

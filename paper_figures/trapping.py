@@ -28,7 +28,7 @@ from cases import concat_results, load_case
 from cases.analysis import mean_interval, wilson_interval
 from cases.build import UL_MIN
 from cases.sieve import aperture, aperture_flux_fraction, capture_seeds
-from flowfem.geometry import UM
+from flowfem.geometry import UM, SieveTrapParams
 from paper_figures.sorting import brownian_dt
 from tracker import Cells, Deposition, simulate
 
@@ -166,7 +166,9 @@ def compute(preset=None, n_capture=12, n_inertial=3, seed=2):
         # tau_p U / L with the flow's speed scale U and the sieve wall thickness L
         "relaxation_time_s": float(shape.translational_relaxation_times().max()),
         "stokes_number": float(
-            shape.translational_relaxation_times().max() * U / lay.params["wall_thickness"]
+            shape.translational_relaxation_times().max()
+            * U
+            / lay.params_of(SieveTrapParams).wall_thickness
         ),
     }
     log.info(

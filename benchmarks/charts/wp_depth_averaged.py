@@ -145,7 +145,9 @@ def sample(case, ref, n_vol, n_mid, rng):
         ok = np.all(np.isfinite(u), axis=1)
         out[key] = (p[ok], u[ok])
     pa = None
-    if "aperture_width" in lay.params:
+    from flowfem.geometry import SieveTrapParams
+
+    if isinstance(lay.spec, SieveTrapParams):
         from cases.sieve import aperture
 
         ap = aperture(lay)
@@ -220,9 +222,11 @@ class _Floor:
 
 
 def stations(layout):
-    pr = layout.params
-    x_rows = pr["inlet_length"] + (np.arange(pr["n_rows"]) + 0.5) * pr["row_period"]
-    return np.append(x_rows, pr["inlet_length"] + pr["n_rows"] * pr["row_period"] + 10 * UM)
+    from flowfem.geometry import PostArrayParams
+
+    posts = layout.params_of(PostArrayParams)
+    x_end = posts.inlet_length + posts.n_rows * posts.row_period + 10 * UM
+    return np.append(posts.row_centres(), x_end)
 
 
 def crossings(pos, xs):
@@ -242,11 +246,12 @@ def run_trajectories(case, fields, n_cells):
     from tracker import Cells, CellShape, Physics, simulate
 
     lay = case.layout()
-    pr = lay.params
+    from flowfem.geometry import PostArrayParams
+
+    posts = lay.params_of(PostArrayParams)
     xs = stations(lay)
     x_out = lay.bbox()[2]
-    lam, eps = pr["lateral_period"], pr["row_shift"]
-    shift = (np.arange(pr["n_rows"]) * eps * lam) % lam
+    lam, shift = posts.lateral_period, posts.row_offsets()
     ys = np.array(SEED_Y_UM[:n_cells]) * UM
     x0 = np.column_stack([np.full(len(ys), 6 * UM), ys, np.full(len(ys), lay.height / 2)])
     cells = Cells(x0, np.tile([1.0, 0.0, 0.0], (len(ys), 1)), CellShape(a=0.5 * UM, beta=4.0))

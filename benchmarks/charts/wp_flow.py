@@ -219,14 +219,16 @@ def posts_case(h_max, h_obs):
 
 def sample_points(layout, n=20_000, seed=0):
     """Uniform random points over the post rows (x), the full width and height."""
-    p = layout.params
-    x0 = p["inlet_length"]
-    x1 = x0 + p["n_rows"] * p["row_period"]
+    from flowfem.geometry import PostArrayParams
+
+    posts = layout.params_of(PostArrayParams)
+    x0 = posts.inlet_length
+    x1 = x0 + posts.n_rows * posts.row_period
     rng = np.random.default_rng(seed)
     return np.column_stack(
         [
             rng.uniform(x0, x1, n),
-            rng.uniform(0, p["n_posts"] * p["lateral_period"], n),
+            rng.uniform(0, posts.width, n),
             rng.uniform(0, layout.height, n),
         ]
     )
@@ -254,10 +256,11 @@ def track(case, field, rtol=TRACK_RTOL):
 
 def stations(layout):
     """x of the post centres of each row and of the exit station, 1 um before the outlet."""
-    p = layout.params
-    xc = p["inlet_length"] + (np.arange(p["n_rows"]) + 0.5) * p["row_period"]
-    x_exit = p["inlet_length"] + p["n_rows"] * p["row_period"] + p["outlet_length"] - 1 * UM
-    return np.append(xc, x_exit)
+    from flowfem.geometry import PostArrayParams
+
+    posts = layout.params_of(PostArrayParams)
+    x_exit = posts.inlet_length + posts.n_rows * posts.row_period + posts.outlet_length - 1 * UM
+    return np.append(posts.row_centres(), x_exit)
 
 
 def crossings(res, layout):
@@ -278,9 +281,10 @@ def gaps(y_um, layout):
     """(cells, rows) index of the gap each cell passes in each row, from :func:`crossings`
     (gap k lies between the posts k and k + 1 of a row as
     :func:`flowfem.geometry.post_array` numbers them); -99 where the cell did not reach it."""
-    p = layout.params
-    lam, eps, n = p["lateral_period"], p["row_shift"], p["n_rows"]
-    shift = (np.arange(n) * eps * lam) % lam
+    from flowfem.geometry import PostArrayParams
+
+    posts = layout.params_of(PostArrayParams)
+    lam, n, shift = posts.lateral_period, posts.n_rows, posts.row_offsets()
     y = y_um[:, :n] * UM
     out = np.full(y.shape, -99, dtype=int)
     ok = np.isfinite(y)
