@@ -8,7 +8,11 @@ getting its field (solved once and cached, so later repeats only read it), the f
 (tracking only). Compilation is the first run minus the second. A last child runs the same
 case on the cache the first child left behind: what a researcher's second session costs.
 
-    python benchmarks/bench_cold_start.py [--rows 4] [--repeat 1]
+    python benchmarks/bench_cold_start.py [--rows 4] [--repeat 1] [--baseline DIR]
+
+``--baseline DIR``: also run a checkout of another commit (e.g. ``git worktree add
+/tmp/base 6cbf864``), alternating with this one, and print the ratio of the compilation
+times measured side by side (the machine is shared: only same-run ratios compare).
 """
 
 from __future__ import annotations
@@ -39,40 +43,67 @@ json.dump({"import_s": t1 - t0, "load_s": t2 - t1, "field_s": t3 - t2,
 """
 
 
-def child(rows: int, cache_dir: str) -> dict:
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir)
+HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def child(rows: int, cache_dir: str, tree: str = HERE, field_cache: str | None = None) -> dict:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=tree)
+    if field_cache:
+        env["BACTOSIM_CACHE"] = field_cache
     code = CHILD.replace("ROWS", str(int(rows)))
     out = subprocess.run(
-        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
+        [sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+        cwd=tree,
     )
     if out.returncode != 0:
         raise RuntimeError(out.stderr[-3000:])
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def cold_and_cached(rows, tree, field_cache):
+    """One cold run (empty numba cache) and one on the cache it left."""
+    with tempfile.TemporaryDirectory() as cache:
+        t = time.perf_counter()
+        cold = child(rows, cache, tree, field_cache)
+        cold["process_s"] = time.perf_counter() - t
+        warm = child(rows, cache, tree, field_cache)
+    cold["compile_s"] = cold["first_run_s"] - cold["second_run_s"]
+    return {"cold": cold, "cached": warm}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, default=4, help="post rows of the case (default 4)")
     ap.add_argument("--repeat", type=int, default=1, help="cold runs (default 1)")
+    ap.add_argument("--baseline", default=None, help="checkout of a commit to compare with")
     args = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as warmup:
-        child(args.rows, warmup)  # solves and caches the field, so the cold runs only read it
+    trees = {"this": HERE} | ({"baseline": args.baseline} if args.baseline else {})
     rows = []
-    for i in range(args.repeat):
-        with tempfile.TemporaryDirectory() as cache:
-            t = time.perf_counter()
-            cold = child(args.rows, cache)
-            cold["process_s"] = time.perf_counter() - t
-            warm = child(args.rows, cache)
-        cold["compile_s"] = cold["first_run_s"] - cold["second_run_s"]
-        print(
-            f"cold {i + 1}: import {cold['import_s']:.1f} s, field {cold['field_s']:.1f} s, "
-            f"first run {cold['first_run_s']:.1f} s, second {cold['second_run_s']:.2f} s, "
-            f"compilation {cold['compile_s']:.1f} s; next session (cached) first run "
-            f"{warm['first_run_s']:.2f} s, import {warm['import_s']:.1f} s",
-            flush=True,
-        )
-        rows.append({"cold": cold, "cached": warm})
+    with tempfile.TemporaryDirectory() as fields:
+        for tree in trees.values():  # solves and caches the field: the cold runs only read it
+            with tempfile.TemporaryDirectory() as warmup:
+                child(args.rows, warmup, tree, fields)
+        for i in range(args.repeat):
+            row = {}
+            for name, tree in trees.items():
+                r = cold_and_cached(args.rows, tree, fields)
+                c, w = r["cold"], r["cached"]
+                print(
+                    f"{name} {i + 1}: import {c['import_s']:.1f} s, field {c['field_s']:.1f} s, "
+                    f"first run {c['first_run_s']:.1f} s, second {c['second_run_s']:.2f} s, "
+                    f"compilation {c['compile_s']:.1f} s; next session (cached) first run "
+                    f"{w['first_run_s']:.2f} s",
+                    flush=True,
+                )
+                row[name] = r
+            if "baseline" in row:
+                ratio = row["baseline"]["cold"]["compile_s"] / row["this"]["cold"]["compile_s"]
+                print(f"compilation, baseline / this: {ratio:.2f}", flush=True)
+            rows.append(row)
     print(json.dumps(rows))
     return 0
 

@@ -22,8 +22,9 @@ developed profile, ``1 - cosh(k (s - L/2)) / cosh(k L/2)`` for Brinkman, uniform
 Hele-Shaw; ``"parabolic"``; ``"uniform"``; scaled so that ``H int U.n ds`` is the flow rate.
 
 :class:`DepthAveragedField` evaluates the reconstructed 3D field with the interface of
-:class:`flowfem.field.FlowField` (``velocity``, ``gradient``; NaN outside the fluid), so that
-:func:`tracker.simulate` can follow it with a scipy integrator (``integrator="radau"``).
+:class:`flowfem.field.FlowField` (``velocity``, ``gradient``; NaN outside the fluid), and
+gives the compiled tracker its record (``kernel()``, :mod:`flowfem.tri_locate`), so that
+:func:`tracker.simulate` follows it with any integrator, with analytic walls for contacts.
 """
 
 from __future__ import annotations
@@ -83,10 +84,12 @@ class DepthAveragedField:
     Built by :func:`solve_depth_averaged`. Values are exact for the finite-element field
     (Brinkman: the P2 velocity; Hele-Shaw: the L2 projection onto continuous P2 of
     ``-(H^2 / 12 mu) grad P``, whose raw form jumps across edges, where trajectories stick).
-    Points are located with matplotlib's trapezoid map; a velocity + gradient call for one
-    point costs ~70 us, batches ~1.3 us per point. ``grad[n, i, j] = du_i/dx_j`` with the
-    ``d/dz`` column; ``u_z = 0``. There are no wall queries, so :func:`tracker.simulate`
-    reports a cell that leaves the fluid, through a port or a wall, as ``outside``.
+    In Python, points are located with matplotlib's trapezoid map; a velocity + gradient call
+    for one point costs ~70 us, batches ~1.3 us per point. ``kernel()`` gives the compiled
+    tracker its record (:mod:`flowfem.tri_locate`: a binned exact triangle search).
+    ``grad[n, i, j] = du_i/dx_j`` with the ``d/dz`` column; ``u_z = 0``. The field has no
+    wall triangles: give :func:`tracker.simulate` analytic walls (:mod:`tracker.walls`) for
+    contacts; a cell that leaves the fluid, through a port or a wall, stops as ``outside``.
 
     Attributes
     ----------
@@ -106,6 +109,22 @@ class DepthAveragedField:
         self._c = coeffs  # (E, 3, 6): U_x, U_y, P in monomials of the local scaled coordinates
         self._last = None
         self._find = TrapezoidMapTriFinder(Triangulation(mesh.p[0], mesh.p[1], mesh.t.T))
+
+    def kernel(self):
+        """The record of the tracker's compiled flow protocol (:mod:`tracker.flow_protocol`):
+        a :class:`flowfem.tri_locate.DepthAveragedKernel`, built on first use and kept."""
+        if getattr(self, "_kernel", None) is None:
+            from .tri_locate import DepthAveragedKernel, triangle_grid
+
+            p, t = np.asarray(self.mesh.p, float), np.asarray(self.mesh.t, np.int64)
+            self._kernel = DepthAveragedKernel(
+                np.ascontiguousarray(self._c[:, :2, :]),
+                np.ascontiguousarray(self._centre),
+                np.ascontiguousarray(self._size),
+                *triangle_grid(p, t),
+                self.height,
+            )
+        return self._kernel
 
     def _eval(self, xy, rows):
         """``(N, len(rows), 3)``: value, d/dx, d/dy of the rows (U_x, U_y, P) at ``xy``.

@@ -1,4 +1,4 @@
-"""tracker.contact: exact spheroid-plane gap and the paper's eq. 17 contact test."""
+"""tracker.spheroid_plane: exact spheroid-plane gap and the paper's eq. 17 contact test."""
 
 import math
 
@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from flowfem.errors import ParameterError
-from tracker import contact as C
+from tracker import spheroid_plane as C
 from tracker.quaternion import quat_from_orientation, rotation_matrix
 
 SETTINGS = settings(deadline=None, max_examples=60, suppress_health_check=[HealthCheck.too_slow])

@@ -138,3 +138,84 @@ def test_bad_input_names_the_parameter(layout):
         with pytest.raises(ParameterError) as e:
             solve_depth_averaged(layout, **args)
         assert e.value.name == name and name in str(e.value)
+
+
+def _channel_cells(n, seed):
+    from tracker import Cells, CellShape
+
+    rng = np.random.default_rng(seed)
+    x = np.column_stack(
+        [rng.uniform(5, 15, n) * UM, rng.uniform(8, 32, n) * UM, rng.uniform(2, 8, n) * UM]
+    )
+    return Cells(x, rng.normal(size=(n, 3)), CellShape(beta=3.0))
+
+
+def test_compiled_tracker_follows_the_field_as_the_scipy_reference(brinkman):
+    """Same ODE, same field: the compiled path (its own triangle search and scalar P2
+    evaluation) and the scipy path (trapezoid map, vectorised evaluation) give the same
+    field to round-off (checked below), so their trajectories differ only by the
+    integrators' errors: the positions agree to a few rtol of the distance travelled, and
+    the difference shrinks as the tolerance is tightened (the velocity gradient jumps across
+    element faces, where the orientation's error is larger than rtol but still converges)."""
+    from tracker import simulate
+
+    field = brinkman[SIZES[0]]
+    cells = _channel_cells(4, 1)
+    diff = {}
+    for rtol in (1e-7, 1e-9):
+        kw = dict(rtol=rtol, save_every=1e-3)
+        fast = simulate(field, cells, 0.01, integrator="dopri5", **kw)
+        ref = simulate(field, cells, 0.01, integrator="radau", **kw)
+        assert fast.status_names == ref.status_names == ["done"] * 4
+        diff[rtol] = (
+            np.abs(fast.position - ref.position).max(),
+            np.abs(fast.quaternion - ref.quaternion).max(),
+        )
+    travelled = np.linalg.norm(ref.position[:, -1] - ref.position[:, 0], axis=1).max()
+    assert travelled > 10 * UM  # the cells did move through the field
+    assert diff[1e-9][0] < 1e-6 * travelled
+    assert diff[1e-9][0] < diff[1e-7][0] and diff[1e-9][1] < diff[1e-7][1]
+    # the record is exact where the Python path is: same velocity at random points
+    from tracker.flow_protocol import evaluate_record
+
+    pts = np.random.default_rng(2).uniform(0, 1, (200, 3)) * [L, W, H]
+    u, G, ok = evaluate_record(field.kernel(), pts)
+    assert ok.all()
+    np.testing.assert_allclose(u, field.velocity(pts), rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(G, field.gradient(pts), rtol=1e-12, atol=1e-9)
+
+
+def test_compiled_tracker_in_the_field_with_walls(brinkman):
+    """Walls with a depth-averaged field: heavy rods settle on the floor of the channel and
+    stay out of the floor, ceiling and side walls (bead gaps >= -contact_tol a)."""
+    from tracker import Physics, simulate
+    from tracker.beads import BeadModel
+    from tracker.quaternion import rotation_matrix
+    from tracker.walls import PlaneWall, Walls
+
+    field = brinkman[SIZES[0]]
+    walls = Walls(
+        PlaneWall((0, 0, 0), (0, 0, 1), name="floor"),
+        PlaneWall((0, 0, H), (0, 0, -1), name="ceiling"),
+        PlaneWall((0, 0, 0), (0, 1, 0), name="side0"),
+        PlaneWall((0, W, 0), (0, -1, 0), name="side1"),
+    )
+    cells = _channel_cells(6, 5)
+    res = simulate(
+        field,
+        cells,
+        0.01,
+        rtol=1e-6,
+        walls=walls,
+        physics=Physics(g=(0, 0, -1e5)),  # settling at ~1 mm/s: every rod reaches the floor
+        save_every=5e-4,
+    )
+    assert set(res.status_names) <= {"done", "outside"}
+    assert res.stats["contact_steps_lying"] + res.stats["contact_steps_standing"] > 0
+    bm = BeadModel(cells.shape)
+    ok = np.isfinite(res.position[..., 0])
+    beads = res.position[ok][:, None, :] + np.einsum(
+        "kj,nji->nki", bm.body_positions(), rotation_matrix(res.quaternion[ok])
+    )
+    d = walls.signed_distance(beads.reshape(-1, 3))
+    assert d.min() - bm.bead_radius >= -1e-4 * cells.shape.a - 1e-15

@@ -3,6 +3,28 @@
 Entry point :func:`simulate`; cells are described by :class:`Cells` and :class:`CellShape`,
 the fluid by :class:`Fluid`, the physics switches by :class:`Physics`; analytic flows for
 validation live in :mod:`tracker.flows`.
+
+Modules, by concern:
+
+- cell model: ``shape`` (geometry, mass), ``resistance`` (exact drag and torque coefficients),
+  ``params`` (Physics switches, the model vector), ``dynamics`` (equations of motion),
+  ``state`` (state layout), ``cells`` (initial states), ``quaternion``, ``near_wall``
+  (near-wall resistance factors).
+- flows: ``flow_protocol`` (what a flow implements to run compiled), ``flows`` (analytic
+  flows; registers the FEM and depth-averaged records).
+- integration: ``simulate`` (the entry point), ``driver`` (compiled loop and post-step
+  behaviours), ``methods`` (the integrator table), ``steppers``, ``tableaus``, ``control``
+  (step size), ``scipy_backend`` (scipy references), ``stability``, ``selection`` and
+  ``inertia_estimate`` (which model and terms a scene needs).
+- walls and contacts: ``wall_protocol`` (what a wall set implements), ``walls`` (analytic
+  walls), ``fem_walls`` (a FEM field's wall triangles), ``wall_projection`` (the contact rule
+  the simulator runs by default: mobility-weighted projection of the bead model),
+  ``paper_contact`` (the paper's eq. 18-22, inertial model, for comparison), ``beads`` (the
+  32-bead model, eq. 7 springs), ``contacts`` (contact records, deposition, contacts with
+  deposited cells), ``spheroid_plane`` (exact spheroid-plane gap and the paper's eq. 17: an
+  analysis module, not used by the simulator).
+- results and I/O: ``result`` (Result, Status), ``post`` (raw states to a Result),
+  ``trajectory_io``.
 """
 
 from .cells import Cells

@@ -26,6 +26,7 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from .contacts import LYING, STANDING, bead_world, push_by_deposited
 from .control import error_norm, propose_step
@@ -37,7 +38,7 @@ from .result import S_DEPOSITED, S_DONE, S_MAX_STEPS, S_NONFINITE, S_OUTSIDE, S_
 from .state import q_at, x_at
 from .steppers import exp_map, jacobian
 from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
-from .wall_protocol import n_walls
+from .walls import NoWalls
 
 
 class StepControl(NamedTuple):
@@ -50,6 +51,17 @@ class StepControl(NamedTuple):
     ysc: np.ndarray  # (n,) component scales: cell size, flow speed, shear rate, 1
     w: np.ndarray  # (n,) 1 where a component enters the error norm, else 0
     max_steps: int
+
+
+class BatchOutput(NamedTuple):
+    """What :func:`integrate_batch` fills, per cell: saved states, contact modes at the saves,
+    step statistics, status and final time."""
+
+    out: np.ndarray  # (N, T, n)
+    modes: np.ndarray  # (N, T) int64
+    stats: np.ndarray  # (N, 6) int64: accepted, rejected, RHS, Jacobians, lying, standing
+    status: np.ndarray  # (N,) int64
+    t_final: np.ndarray  # (N,)
 
 
 class Deposited(NamedTuple):
@@ -185,6 +197,47 @@ def _deposit(model, y, con, dep, t):
 
 
 @njit(cache=True)
+def _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
+    """:func:`wall_step`, then (after a step, with deposition on) :func:`deposition_step`;
+    returns ``(mode, held)``."""
+    mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, initial)
+    held = False
+    if not initial and con.params.dep_duration > 0.0:
+        held = deposition_step(model, y, P, con, dep, window, mode, t, h)
+    return mode, held
+
+
+def contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
+    """The contact behaviours of a run with ``walls``; none (mode 0, not held) without walls,
+    resolved at compile time so that a run without walls compiles no contact code."""
+    raise NotImplementedError  # pragma: no cover - compiled code only
+
+
+@overload(contact_step, jit_options={"cache": True})
+def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
+    if getattr(walls, "instance_class", None) is NoWalls:
+        return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial: (
+            0,
+            False,
+        )
+    return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial: (
+        _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial)
+    )
+
+
+def has_walls(walls):
+    """False for :class:`tracker.walls.NoWalls` (a compile-time constant), else True."""
+    raise NotImplementedError  # pragma: no cover - compiled code only
+
+
+@overload(has_walls, jit_options={"cache": True})
+def _has_walls(walls):
+    if getattr(walls, "instance_class", None) is NoWalls:
+        return lambda walls: False
+    return lambda walls: True
+
+
+@njit(cache=True)
 def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
     """One trial step of the method (Jacobian first if ``jac`` asks for it); returns the
     stages' status."""
@@ -237,11 +290,11 @@ def integrate_cell(
     ns = t_save.shape[0]
     k = 0
     t = t0
-    contacts = n_walls(con.walls) > 0
+    contacts = has_walls(con.walls)
     window = np.array([-1.0, 0.0, 0.0, 0.0])  # deposition window: elapsed, start position
     cws = contact_workspace(con.beads.shape[0])
     if contacts:  # a cell seeded overlapping a wall is moved out first
-        wall_step(model, y, P, con, ib, cws, fb, D, stats, True)
+        contact_step(con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, 0.0, True)
     while k < ns and t_save[k] <= t0:
         out[k, :] = y
         k += 1
@@ -340,11 +393,11 @@ def integrate_cell(
         if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
             brownian_kick(model, y, hh, D, P, fb)
         if contacts:
-            mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, False)
+            mode, held = contact_step(
+                con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, hh, False
+            )
             seg_mode = max(seg_mode, mode)
-            if con.params.dep_duration > 0.0 and deposition_step(
-                model, y, P, con, dep, window, mode, t, hh
-            ):
+            if held:
                 if last and k < ns:
                     out[k, :] = y
                     cmode[k] = seg_mode
@@ -365,33 +418,14 @@ def integrate_cell(
 
 
 @njit(cache=True)
-def integrate_batch(
-    meth,
-    tab,
-    model,
-    Y,
-    t0,
-    h0,
-    ctl,
-    t_save,
-    P,
-    flow,
-    D,
-    con,
-    seeds,
-    out,
-    modes,
-    stats,
-    status,
-    t_final,
-):
-    """:func:`integrate_cell` for every row of ``Y`` (N, n); per-cell outputs. Cells run in
-    order; deposited cells become obstacles for the cells after them."""
+def integrate_batch(meth, tab, model, Y, t0, h0, ctl, t_save, P, flow, D, con, seeds, res):
+    """:func:`integrate_cell` for every row of ``Y`` (N, n), into the :class:`BatchOutput`
+    ``res``. Cells run in order; deposited cells become obstacles for the cells after them."""
     nb = con.beads.shape[0]
     dep = Deposited(np.empty((Y.shape[0], nb, 3)), np.empty(Y.shape[0]), np.zeros(1, np.int64))
     for c in range(Y.shape[0]):
         y = Y[c].copy()
-        out[c, :, :] = np.nan
+        res.out[c, :, :] = np.nan
         st, tf = integrate_cell(
             meth,
             tab,
@@ -407,10 +441,10 @@ def integrate_batch(
             con,
             dep,
             seeds[c],
-            out[c],
-            modes[c],
-            stats[c],
+            res.out[c],
+            res.modes[c],
+            res.stats[c],
         )
         Y[c, :] = y
-        status[c] = st
-        t_final[c] = tf
+        res.status[c] = st
+        res.t_final[c] = tf

@@ -84,7 +84,7 @@ def rotation(q, R):
     rotation4(q[0], q[1], q[2], q[3], R)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rhs(model, t, y, dy, P, flow, fb, ib):
     """``dy/dt`` of the inertial (``model`` 0) or overdamped (1) equations in the flow of
     record ``flow`` (:mod:`tracker.flow_protocol`); returns ``OUTSIDE`` (and zero rates) when
@@ -98,9 +98,10 @@ def rhs(model, t, y, dy, P, flow, fb, ib):
     return OK
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def rates(model, y, fb, P, dy):
-    """``dy/dt`` given u_f and grad u_f in ``fb`` at the cell's centre. Scalar code."""
+    """``dy/dt`` given u_f and grad u_f in ``fb`` at the cell's centre. Scalar code, the
+    equations written out term by term (long by design: no temporaries, no arrays)."""
     qo = q_at(model)
     e1, e2, e3, et = y[qo], y[qo + 1], y[qo + 2], y[qo + 3]
     # eq. 4

@@ -22,6 +22,22 @@ from .wall_protocol import register_walls
 
 
 @njit(cache=True)
+def _search(rec):
+    """The arguments of flowfem.walls' searches after the query: triangles, bins, scratch."""
+    return (
+        rec.tp,
+        rec.tn,
+        rec.glo,
+        rec.ginvh,
+        rec.gdims,
+        rec.bstart,
+        rec.belems,
+        rec.stamp,
+        rec.counter,
+    )
+
+
+@njit(cache=True)
 def fem_wall_point(rec, ib, x, y, z, reach, pts, d, n, tri, face, e):
     """Signed distance to the nearest FEM wall triangle and the normal into the fluid.
 
@@ -31,22 +47,7 @@ def fem_wall_point(rec, ib, x, y, z, reach, pts, d, n, tri, face, e):
     (inlet/outlet), not into a wall: it counts as clear of the walls. ``pts .. e``: buffers."""
     tp, tn = rec.tp, rec.tn
     pts[0, 0], pts[0, 1], pts[0, 2] = x, y, z
-    wall_kernel(
-        pts,
-        tp,
-        tn,
-        rec.glo,
-        rec.ginvh,
-        rec.gdims,
-        rec.bstart,
-        rec.belems,
-        rec.stamp,
-        rec.counter,
-        d,
-        n,
-        tri,
-        face,
-    )
+    wall_kernel(pts, *_search(rec), d, n, tri, face)
     if face[0]:
         t = tri[0]
         dd = (
@@ -116,22 +117,7 @@ def fem_bead_wall(rec, ib, ws, k, x, y, z, r_b):
     ws.ncand[k] = -1
     if 0.0 < d < 4.0 * r_b:  # near contact: worth a list
         s = 0.5 * min(r_b, d)
-        m = wall_candidates(
-            x,
-            y,
-            z,
-            d + 2.0 * s,
-            rec.tp,
-            rec.tn,
-            rec.glo,
-            rec.ginvh,
-            rec.gdims,
-            rec.bstart,
-            rec.belems,
-            rec.stamp,
-            rec.counter,
-            ws.cand[k],
-        )
+        m = wall_candidates(x, y, z, d + 2.0 * s, *_search(rec), ws.cand[k])
         ws.ncand[k] = m
         ws.cref[k, 0], ws.cref[k, 1], ws.cref[k, 2] = x, y, z
         ws.cskin[k] = s

@@ -23,9 +23,10 @@ How to add a flow
 1. Define its record, e.g. ``class MyKernel(NamedTuple): a: np.ndarray; b: float``.
 2. Write ``@njit(cache=True) def my_evaluate(rec, fb, ib, x0, x1, x2)`` as above.
 3. ``register_flow(MyKernel, my_evaluate)`` at import of the flow's module, and give the
-   flow class ``def kernel(self): return MyKernel(...)``. The Python interface
-   (``velocity(points)``, ``gradient(points)``) is used by the post-processing and the scipy
-   reference path; the compiled tracker uses only the record.
+   flow class ``def kernel(self): return MyKernel(...)``. :func:`evaluate_record` evaluates
+   a record at points from Python: compare it with the flow's ``velocity``/``gradient``.
+   The Python interface (``velocity(points)``, ``gradient(points)``) is used by the
+   post-processing and the scipy reference path; the compiled tracker uses only the record.
 
 Records registered here: :class:`tracker.flows.AnalyticKernel` (the analytic flows),
 :class:`flowfem.field.FemKernel` (:class:`~flowfem.field.FlowField`: P2 tetrahedra, element
@@ -35,7 +36,11 @@ with the parabolic profile across the height).
 
 from __future__ import annotations
 
+import numpy as np
+from numba import njit
 from numba.extending import overload
+
+from .state import FB_SIZE, FB_UF
 
 _EVALUATE: dict[type, object] = {}
 
@@ -72,3 +77,25 @@ def _flow_eval(rec, fb, ib, x0, x1, x2):
         return impl(rec, fb, ib, x0, x1, x2)
 
     return call
+
+
+@njit(cache=True)
+def _record_batch(rec, pts, buf, inside):
+    fb = np.zeros(FB_SIZE)
+    ib = np.zeros(8, np.int64)
+    ib[0] = -1
+    for n in range(pts.shape[0]):
+        inside[n] = flow_eval(rec, fb, ib, pts[n, 0], pts[n, 1], pts[n, 2])
+        if inside[n]:
+            buf[n, :] = fb[FB_UF : FB_UF + 12]
+
+
+def evaluate_record(rec, points):
+    """``(u (N, 3), grad (N, 3, 3), inside (N,))`` of the flow record ``rec`` at ``points``
+    (m) through its compiled ``evaluate``, one warm-started walk along the points; NaN
+    outside."""
+    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
+    buf = np.full((len(pts), 12), np.nan)
+    inside = np.zeros(len(pts), np.bool_)
+    _record_batch(rec, pts, buf, inside)
+    return buf[:, :3].copy(), buf[:, 3:].reshape(-1, 3, 3).copy(), inside

@@ -30,6 +30,7 @@ from flowfem.analytic import duct_pressure_gradient
 from flowfem.errors import ParameterError, check_points, check_positive
 from flowfem.field import FemKernel
 from flowfem.p2eval import locate_eval_kernel
+from flowfem.tri_locate import DepthAveragedKernel, depth_averaged_point
 
 from .flow_protocol import register_flow
 from .state import FB_G, FB_GB, FB_PTS, FB_UB, FB_UF
@@ -44,7 +45,7 @@ class AnalyticKernel(NamedTuple):
     prm: np.ndarray
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def analytic_point(kind, prm, x0, x1, x2, out, o):
     """Velocity (``out[o:o+3]``) and gradient (row-major ``out[o+3:o+12]``) of analytic flow
     ``kind`` at ``(x0, x1, x2)``. Returns True if the point is inside the flow's domain."""
@@ -115,8 +116,20 @@ def fem_evaluate(rec, fb, ib, x0, x1, x2):
     return True
 
 
+@njit(cache=True)
+def depth_averaged_evaluate(rec, fb, ib, x0, x1, x2):
+    """The flow protocol's ``evaluate`` for :class:`flowfem.tri_locate.DepthAveragedKernel`:
+    the triangle search starts at ``ib[0]``."""
+    e = depth_averaged_point(rec, ib[0], x0, x1, x2, fb, FB_UF)
+    if e < 0:
+        return False
+    ib[0] = e
+    return True
+
+
 register_flow(AnalyticKernel, analytic_evaluate)
 register_flow(FemKernel, fem_evaluate)
+register_flow(DepthAveragedKernel, depth_averaged_evaluate)
 
 
 @njit(cache=True)

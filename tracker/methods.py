@@ -12,7 +12,7 @@ How to add an integrator
 ------------------------
 Write its stepper with the common signature (``tracker.steppers``), give it a record class
 (a ``typing.NamedTuple`` in ``tracker.tableaus``, or reuse one if the stepper is the same),
-and add one entry to ``METHODS``::
+and add one entry to ``METHODS`` (or call :func:`register_method` from your own code)::
 
     "heun": Method("heun", adaptive=True, order=2.0, rhs_per_step=1, jacobian=False,
                    stages=2, tableau=lambda: HeunTableau(...), step=heun_step),
@@ -131,6 +131,23 @@ def _stepper_table(methods) -> dict:
 
 
 _STEPPERS = _stepper_table(METHODS)
+
+
+def register_method(m: Method, *aliases: str) -> None:
+    """Add ``m`` (and its ``aliases``) to the table: what the module docstring's recipe does
+    in code. A record class already bound to another stepper is refused."""
+    table = _stepper_table({"new": m})
+    for cls, step in table.items():
+        if _STEPPERS.get(cls, step) is not step:
+            raise ValueError(f"{cls.__name__} is already the record of another stepper")
+    _STEPPERS.update(table)
+    for name in (m.name, *aliases):
+        METHODS[name] = m
+
+
+def unregister_method(name: str) -> None:
+    """Remove a method added by :func:`register_method` (its record's stepper stays bound)."""
+    METHODS.pop(name, None)
 
 
 def method(name) -> Method:

@@ -72,11 +72,11 @@ def orientation_of(q):
     )
 
 
-def assemble_result(
-    out, t_save, model, P, flow, status, t_final, stats, wall, settings, final, modes
-):
-    """A :class:`Result` from the driver's outputs; ``flow`` the flow record (velocities and
-    angular velocities at the saves come from the compiled right-hand side)."""
+def assemble_result(res, t_save, model, P, flow, wall, settings, final):
+    """A :class:`Result` from the driver's :class:`tracker.driver.BatchOutput` ``res``;
+    ``flow`` the flow record (velocities and angular velocities at the saves come from the
+    compiled right-hand side), ``final`` the final states (N, n), ``wall`` the wall time."""
+    out, stats = res.out, res.stats
     vel = np.full(out.shape[:2] + (3,), np.nan)
     omg = np.full(out.shape[:2] + (3,), np.nan)
     _rates(model, out, P, flow, vel, omg)
@@ -91,7 +91,7 @@ def assemble_result(
         "wall_time": wall,
     }
     return result_from_states(
-        out, t_save, model, vel, omg, status, t_final, st, settings, final, modes
+        out, t_save, model, vel, omg, res.status, res.t_final, st, settings, final, res.modes
     )
 
 

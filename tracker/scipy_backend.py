@@ -2,7 +2,8 @@
 
 Works with any flow object that has ``velocity(points)`` and ``gradient(points)``; the rates
 come from the same compiled :func:`tracker.dynamics.rates`. scipy adds 20-70 us of its own per
-right-hand-side call (fem-notes), so this path is for reference and for generic flows.
+right-hand-side call (docs/speed_accuracy.md, "Radau and LSODA"), so this path is for
+reference and for flows without a compiled record (:mod:`tracker.flow_protocol`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from scipy.integrate import solve_ivp
 
 from . import dynamics as dyn
 from .post import result_from_states
+from .state import Q_OFFSET, X_OFFSET
 
 NAMES = {"radau": "Radau", "bdf": "BDF", "lsoda": "LSODA", "rk45": "RK45"}
 
@@ -25,8 +27,7 @@ def run_scipy(
         from flowfem.errors import ParameterError
 
         raise ParameterError("integrator", integrator, "a tracker integrator for Brownian runs")
-    qo = 9 if model == dyn.INERTIAL else 3
-    xo = 3 if model == dyn.INERTIAL else 0
+    qo, xo = Q_OFFSET[model], X_OFFSET[model]
     fb = np.zeros(dyn.FB_SIZE)
     omega = np.zeros(3)
     N, n = Y0.shape

@@ -18,7 +18,7 @@ from flowfem.errors import ParameterError, check_positive, check_range
 from . import dynamics as dyn
 from .cells import Cells
 from .contacts import Deposition, contact_data
-from .driver import StepControl, integrate_batch
+from .driver import BatchOutput, StepControl, integrate_batch
 from .flows import kernel_of
 from .methods import METHODS
 from .params import Physics, model_vector
@@ -26,7 +26,7 @@ from .result import Result
 from .shape import Fluid
 from .wall_protocol import is_wall_record
 
-INTEGRATORS = tuple(METHODS)
+INTEGRATORS = METHODS  # the integrator table's names (tracker.methods)
 SCIPY_METHODS = ("radau", "bdf", "lsoda", "rk45")
 MODELS = {"inertial": dyn.INERTIAL, "overdamped": dyn.OVERDAMPED}
 
@@ -130,14 +130,7 @@ def simulate(
         raise ParameterError("model", model, "'overdamped' or 'inertial'")
     m = MODELS[model]
     bt, br = _brownian_flags(brownian)
-    if integrator is None:
-        integrator = (
-            "euler_maruyama" if (bt or br) else ("rodas4" if m == dyn.INERTIAL else "dopri5")
-        )
-    if integrator not in INTEGRATORS and integrator not in SCIPY_METHODS:
-        raise ParameterError(
-            "integrator", integrator, "one of " + ", ".join(list(INTEGRATORS) + list(SCIPY_METHODS))
-        )
+    integrator = _integrator_name(integrator, m, bt or br)
     rtol = check_range("rtol", rtol, 0.0, 1.0, lo_open=True, hi_open=True)
     atol = rtol if atol is None else check_positive("atol", atol)
     if max_steps < 1:
@@ -147,32 +140,10 @@ def simulate(
     P = model_vector(cells.shape, fluid, physics)
     meth = METHODS.get(integrator)
     fixed = meth is not None and not meth.adaptive
-    if fixed or bt or br:
-        if dt is None:
-            raise ParameterError(
-                "dt",
-                None,
-                f"a step in s (required by {integrator!r}"
-                f"{' and Brownian motion' if (bt or br) else ''})",
-            )
-        dt = check_positive("dt", dt, unit="s")
-    hmax = math.inf if max_step is None else check_positive("max_step", max_step, unit="s")
-    if (bt or br) and not fixed:
-        hmax = min(hmax, dt)
-    if save_every is None:
-        # about 100 samples; with a fixed step, a whole number of steps per sample
-        save_every = t_end / 100 if dt is None else dt * max(1, math.ceil(t_end / 100 / dt))
-    save_every = check_positive("save_every", save_every, unit="s")
-    t_save = np.arange(0.0, t_end * (1 + 1e-12), save_every)
-    if t_save[-1] < t_end * (1 - 1e-12):
-        t_save = np.append(t_save, t_end)
+    dt, hmax = _steps(integrator, fixed, bt or br, dt, max_step)
+    t_save = _save_times(t_end, dt, save_every)
     Y0 = cells.initial_state(m, flow)
-    D = np.zeros(6)
-    sh = cells.shape
-    if bt:
-        D[:3] = sh.diffusivities(fluid)
-    if br:
-        D[3:] = sh.rotational_diffusivities(fluid)
+    D = _diffusivities(cells.shape, fluid, bt, br)
     seeds = cells.seeds(seed) if (bt or br) else -np.ones(cells.n, dtype=np.int64)
     U, rate = cells.flow_scales(flow)
     scales = cells.scales(m, U, rate)
@@ -181,6 +152,9 @@ def simulate(
         w[0:3] = 0.0
         w[6:9] = 0.0
     _check_contact_options(m, physics, walls, deposition, contact, contact_tol)
+    settings = dict(
+        model=model, integrator=integrator, rtol=rtol, atol=atol, dt=dt, brownian=(bt, br)
+    )
     if integrator in SCIPY_METHODS:
         _refuse_for_scipy(integrator, walls)
         from .post import label_exits
@@ -202,75 +176,107 @@ def simulate(
         cells.shape, _wall_record(walls, flow), P, contact_tol, deposition, contact == "paper"
     )
     if walls is not None:
-        # no step may carry a cell further than a quarter bead radius (no tunnelling)
-        sh = cells.shape
-        v_g = (sh.mass - sh.displaced_fluid_mass(fluid)) * float(np.linalg.norm(physics.g))
-        drag = np.pi * sh.a * fluid.viscosity * sh.drag_coefficients.min()
-        h_wall = 0.25 * con.params.r_b / (U + physics.gravity * v_g / drag)
-        if fixed and dt > h_wall:
-            raise ParameterError(
-                "dt",
-                dt,
-                f"<= {h_wall:.3g} s with walls: a step may carry a "
-                "cell at most a quarter bead radius",
-            )
-        if not fixed and not (bt or br):
-            # adaptive steps: the kernel rejects a step that moves any bead further than a
-            # quarter bead radius, so the cap follows the local speed
-            h_wall = np.inf
-        # deposited-cell springs sub-step themselves (tracker.contacts.push_by_deposited)
-        hmax = min(hmax, h_wall)
-    N, n = Y0.shape
-    out = np.full((N, len(t_save), n), np.nan)
-    stats = np.zeros((N, 6), dtype=np.int64)
-    modes = np.zeros((N, len(t_save)), dtype=np.int64)
-    status = np.zeros(N, dtype=np.int64)
-    t_final = np.zeros(N)
-    Y = Y0.copy()
+        hmax = _wall_step_cap(cells.shape, fluid, physics, con, U, fixed, bt or br, dt, hmax)
     ctl = StepControl(
         float(t_end), float(hmax), float(rtol), float(atol), scales, w, int(max_steps)
     )
-    integrate_batch(
-        meth.props(),
-        meth.tableau(),
-        m,
-        Y,
-        0.0,
-        h0,
-        ctl,
-        t_save,
-        P,
-        flow_rec,
-        D,
-        con,
-        seeds,
-        out,
-        modes,
-        stats,
-        status,
-        t_final,
-    )
-    from .post import assemble_result, label_exits
-
-    res = assemble_result(
-        out,
-        t_save,
-        m,
-        P,
-        flow_rec,
-        status,
-        t_final,
-        stats,
-        time.perf_counter() - t0,
-        dict(model=model, integrator=integrator, rtol=rtol, atol=atol, dt=dt, brownian=(bt, br)),
-        Y,
-        modes,
-    )
+    res = _run_compiled(meth, m, Y0, h0, ctl, t_save, P, flow_rec, D, con, seeds, t0, settings)
     if physics.near_wall and m == dyn.OVERDAMPED and len(t_save) > 1:
         # the post-hoc RHS knows no wall factors: velocities from the saved path instead
         res.velocity = np.gradient(res.position, t_save, axis=1)
         res.settings["velocity"] = "finite differences of the saved positions (near_wall)"
+    from .post import label_exits
+
     return label_exits(res, flow)
+
+
+def _integrator_name(integrator, m, brownian):
+    """The integrator's name: the default of the model (and noise), or a known one."""
+    if integrator is None:
+        return "euler_maruyama" if brownian else ("rodas4" if m == dyn.INERTIAL else "dopri5")
+    if integrator not in METHODS and integrator not in SCIPY_METHODS:
+        raise ParameterError(
+            "integrator", integrator, "one of " + ", ".join([*METHODS, *SCIPY_METHODS])
+        )
+    return integrator
+
+
+def _steps(integrator, fixed, brownian, dt, max_step):
+    """``(dt, hmax)``: the fixed step (required by fixed-step methods and noise), the
+    largest step (noise: at most ``dt`` for the adaptive methods too)."""
+    if fixed or brownian:
+        if dt is None:
+            raise ParameterError(
+                "dt",
+                None,
+                f"a step in s (required by {integrator!r}"
+                f"{' and Brownian motion' if brownian else ''})",
+            )
+        dt = check_positive("dt", dt, unit="s")
+    hmax = math.inf if max_step is None else check_positive("max_step", max_step, unit="s")
+    if brownian and not fixed:
+        hmax = min(hmax, dt)
+    return dt, hmax
+
+
+def _save_times(t_end, dt, save_every):
+    """Save times from 0 to ``t_end`` (included) every ``save_every`` (default about 100
+    samples; with a fixed step, a whole number of steps per sample)."""
+    if save_every is None:
+        save_every = t_end / 100 if dt is None else dt * max(1, math.ceil(t_end / 100 / dt))
+    save_every = check_positive("save_every", save_every, unit="s")
+    t_save = np.arange(0.0, t_end * (1 + 1e-12), save_every)
+    if t_save[-1] < t_end * (1 - 1e-12):
+        t_save = np.append(t_save, t_end)
+    return t_save
+
+
+def _diffusivities(shape, fluid, translation, rotation):
+    """``(6,)`` Dt1..3, Dr1..3 (body frame; zero where that noise is off)."""
+    D = np.zeros(6)
+    if translation:
+        D[:3] = shape.diffusivities(fluid)
+    if rotation:
+        D[3:] = shape.rotational_diffusivities(fluid)
+    return D
+
+
+def _wall_step_cap(sh, fluid, physics, con, U, fixed, brownian, dt, hmax):
+    """With walls no step may carry a cell further than a quarter bead radius (no
+    tunnelling): a fixed ``dt`` beyond the bound is refused; the adaptive methods reject such
+    steps themselves (the cap follows the local speed), except with noise (``hmax``)."""
+    v_g = (sh.mass - sh.displaced_fluid_mass(fluid)) * float(np.linalg.norm(physics.g))
+    drag = np.pi * sh.a * fluid.viscosity * sh.drag_coefficients.min()
+    h_wall = 0.25 * con.params.r_b / (U + physics.gravity * v_g / drag)
+    if fixed and dt > h_wall:
+        raise ParameterError(
+            "dt",
+            dt,
+            f"<= {h_wall:.3g} s with walls: a step may carry a cell at most a quarter bead radius",
+        )
+    if not fixed and not brownian:
+        h_wall = np.inf
+    # deposited-cell springs sub-step themselves (tracker.contacts.push_by_deposited)
+    return min(hmax, h_wall)
+
+
+def _run_compiled(meth, m, Y0, h0, ctl, t_save, P, flow_rec, D, con, seeds, t0, settings):
+    """The compiled driver over all cells, then the :class:`Result`."""
+    from .post import assemble_result
+
+    N, n = Y0.shape
+    res = BatchOutput(
+        np.full((N, len(t_save), n), np.nan),
+        np.zeros((N, len(t_save)), dtype=np.int64),
+        np.zeros((N, 6), dtype=np.int64),
+        np.zeros(N, dtype=np.int64),
+        np.zeros(N),
+    )
+    Y = Y0.copy()
+    integrate_batch(
+        meth.props(), meth.tableau(), m, Y, 0.0, h0, ctl, t_save, P, flow_rec, D, con, seeds, res
+    )
+    return assemble_result(res, t_save, m, P, flow_rec, time.perf_counter() - t0, settings, Y)
 
 
 def _check_contact_options(m, physics, walls, deposition, contact, contact_tol):

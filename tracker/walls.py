@@ -169,9 +169,15 @@ def _n_walls(rec):
 register_walls(AnalyticWalls, _wall_at, _bead_wall, _quick_gap, _n_walls)
 
 
-def no_walls() -> AnalyticWalls:
-    """The empty wall record (contact handling off)."""
-    return AnalyticWalls(np.zeros(0, np.int64), np.zeros((0, N_PARAMS)))
+class NoWalls(NamedTuple):
+    """Wall record of a run without walls: the driver compiles no contact code for it."""
+
+    n: int = 0
+
+
+def no_walls() -> NoWalls:
+    """The wall record of a run without walls (contact handling off)."""
+    return NoWalls()
 
 
 @njit(cache=True)

@@ -1,0 +1,79 @@
+"""The integrator table (tracker.methods): one record per method, unknown names refused, and
+a new method added by one table entry and one stepper (the module docstring's recipe)."""
+
+import dataclasses
+from typing import NamedTuple
+
+import numpy as np
+import pytest
+from numba import njit
+
+from flowfem.errors import ParameterError
+from tracker import Cells, CellShape, simulate, tableaus
+from tracker import methods as M
+from tracker.dynamics import rhs
+from tracker.flows import SimpleShear
+
+
+class Heun(NamedTuple):
+    """Record of the explicit trapezoidal rule (Heun), order 2."""
+
+    order: float
+
+
+@njit(cache=True)
+def heun_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
+    """y1 = y + h/2 (f(y) + f(y + h f(y))), one new RHS evaluation."""
+    n = y.shape[0]
+    for i in range(n):
+        yi[i] = y[i] + h * f0[i]
+    status = rhs(model, t + h, yi, K[0], P, flow, fb, ib)
+    for i in range(n):
+        y1[i] = y[i] + 0.5 * h * (f0[i] + K[0, i])
+    return status
+
+
+@pytest.fixture
+def heun():
+    m = M.Method("heun", False, 2.0, 1, False, 1, lambda: Heun(2.0), heun_step)
+    M.register_method(m)
+    yield m
+    M.unregister_method("heun")
+
+
+def test_every_method_has_one_record_and_stepper():
+    for name, m in M.METHODS.items():
+        assert M.method(name) is m
+        assert M._STEPPERS[type(m.tableau())] is m.step
+        assert m.tableau().order == m.order
+        assert m.adaptive == (m.name in ("dopri5", "rodas4", "ros_nr"))
+    assert "adaptive, order 5" in repr(M.METHODS["dopri5"])
+
+
+def test_an_unknown_method_is_refused_by_name():
+    with pytest.raises(ParameterError, match="integrator = 'heun'.*dopri5"):
+        M.method("heun")
+    cells = Cells.single((0, 0, 0), (1, 0, 0), CellShape())
+    with pytest.raises(ParameterError, match="integrator = 'heun'"):
+        simulate(SimpleShear(100.0), cells, 0.01, integrator="heun", dt=1e-4)
+    with pytest.raises(RuntimeError, match="record of two steppers"):
+        wrong = dataclasses.replace(M.METHODS["rk4"], tableau=lambda: tableaus.Euler(1.0))
+        M._stepper_table({"a": M.METHODS["euler"], "b": wrong})
+
+
+def test_a_method_added_by_its_table_entry_and_stepper_runs_at_its_order(heun):
+    """Heun's method through the table: the orientation error in simple shear (against
+    DOPRI5 at rtol 1e-12) falls by 4x when the step halves (order 2)."""
+    p0 = np.array([[1.0, 0.3, 0.2], [0.2, 1.0, -0.4]])
+    cells = Cells(np.zeros((2, 3)), p0, CellShape(beta=3.0))
+    flow, t_end = SimpleShear(100.0), 0.05
+    ref = simulate(flow, cells, t_end, integrator="dopri5", rtol=1e-12, save_every=t_end)
+    err = []
+    for dt in (2e-4, 1e-4):
+        res = simulate(flow, cells, t_end, integrator="heun", dt=dt, save_every=t_end)
+        steps = res.stats["accepted"] // 2
+        assert res.settings["integrator"] == "heun" and steps == round(t_end / dt)
+        # per cell: the initial rate, then per step the stepper's one and the driver's one
+        assert res.stats["rhs_evals"] == 2 * (1 + 2 * steps)
+        err.append(np.abs(res.orientation[:, -1] - ref.orientation[:, -1]).max())
+    assert 3.6 < err[0] / err[1] < 4.4
