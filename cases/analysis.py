@@ -8,7 +8,8 @@ Critical diameter of a DLD array of gap ``G`` and row shift ``eps``:
   gap's flow under a parabolic profile: ``(w/G)^2 (3 - 2 w/G) = eps``, ``Dc = 2 w``.
 * Davis (2006), in Inglis et al.: the empirical fit ``Dc = 1.4 G eps^0.48``.
 
-Reference numbers (NOTES): G = 10 um, eps = 0.1: Inglis 3.916 um, Davis 4.636 um.
+Reference numbers (the two formulas evaluated by hand): G = 10 um, eps = 0.1: Inglis
+3.916 um, Davis 4.636 um.
 """
 
 from __future__ import annotations

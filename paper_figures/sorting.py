@@ -37,6 +37,7 @@ from cases.analysis import (
 from flowfem.geometry import UM, PostArrayParams
 from tracker import Cells, CellShape, simulate
 from tracker.beads import BeadModel
+from tracker.contacts import MAX_BEAD_STEP
 
 log = logging.getLogger("paper_figures.sorting")
 DESIGNS = ("posts_circular", "posts_oval_tilted", "posts_oval_rotated")
@@ -70,10 +71,11 @@ def contact_episodes(contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def brownian_dt(field, shape):
     """The largest Euler-Maruyama step the wall rule allows anywhere in ``field``: a quarter
-    bead radius at the field's largest nodal speed, with a 10 % margin."""
+    bead radius (:data:`tracker.contacts.MAX_BEAD_STEP`) at the field's largest nodal speed,
+    with a 10 % margin."""
     r_b = BeadModel(shape).bead_radius
     U = float(np.linalg.norm(field.arrays()["node_velocity"], axis=-1).max())
-    return 0.9 * 0.25 * r_b / U
+    return 0.9 * MAX_BEAD_STEP * r_b / U
 
 
 def track(case, field, layout, shape, x, *, brownian=False, seed=0, t_end=None):

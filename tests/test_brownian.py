@@ -5,12 +5,13 @@ every sample size is chosen from the deviation the test must detect (see :func:`
 rather than from what the code printed. The references are independent of the tracker:
 
 - translational diffusivities ``D_i = k_B T / (pi mu a K_ii)`` from the drag coefficients K11,
-  K22 of ``/work/shared/paper/NOTES.md`` (quadrature of Oberbeck's integrals);
+  K22 below (independent quadrature of Oberbeck's integrals, from the reference notes that
+  accompany the paper; the numbers are stated here);
 - for a rigid body diffusing about its body axes with rotational diffusivities ``D_r,i``, each
   body axis decorrelates as ``<e_i(t) . e_i(0)> = exp(-(D_r,j + D_r,k) t)`` (j, k the other two
   axes), so the symmetry axis (body x2) as ``exp(-2 D_perp t)`` and body x1 as
   ``exp(-(D_perp + D_par) t)``; the rotational diffusivities are checked against the values
-  of NOTES.md for beta = 2.
+  of those notes for beta = 2 (stated below).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ Z_POWER = 3.09  # power 0.999 against the smallest deviation each test is design
 
 SHAPE = CellShape(a=0.5e-6, beta=4.0)
 FLUID = Fluid()
-# NOTES.md reference drag coefficients at beta = 4 (units of pi mu a)
+# reference drag coefficients at beta = 4 (the notes' quadrature) (units of pi mu a)
 K11_BETA4, K22_BETA4 = 12.338991, 9.587657
 
 
@@ -82,7 +83,8 @@ def test_reference_diffusivities():
     kT = Boltzmann * FLUID.temperature
     D_ref = kT / (math.pi * FLUID.viscosity * SHAPE.a * np.array([K11_BETA4, K22_BETA4, K11_BETA4]))
     np.testing.assert_allclose(SHAPE.diffusivities(FLUID), D_ref, rtol=1e-6)
-    # NOTES.md: beta = 2, a = 0.5 um, 1 mPa s, 298.15 K -> 0.435 (transverse), 0.812 (axial) 1/s
+    # the notes' values: beta = 2, a = 0.5 um, 1 mPa s, 298.15 K -> 0.435 (transverse),
+    # 0.812 (axial) 1/s
     Dr = CellShape(a=0.5e-6, beta=2.0).rotational_diffusivities(Fluid(viscosity=1e-3))
     np.testing.assert_allclose(Dr, [0.435, 0.812, 0.435], atol=6e-4)
 

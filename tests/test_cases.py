@@ -148,7 +148,7 @@ def test_intervals_and_dld_correlations():
     assert lo < 0.5 < hi and hi - lo == pytest.approx(2 * 1.96 * 0.5 / np.sqrt(60), rel=0.05)
     m, lo, hi, n = mean_interval([1.0, 2.0, 3.0])
     assert (m, n) == (2.0, 3) and hi - m == pytest.approx(4.303 / np.sqrt(3), rel=1e-3)
-    # NOTES reference numbers: G = 10 um, eps = 0.1
+    # reference numbers (the formulas by hand): G = 10 um, eps = 0.1
     assert inglis_dc(10.0, 0.1) == pytest.approx(3.916, abs=1e-3)
     assert davis_dc(10.0, 0.1) == pytest.approx(4.636, abs=1e-3)
     with pytest.raises(ParameterError, match="eps"):

@@ -12,7 +12,8 @@ def test_fastest_mode_is_the_spin_about_the_symmetry_axis():
     shape = CellShape(beta=4.0)
     tau = fastest_relaxation(shape)
     assert tau == pytest.approx(shape.rotational_relaxation_times()[1])
-    assert 2.5e-8 < tau < 3e-8  # NOTES: about 2.7e-8 s, below the translational ~1.3e-7 s
+    # the spin about the axis: about 2.7e-8 s, below the translational ~1.3e-7 s
+    assert 2.5e-8 < tau < 3e-8
     assert tau < shape.translational_relaxation_times().min() / 4
 
 

@@ -89,8 +89,8 @@ def test_scipy_backends_agree_with_rodas4(method):
     ref = simulate(SimpleShear(100.0), cells, integrator="rodas4", rtol=1e-10, **kw)
     got = simulate(SimpleShear(100.0), cells, integrator=method, rtol=1e-8, **kw)
     assert got.status[0] == 1
-    # LSODA/BDF lose ~1 rad over 10 periods at 1e-4 (NOTES); at 1e-8 over a quarter period
-    # they agree to ~1e-5
+    # LSODA/BDF lose ~1 rad over 10 periods at 1e-4 (measured when the references were
+    # chosen); at 1e-8 over a quarter period they agree to ~1e-5
     assert np.linalg.norm(got.orientation[0, -1] - ref.orientation[0, -1]) < 1e-4
 
 

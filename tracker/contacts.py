@@ -20,6 +20,9 @@ from .steppers import exp_map
 from .walls import no_walls
 
 NO_CONTACT, LYING, STANDING = 0, 1, 2
+# the no-tunnelling rule: with walls, no step may move any bead further than this fraction of
+# the bead radius (the adaptive driver rejects longer steps; fixed steps are checked before)
+MAX_BEAD_STEP = 0.25
 
 
 class ContactParams(NamedTuple):

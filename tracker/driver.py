@@ -28,7 +28,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from .contacts import LYING, STANDING, bead_world, push_by_deposited
+from .contacts import LYING, MAX_BEAD_STEP, STANDING, bead_world, push_by_deposited
 from .control import error_norm, propose_step
 from .dynamics import FB_W, INERTIAL, OUTSIDE, SW_WALL, rhs, rotation, wall_c, workspace
 from .methods import take_step
@@ -365,8 +365,8 @@ def integrate_cell(
         reach = 0.0
         if meth.adaptive and contacts:
             reach = motion_bound(y, xo, qo, y1, xo, qo, con.params.b_half)
-            if reach > 0.25 * r_b:
-                h = 0.9 * hh * 0.25 * r_b / reach
+            if reach > MAX_BEAD_STEP * r_b:
+                h = 0.9 * hh * MAX_BEAD_STEP * r_b / reach
                 stats[1] += 1
                 continue
         if meth.adaptive:
@@ -374,7 +374,7 @@ def integrate_cell(
                 hh, error_norm(err, y, y1, ctl.rtol, ctl.atol, ctl.ysc, ctl.w), meth.order
             )
             if accepted and reach > 0.0:
-                h_new = min(h_new, 0.9 * hh * 0.25 * r_b / reach)
+                h_new = min(h_new, 0.9 * hh * MAX_BEAD_STEP * r_b / reach)
             if not accepted:
                 stats[1] += 1
                 h = h_new

@@ -17,7 +17,7 @@ from flowfem.errors import ParameterError, check_positive, check_range
 
 from . import dynamics as dyn
 from .cells import Cells
-from .contacts import Deposition, contact_data
+from .contacts import MAX_BEAD_STEP, Deposition, contact_data
 from .driver import BatchOutput, StepControl, integrate_batch
 from .flows import kernel_of
 from .methods import METHODS
@@ -247,7 +247,7 @@ def _wall_step_cap(sh, fluid, physics, con, U, fixed, brownian, dt, hmax):
     steps themselves (the cap follows the local speed), except with noise (``hmax``)."""
     v_g = (sh.mass - sh.displaced_fluid_mass(fluid)) * float(np.linalg.norm(physics.g))
     drag = np.pi * sh.a * fluid.viscosity * sh.drag_coefficients.min()
-    h_wall = 0.25 * con.params.r_b / (U + physics.gravity * v_g / drag)
+    h_wall = MAX_BEAD_STEP * con.params.r_b / (U + physics.gravity * v_g / drag)
     if fixed and dt > h_wall:
         raise ParameterError(
             "dt",
