@@ -82,9 +82,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--baseline", required=True, help="checkout of the commit to compare with")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--only", nargs="*", choices=WORKLOADS, default=WORKLOADS)
     args = ap.parse_args(argv)
     rows = {}
-    for name in WORKLOADS:
+    for name in args.only:
         base = run(args.baseline, name, args.repeat)
         this = run(HERE, name, args.repeat)
         if base["steps"] != this["steps"]:

@@ -43,7 +43,7 @@ def clearance_grid(field, spacing=None, max_voxels=MAX_VOXELS):
     return dist, lo.astype(np.float64), 1.0 / h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def clearance_bound(vox, vlo, vinvh, x, y, z):
     """Lower bound on the signed wall distance at ``(x, y, z)`` (``-inf``: none known)."""
     fx, fy, fz = (x - vlo[0]) * vinvh[0], (y - vlo[1]) * vinvh[1], (z - vlo[2]) * vinvh[2]

@@ -37,7 +37,7 @@ WALK_STEPS = 8
 OK, BAD_POINT, BAD_GUESS = 0, 1, 2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def min_bary(aff, e, x, y, z):
     """Return ``(min barycentric coordinate, its local vertex)`` of point ``(x, y, z)`` in ``e``."""
     dx = x - aff[e, 3, 0]

@@ -28,7 +28,7 @@ CHUNK = 256
 """Points located per call of :func:`flowfem.locate.locate_range` before being evaluated."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def p2_component(l0, l1, l2, l3, u0, u1, u2, u3, u01, u12, u02, u03, u13, u23):
     """Value of one P2 component and ``(w1 - w0, w2 - w0, w3 - w0)`` (scalars only)."""
     value = (

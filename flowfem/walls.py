@@ -20,7 +20,7 @@ from .errors import ParameterError
 from .locate import build_bins
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Closest point of triangle ``abc`` to ``p``: ``(qx, qy, qz, in_interior)``.
 
@@ -62,7 +62,7 @@ def closest_on_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def triangle_dist2(px, py, pz, tp, tn, t):
     """Squared distance from ``p`` to wall triangle ``t`` (vertices ``tp[t]``, normal
     ``tn[t]``) and the closest point: ``(d2, qx, qy, qz, in_interior)``. For a closest point
@@ -92,7 +92,7 @@ def triangle_dist2(px, py, pz, tp, tn, t):
     return (px - qx) ** 2 + (py - qy) ** 2 + (pz - qz) ** 2, qx, qy, qz, face
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _gap2(x, lo, h):
     """Squared distance from coordinate ``x`` to the interval ``[lo, lo + h]``."""
     if x < lo:
@@ -102,7 +102,7 @@ def _gap2(x, lo, h):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _unsearched(x, c, r, lo, h, dims):
     """Distance from ``x`` to the bins beyond ``c - r .. c + r`` on one axis (inf: none)."""
     out = np.inf
@@ -113,7 +113,7 @@ def _unsearched(x, c, r, lo, h, dims):
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bin(x, lo, invh, dims):
     return min(max(int(np.floor((x - lo) * invh)), 0), dims - 1)
 

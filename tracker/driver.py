@@ -31,12 +31,12 @@ from numba.extending import overload
 from .contacts import LYING, MAX_BEAD_STEP, STANDING, bead_world, push_by_deposited
 from .control import error_norm, propose_step
 from .dynamics import FB_W, INERTIAL, OUTSIDE, SW_WALL, rhs, rotation, wall_c, workspace
-from .methods import take_step
+from .methods import prepare_jacobian, take_step
 from .near_wall import update_wall_factors
 from .paper_contact import paper_walls
 from .result import S_DEPOSITED, S_DONE, S_MAX_STEPS, S_NONFINITE, S_OUTSIDE, S_UNDERFLOW
 from .state import q_at, x_at
-from .steppers import exp_map, jacobian
+from .steppers import exp_map
 from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
 from .walls import NoWalls
 
@@ -103,7 +103,7 @@ def brownian_kick(model, y, h, D, P, fb):
         exp_map(y, th, qo)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def wall_step(model, y, P, con, ib, cws, fb, D, stats, initial):
     """Wall contacts after an accepted step (``initial``: before the first step, always the
     projection); returns the contact mode (0 none, LYING, STANDING)."""
@@ -196,7 +196,7 @@ def _deposit(model, y, con, dep, t):
         dep.n[0] += 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
     """:func:`wall_step`, then (after a step, with deposition on) :func:`deposition_step`;
     returns ``(mode, held)``."""
@@ -213,7 +213,7 @@ def contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t,
     raise NotImplementedError  # pragma: no cover - compiled code only
 
 
-@overload(contact_step, jit_options={"cache": True})
+@overload(contact_step, jit_options={"cache": True}, inline="always")
 def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
     if getattr(walls, "instance_class", None) is NoWalls:
         return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial: (
@@ -225,32 +225,49 @@ def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t
     )
 
 
+@njit(cache=True)
+def _initial_contacts(model, y, P, con, ib, cws, fb, D, stats):
+    """A cell seeded overlapping a wall is moved out before the first step."""
+    wall_step(model, y, P, con, ib, cws, fb, D, stats, True)
+
+
+def initial_contacts(walls, model, y, P, con, ib, cws, fb, D, stats):
+    """:func:`_initial_contacts` with walls, nothing without (resolved at compile time)."""
+    raise NotImplementedError  # pragma: no cover - compiled code only
+
+
+@overload(initial_contacts, jit_options={"cache": True}, inline="always")
+def _initial_contacts_ov(walls, model, y, P, con, ib, cws, fb, D, stats):
+    if getattr(walls, "instance_class", None) is NoWalls:
+        return lambda walls, model, y, P, con, ib, cws, fb, D, stats: None
+    return lambda walls, model, y, P, con, ib, cws, fb, D, stats: _initial_contacts(
+        model, y, P, con, ib, cws, fb, D, stats
+    )
+
+
 def has_walls(walls):
     """False for :class:`tracker.walls.NoWalls` (a compile-time constant), else True."""
     raise NotImplementedError  # pragma: no cover - compiled code only
 
 
-@overload(has_walls, jit_options={"cache": True})
+@overload(has_walls, jit_options={"cache": True}, inline="always")
 def _has_walls(walls):
     if getattr(walls, "instance_class", None) is NoWalls:
         return lambda walls: False
     return lambda walls: True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
     """One trial step of the method (Jacobian first if ``jac`` asks for it); returns the
     stages' status."""
-    if meth.jacobian and jac:
-        jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib)
-        st[2] += y.shape[0]
-        st[3] += 1
+    prepare_jacobian(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st)
     status = take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
     st[2] += meth.rhs_per_step
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _renormalise(y, qo):
     """Unit quaternion after a step; False if it degenerated (a status, not a crash)."""
     qn = np.sqrt(y[qo] ** 2 + y[qo + 1] ** 2 + y[qo + 2] ** 2 + y[qo + 3] ** 2)
@@ -261,7 +278,7 @@ def _renormalise(y, qo):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _all_finite(v):
     for i in range(v.shape[0]):
         if not np.isfinite(v[i]):
@@ -294,7 +311,7 @@ def integrate_cell(
     window = np.array([-1.0, 0.0, 0.0, 0.0])  # deposition window: elapsed, start position
     cws = contact_workspace(con.beads.shape[0])
     if contacts:  # a cell seeded overlapping a wall is moved out first
-        contact_step(con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, 0.0, True)
+        initial_contacts(con.walls, model, y, P, con, ib, cws, fb, D, stats)
     while k < ns and t_save[k] <= t0:
         out[k, :] = y
         k += 1

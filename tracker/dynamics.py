@@ -84,7 +84,7 @@ def rotation(q, R):
     rotation4(q[0], q[1], q[2], q[3], R)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rhs(model, t, y, dy, P, flow, fb, ib):
     """``dy/dt`` of the inertial (``model`` 0) or overdamped (1) equations in the flow of
     record ``flow`` (:mod:`tracker.flow_protocol`); returns ``OUTSIDE`` (and zero rates) when
@@ -98,7 +98,7 @@ def rhs(model, t, y, dy, P, flow, fb, ib):
     return OK
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rates(model, y, fb, P, dy):
     """``dy/dt`` given u_f and grad u_f in ``fb`` at the cell's centre. Scalar code, the
     equations written out term by term (long by design: no temporaries, no arrays)."""

@@ -21,7 +21,7 @@ from flowfem.walls import triangle_dist2, wall_candidates, wall_kernel
 from .wall_protocol import register_walls
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _search(rec):
     """The arguments of flowfem.walls' searches after the query: triangles, bins, scratch."""
     return (
@@ -62,13 +62,13 @@ def fem_wall_point(rec, ib, x, y, z, reach, pts, d, n, tri, face, e):
     return -d[0], -n[0, 0], -n[0, 1], -n[0, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fem_wall_at(rec, ib, ws, x, y, z, reach):
     """Protocol ``wall_at``: :func:`fem_wall_point` with the workspace's query buffers."""
     return fem_wall_point(rec, ib, x, y, z, reach, ws.qp, ws.qd, ws.qn, ws.qt, ws.qf, ws.qe)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _list_point(rec, ws, k, x, y, z):
     """Distance and normal from bead ``k``'s neighbour list, with ``valid`` False when the
     list does not apply (see :func:`fem_bead_wall`)."""
@@ -96,7 +96,7 @@ def _list_point(rec, ws, k, x, y, z):
     return 0.0, 0.0, 0.0, 0.0, False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fem_bead_wall(rec, ib, ws, k, x, y, z, r_b):
     """Protocol ``bead_wall``: :func:`fem_wall_point` for bead ``k``, exact, through a
     neighbour list where valid. A bead that the clearance voxels already prove clear gets
@@ -124,7 +124,7 @@ def fem_bead_wall(rec, ib, ws, k, x, y, z, r_b):
     return d, n0, n1, n2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fem_quick_gap(rec, ws, k, x, y, z, r_b):
     """Protocol ``quick_gap``: the clearance voxels' bound, else the bead's neighbour list."""
     d = clearance_bound(rec.vox, rec.vlo, rec.vinvh, x, y, z)
@@ -134,7 +134,7 @@ def fem_quick_gap(rec, ws, k, x, y, z, r_b):
     return d, True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fem_n_walls(rec):
     return rec.tp.shape[0]
 

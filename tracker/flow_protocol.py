@@ -67,7 +67,7 @@ def flow_eval(rec, fb, ib, x0, x1, x2):  # pragma: no cover - replaced in compil
     raise NotImplementedError("flow_eval is called from compiled code only")
 
 
-@overload(flow_eval, jit_options={"cache": True})
+@overload(flow_eval, jit_options={"cache": True}, inline="always")
 def _flow_eval(rec, fb, ib, x0, x1, x2):
     impl = _EVALUATE.get(getattr(rec, "instance_class", None))
     if impl is None:

@@ -45,7 +45,7 @@ class AnalyticKernel(NamedTuple):
     prm: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def analytic_point(kind, prm, x0, x1, x2, out, o):
     """Velocity (``out[o:o+3]``) and gradient (row-major ``out[o+3:o+12]``) of analytic flow
     ``kind`` at ``(x0, x1, x2)``. Returns True if the point is inside the flow's domain."""
@@ -91,7 +91,7 @@ def analytic_point(kind, prm, x0, x1, x2, out, o):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def analytic_evaluate(rec, fb, ib, x0, x1, x2):
     """The flow protocol's ``evaluate`` for :class:`AnalyticKernel` (no lookup state)."""
     return analytic_point(rec.kind, rec.prm, x0, x1, x2, fb, FB_UF)
@@ -116,7 +116,7 @@ def fem_evaluate(rec, fb, ib, x0, x1, x2):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def depth_averaged_evaluate(rec, fb, ib, x0, x1, x2):
     """The flow protocol's ``evaluate`` for :class:`flowfem.tri_locate.DepthAveragedKernel`:
     the triangle search starts at ``ib[0]``."""

@@ -40,7 +40,6 @@ class MethodProps(NamedTuple):
     adaptive: bool
     order: float
     rhs_per_step: int
-    jacobian: bool
     stages: int
 
 
@@ -59,7 +58,7 @@ class Method:
     stiff: bool = False
 
     def props(self) -> MethodProps:
-        return MethodProps(self.adaptive, self.order, self.rhs_per_step, self.jacobian, self.stages)
+        return MethodProps(self.adaptive, self.order, self.rhs_per_step, self.stages)
 
     def __repr__(self):
         kind = "adaptive" if self.adaptive else "fixed step"
@@ -131,6 +130,8 @@ def _stepper_table(methods) -> dict:
 
 
 _STEPPERS = _stepper_table(METHODS)
+# record classes whose method needs the Jacobian (prepare_jacobian computes it for them only)
+_JACOBIAN = {type(m.tableau()) for m in METHODS.values() if m.jacobian}
 
 
 def register_method(m: Method, *aliases: str) -> None:
@@ -141,6 +142,8 @@ def register_method(m: Method, *aliases: str) -> None:
         if _STEPPERS.get(cls, step) is not step:
             raise ValueError(f"{cls.__name__} is already the record of another stepper")
     _STEPPERS.update(table)
+    if m.jacobian:
+        _JACOBIAN.update(table)
     for name in (m.name, *aliases):
         METHODS[name] = m
 
@@ -162,7 +165,7 @@ def take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):  # p
     raise NotImplementedError("take_step is called from compiled code only")
 
 
-@overload(take_step, jit_options={"cache": True})
+@overload(take_step, jit_options={"cache": True}, inline="always")
 def _take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     step = _STEPPERS.get(getattr(tab, "instance_class", None))
     if step is None:
@@ -172,3 +175,24 @@ def _take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
         return step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
 
     return call
+
+
+def prepare_jacobian(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):  # pragma: no cover
+    """If ``tab``'s method needs the Jacobian and ``jac`` asks for a new one: the
+    finite-difference Jacobian into ``J`` (``st[2]`` += n evaluations, ``st[3]`` += 1);
+    resolved at compile time, so methods without one compile no Jacobian code."""
+    raise NotImplementedError("prepare_jacobian is called from compiled code only")
+
+
+@overload(prepare_jacobian, jit_options={"cache": True}, inline="always")
+def _prepare_jacobian(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):
+    if getattr(tab, "instance_class", None) not in _JACOBIAN:
+        return lambda tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st: None
+
+    def impl(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):
+        if jac:
+            steppers.jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib)
+            st[2] += y.shape[0]
+            st[3] += 1
+
+    return impl

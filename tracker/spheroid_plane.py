@@ -41,6 +41,9 @@ from scipy.integrate import quad
 
 from flowfem.errors import ParameterError, check_choice, check_int, check_positive, check_range
 
+from .contacts import LYING, STANDING
+from .result import CONTACT_NAMES
+
 __all__ = [
     "LYING",
     "STANDING",
@@ -54,8 +57,7 @@ __all__ = [
     "spheroid_plane_gap",
 ]
 
-LYING, STANDING = 1, 2
-_MODES = np.array(["", "lying", "standing"])
+_MODES = np.array(["", *CONTACT_NAMES[1:]])  # mode code -> name ("" for no contact)
 
 
 @njit(cache=True)

@@ -52,7 +52,7 @@ def omega_from_rate(y, f, o, out):
     out[2] = 2.0 * (et * d3 - dt * e3 - (e1 * d2 - e2 * d1))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def euler_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     """Explicit Euler (the rate ``f0`` is the driver's: no RHS evaluation here)."""
     qo = q_at(model)
@@ -67,7 +67,7 @@ def euler_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     return 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def rk4_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     """Classical RK4 (three new RHS evaluations)."""
     n = y.shape[0]
@@ -84,7 +84,7 @@ def rk4_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     return status
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def dopri5_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     """Dormand-Prince 5(4), FSAL (six new RHS evaluations); ``tab`` an ``ExplicitRK``."""
     da, de = tab.a, tab.e

@@ -121,7 +121,7 @@ def motion_bound(a, ao, aq, b, bo, bq, b_half):
     return dx + 2.0 * b_half * np.sqrt(1.0 - c2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _track(model, y, st, b_half):
     """Add the motion bound of every bead since the last call to ``st[ST_ACC]``."""
     xo = x_at(model)
@@ -133,7 +133,7 @@ def _track(model, y, st, b_half):
         st[ST_Q + i] = y[qo + i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def bead_gaps(model, y, beads, r_b, walls, ib, ws):
     """Gaps ``h_k - r_b`` (into ``ws.gaps``) and wall normals (``ws.nrm``) of the beads that
     are not provably clear (the others get a positive lower bound and no normal); the
@@ -173,7 +173,7 @@ def bead_gaps(model, y, beads, r_b, walls, ib, ws):
     return worst, wk
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def walls_clear(model, y, ws, b_half, beads, r_b, walls):
     """Account for the cell's motion since the last call; True if every bead is provably
     clear of the walls (then :func:`resolve_walls` has nothing to do).
@@ -355,7 +355,7 @@ def _min_norm(B, g, m, eta, act, G, lam, tol):
                 eta[i] += max(lam[r], 0.0) * B[act[r], i]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve_active(B, g, act, na, G, lam):
     """``(B_A B_A^T + eps I) lam = -g_A`` by Cholesky in the (6, 6) buffer ``G``."""
     tr = 0.0

@@ -66,7 +66,7 @@ def n_walls(rec):  # pragma: no cover - compiled code only
     raise NotImplementedError
 
 
-@overload(wall_at, jit_options={"cache": True})
+@overload(wall_at, jit_options={"cache": True}, inline="always")
 def _wall_at(rec, ib, ws, x, y, z, reach):
     f = _impl(rec, 0)
     if f is None:
@@ -74,7 +74,7 @@ def _wall_at(rec, ib, ws, x, y, z, reach):
     return lambda rec, ib, ws, x, y, z, reach: f(rec, ib, ws, x, y, z, reach)
 
 
-@overload(bead_wall, jit_options={"cache": True})
+@overload(bead_wall, jit_options={"cache": True}, inline="always")
 def _bead_wall(rec, ib, ws, k, x, y, z, r_b):
     f = _impl(rec, 1)
     if f is None:
@@ -82,7 +82,7 @@ def _bead_wall(rec, ib, ws, k, x, y, z, r_b):
     return lambda rec, ib, ws, k, x, y, z, r_b: f(rec, ib, ws, k, x, y, z, r_b)
 
 
-@overload(quick_gap, jit_options={"cache": True})
+@overload(quick_gap, jit_options={"cache": True}, inline="always")
 def _quick_gap(rec, ws, k, x, y, z, r_b):
     f = _impl(rec, 2)
     if f is None:
@@ -90,7 +90,7 @@ def _quick_gap(rec, ws, k, x, y, z, r_b):
     return lambda rec, ws, k, x, y, z, r_b: f(rec, ws, k, x, y, z, r_b)
 
 
-@overload(n_walls, jit_options={"cache": True})
+@overload(n_walls, jit_options={"cache": True}, inline="always")
 def _n_walls(rec):
     f = _impl(rec, 3)
     if f is None:

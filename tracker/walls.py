@@ -143,25 +143,25 @@ class AnalyticWalls(NamedTuple):
     params: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _wall_at(rec, ib, ws, x, y, z, reach):
     d, n0, n1, n2, _ = wall_point(rec.kinds, rec.params, x, y, z)
     return d, n0, n1, n2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bead_wall(rec, ib, ws, k, x, y, z, r_b):
     d, n0, n1, n2, _ = wall_point(rec.kinds, rec.params, x, y, z)
     return d, n0, n1, n2
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _quick_gap(rec, ws, k, x, y, z, r_b):
     d, _, _, _, _ = wall_point(rec.kinds, rec.params, x, y, z)
     return d, True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _n_walls(rec):
     return rec.kinds.shape[0]
 
