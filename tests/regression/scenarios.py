@@ -295,20 +295,29 @@ def ensemble(folder, scheduler="local"):
     from flowfem.field import FlowField
     from flowfem.mesh import build_mesh
 
-    os.environ["BACTOSIM_CACHE"] = str(folder)
-    path = Path(folder) / "case.toml"
-    path.write_text(ENSEMBLE_CASE)
-    case = load_case(path)
-    if ENSEMBLE_FIELD.exists():
-        dm = build_mesh(case.layout(), mesh_sizes(case.spec), cache_dir=folder)
-        key = field_key(dm.key, case.spec)
-        target = Path(folder) / "fields" / f"{key[:20]}.npz"
-        target.parent.mkdir(parents=True, exist_ok=True)
-        FlowField.load(ENSEMBLE_FIELD).save(target)
-    else:
-        case.field().field.save(ENSEMBLE_FIELD)
-    ens = run_ensemble(case, n_cells=24, scheduler=scheduler, n_workers=2, chunk=10, progress=False)
-    return ens, case.run()
+    old = os.environ.get("BACTOSIM_CACHE")
+    os.environ["BACTOSIM_CACHE"] = str(folder)  # the case cache, inherited by Dask's workers
+    try:
+        path = Path(folder) / "case.toml"
+        path.write_text(ENSEMBLE_CASE)
+        case = load_case(path)
+        if ENSEMBLE_FIELD.exists():
+            dm = build_mesh(case.layout(), mesh_sizes(case.spec), cache_dir=folder)
+            key = field_key(dm.key, case.spec)
+            target = Path(folder) / "fields" / f"{key[:20]}.npz"
+            target.parent.mkdir(parents=True, exist_ok=True)
+            FlowField.load(ENSEMBLE_FIELD).save(target)
+        else:
+            case.field().field.save(ENSEMBLE_FIELD)
+        ens = run_ensemble(
+            case, n_cells=24, scheduler=scheduler, n_workers=2, chunk=10, progress=False
+        )
+        return ens, case.run()
+    finally:
+        if old is None:
+            os.environ.pop("BACTOSIM_CACHE", None)
+        else:
+            os.environ["BACTOSIM_CACHE"] = old
 
 
 def result_arrays(res) -> dict:
