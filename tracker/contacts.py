@@ -46,7 +46,7 @@ class ContactData(NamedTuple):
     beads: np.ndarray  # (nb, 3) body-frame bead centres
     params: ContactParams
     tips: np.ndarray  # (nb,) 1.0 for the beads of the two outermost rings
-    walls: tuple  # a wall record (tracker.wall_protocol); no walls: n_walls = 0
+    walls: tuple  # a wall record (tracker.wall_protocol); no walls: tracker.walls.NoWalls
 
 
 @dataclass(frozen=True)

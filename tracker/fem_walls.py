@@ -134,9 +134,4 @@ def fem_quick_gap(rec, ws, k, x, y, z, r_b):
     return d, True
 
 
-@njit(cache=True, inline="always")
-def fem_n_walls(rec):
-    return rec.tp.shape[0]
-
-
-register_walls(FemWalls, fem_wall_at, fem_bead_wall, fem_quick_gap, fem_n_walls)
+register_walls(FemWalls, fem_wall_at, fem_bead_wall, fem_quick_gap)

@@ -53,11 +53,6 @@ def register_flow(record_class: type, evaluate) -> None:
     _EVALUATE[record_class] = evaluate
 
 
-def registered_flows() -> tuple[type, ...]:
-    """The flow record classes the compiled tracker knows."""
-    return tuple(_EVALUATE)
-
-
 def is_flow_record(rec) -> bool:
     return type(rec) in _EVALUATE
 

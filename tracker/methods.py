@@ -55,7 +55,6 @@ class Method:
     stages: int
     tableau: Callable[[], tuple]
     step: Callable
-    stiff: bool = False
 
     def props(self) -> MethodProps:
         return MethodProps(self.adaptive, self.order, self.rhs_per_step, self.stages)
@@ -103,7 +102,6 @@ METHODS = {
         6,
         _rodas4,
         steppers.rosenbrock_step,
-        stiff=True,
     ),
     "ros_nr": Method(
         "ros_nr",
@@ -114,7 +112,6 @@ METHODS = {
         4,
         _ros_nr,
         steppers.rosenbrock_step,
-        stiff=True,
     ),
 }
 

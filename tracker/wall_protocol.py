@@ -15,7 +15,7 @@ its gradient, pointing into the fluid)::
     quick_gap(rec, ws, k, x, y, z, r_b) -> (d, valid)
         a cheap exact distance if one is at hand (``valid``), else ``valid`` False.
 
-and a count ``n_walls(rec)`` (0: no contact handling). ``ib`` is the cell's integer scratch
+``ib`` is the cell's integer scratch
 (``ib[0]`` its mesh element hint, as in :mod:`tracker.flow_protocol`). The contact code
 (:mod:`tracker.wall_projection`, :mod:`tracker.paper_contact`, :mod:`tracker.near_wall`)
 calls only these, resolved at compile time from the record's class.
@@ -23,8 +23,9 @@ calls only these, resolved at compile time from the record's class.
 Registered: :class:`tracker.walls.AnalyticWalls` (planes, circular and elliptical posts:
 closed-form distances) and :class:`flowfem.field.FemWalls` (wall triangles: exact
 nearest-triangle search, clearance voxels and per-bead neighbour lists, see
-:mod:`tracker.fem_walls`). To add a wall type, define its record, write the four functions
-with ``@njit(cache=True)`` and call :func:`register_walls`.
+:mod:`tracker.fem_walls`). To add a wall type, define its record, write the three functions
+with ``@njit(cache=True)`` and call :func:`register_walls`. A run without walls passes
+:class:`tracker.walls.NoWalls`, for which the driver compiles no contact code.
 """
 
 from __future__ import annotations
@@ -34,11 +35,11 @@ from numba.extending import overload
 _IMPLS: dict[type, tuple] = {}
 
 
-def register_walls(record_class: type, wall_at, bead_wall, quick_gap, n_walls) -> None:
+def register_walls(record_class: type, wall_at, bead_wall, quick_gap) -> None:
     """Register the compiled functions of a wall record class (see the module docstring)."""
     if not (isinstance(record_class, type) and hasattr(record_class, "_fields")):
         raise TypeError(f"a wall record is a NamedTuple class, not {record_class!r}")
-    _IMPLS[record_class] = (wall_at, bead_wall, quick_gap, n_walls)
+    _IMPLS[record_class] = (wall_at, bead_wall, quick_gap)
 
 
 def is_wall_record(rec) -> bool:
@@ -59,10 +60,6 @@ def bead_wall(rec, ib, ws, k, x, y, z, r_b):  # pragma: no cover - compiled code
 
 
 def quick_gap(rec, ws, k, x, y, z, r_b):  # pragma: no cover - compiled code only
-    raise NotImplementedError
-
-
-def n_walls(rec):  # pragma: no cover - compiled code only
     raise NotImplementedError
 
 
@@ -88,11 +85,3 @@ def _quick_gap(rec, ws, k, x, y, z, r_b):
     if f is None:
         return None
     return lambda rec, ws, k, x, y, z, r_b: f(rec, ws, k, x, y, z, r_b)
-
-
-@overload(n_walls, jit_options={"cache": True}, inline="always")
-def _n_walls(rec):
-    f = _impl(rec, 3)
-    if f is None:
-        return None
-    return lambda rec: f(rec)

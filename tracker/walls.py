@@ -161,12 +161,7 @@ def _quick_gap(rec, ws, k, x, y, z, r_b):
     return d, True
 
 
-@njit(cache=True, inline="always")
-def _n_walls(rec):
-    return rec.kinds.shape[0]
-
-
-register_walls(AnalyticWalls, _wall_at, _bead_wall, _quick_gap, _n_walls)
+register_walls(AnalyticWalls, _wall_at, _bead_wall, _quick_gap)
 
 
 class NoWalls(NamedTuple):
