@@ -194,8 +194,9 @@ def set_periodic(gmsh, cell: LatticeCell, groups) -> None:
 
 
 def set_post_sizes(gmsh, cell: LatticeCell, sizes: LatticeSizes, groups) -> None:
-    """Background size: ``h_post`` up to ``max(2 h_post, gap / 2)`` from the post (the whole
-    gap fine), then growing by ``grading`` per unit distance to ``h_max`` (as
+    """Background size: ``h_post`` up to ``max(2 h_post, min(gap, D) / 2)`` from the post
+    (``D`` its width; the whole gap fine when the gap is no wider than the post), then
+    growing by ``grading`` per unit distance to ``h_max`` (as
     :func:`flowfem.gmsh_build.set_sizes` does next to obstacles)."""
     from .gmsh_build import SCALE, _constant
 
@@ -215,7 +216,10 @@ def set_post_sizes(gmsh, cell: LatticeCell, sizes: LatticeSizes, groups) -> None
     fld.setNumber(thr, "InField", dist)
     fld.setNumber(thr, "SizeMin", sizes.h_post * SCALE)
     fld.setNumber(thr, "SizeMax", sizes.h_max * SCALE)
-    dmin = max(2 * sizes.h_post, 0.5 * sizes.gap)
+    # the whole gap fine (DLD cells: gap ~ post size), but no farther out than the post's
+    # own size, so that a small post in a wide cell does not refine the whole cell
+    reach = max(support(cell.post, c, s) for c, s in ((1, 0), (-1, 0), (0, 1), (0, -1)))
+    dmin = max(2 * sizes.h_post, 0.5 * min(sizes.gap, 2 * reach))
     fld.setNumber(thr, "DistMin", dmin * SCALE)
     fld.setNumber(thr, "DistMax", (dmin + (sizes.h_max - sizes.h_post) / sizes.grading) * SCALE)
     fld.setAsBackgroundMesh(thr)
