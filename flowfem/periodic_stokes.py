@@ -51,6 +51,8 @@ from .lattice_mesh import MATCH_RTOL, PAIRS, LatticeMesh, match_points
 from .stokes import L_SOLVER, MU_WATER
 
 WALLS = ("post", "floor", "ceiling")
+SECTION_PLANES = 11
+"""Sections ``x = const`` across the cell over which the flux imbalance is averaged (RMS)."""
 
 
 @skfem.LinearForm
@@ -332,7 +334,11 @@ def solve_lattice(
         ``flux_sum`` (all faces, relative to the left-face flux), ``gap_flux`` and
         ``gap_flux_imbalance = (Q_gap - Q_left) / Q_left`` with ``Q_left`` the inflow through
         ``left``: zero for an exactly divergence-free field, ``int_{x<0} div u dV`` for
-        Taylor-Hood (which conserves mass only against P1 test functions).
+        Taylor-Hood (which conserves mass only against P1 test functions);
+        ``section_flux_imbalance_rms`` the RMS of that over ``SECTION_PLANES`` sections
+        ``x = const`` spread across the cell (the single plane ``x = 0`` changes sign from
+        mesh to mesh; the RMS falls about as h^3: 5.2e-3, 2.5e-3, 3.6e-4, 2.4e-4 at
+        ``h_post`` = 1.6, 1.1, 0.8, 0.55 um on the D = 8 um, G = 4 um, eps = 0.1 cell).
     """
     if not isinstance(lmesh, LatticeMesh):
         raise ParameterError("lmesh", type(lmesh).__name__, "a LatticeMesh from build_lattice_mesh")
@@ -393,6 +399,9 @@ def solve_lattice(
         q_gap = gap_flux(fobj, lmesh.mesh.p.T, lmesh.mesh.t.T, 0.0)
         diag["gap_flux"] = q_gap
         diag["gap_flux_imbalance"] = (q_gap - q_left) / q_left
+        planes = np.linspace(-0.5, 0.5, SECTION_PLANES + 2)[1:-1] * cell.row_period
+        imb = [gap_flux(fobj, lmesh.mesh.p.T, lmesh.mesh.t.T, x) / q_left - 1 for x in planes]
+        diag["section_flux_imbalance_rms"] = float(np.sqrt(np.mean(np.square(imb))))
         diag["timings"]["gap_flux_s"] = time.perf_counter() - t1
     diag["timings"]["total_s"] = time.perf_counter() - t0
     return sol

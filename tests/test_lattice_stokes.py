@@ -19,7 +19,7 @@ from flowfem.errors import ParameterError
 from flowfem.geometry.shapes import Circle, Ellipse
 from flowfem.lattice import LatticeCell, circular_post_cell
 from flowfem.lattice_mesh import MATCH_RTOL, build_lattice_mesh, periodic_vertex_pairs
-from flowfem.periodic_stokes import solve_lattice, tie_classes
+from flowfem.periodic_stokes import gap_flux, solve_lattice, tie_classes
 
 H = 10e-6
 DLD = circular_post_cell(post_diameter=8e-6, gap=4e-6, row_shift=0.1, height=H)
@@ -107,6 +107,17 @@ def test_velocity_tied_and_field_periodic(dld):
     assert fld.metadata["ports"] == {}
     assert set(fld.wall_names) == {"post", "floor", "ceiling"}
     assert fld.metadata["lattice"]["row_shift"] == DLD.row_shift
+
+
+def test_section_flux_integrator(dld):
+    """The exact cut-plane integral, taken next to the left face, reproduces the face flux
+    (they differ by int div u over a slab 1e-9 of the cell thick); away from it the
+    Taylor-Hood imbalance is finite but small (below 2 % on this coarse mesh)."""
+    m = dld.lattice_mesh.mesh
+    q_left = -dld.diagnostics["fluxes"]["left"]
+    x = -DLD.row_period * (0.5 - 1e-9)
+    assert gap_flux(dld.field(), m.p.T, m.t.T, x) == pytest.approx(q_left, rel=1e-6)
+    assert 0 < dld.diagnostics["section_flux_imbalance_rms"] < 2e-2
 
 
 def test_onsager_symmetry_and_conservation(dld):
