@@ -275,13 +275,24 @@ class WallIndex:
 
     def __init__(self, vertices, tets, neigh, tris, cell=None):
         tris = np.asarray(tris, dtype=np.int64)
-        self.normals = inward_normals(vertices, tets, neigh, tris)
-        self.tp = np.ascontiguousarray(vertices[tris])
+        self._build(vertices[tris], inward_normals(vertices, tets, neigh, tris), cell)
+
+    @classmethod
+    def from_triangles(cls, tp, normals, cell=None) -> WallIndex:
+        """An index over explicit triangles ``tp`` ``(T, 3, 3)`` (m) with unit normals into
+        the fluid ``(T, 3)``, e.g. a wall set and its periodic images."""
+        out = cls.__new__(cls)
+        out._build(np.asarray(tp, dtype=np.float64), np.asarray(normals, dtype=np.float64), cell)
+        return out
+
+    def _build(self, tp, normals, cell):
+        self.normals = np.ascontiguousarray(normals)
+        self.tp = np.ascontiguousarray(tp)
         lo, hi = self.tp.min(axis=1), self.tp.max(axis=1)
         edge = np.linalg.norm(self.tp - np.roll(self.tp, 1, axis=1), axis=2).max(axis=1)
         cell = 2.0 * float(np.median(edge)) if cell is None else float(cell)
-        self.grid = build_bins(lo, hi, cell=cell, max_bins=max(8 * len(tris), 4096))
-        self._stamp = np.full(len(tris), -1, dtype=np.int64)
+        self.grid = build_bins(lo, hi, cell=cell, max_bins=max(8 * len(tp), 4096))
+        self._stamp = np.full(len(tp), -1, dtype=np.int64)
         self._counter = np.zeros(1, dtype=np.int64)
 
     def query(self, points):

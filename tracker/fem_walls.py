@@ -1,6 +1,8 @@
 """The wall protocol (:mod:`tracker.wall_protocol`) for a FEM field's own wall triangles.
 
-The record is :class:`flowfem.field.FemWalls`. Distances are exact: the nearest wall triangle
+The record is :class:`flowfem.field.FemWalls`; :class:`flowfem.lattice_field.LatticeWalls`
+(a periodic lattice) wraps each point into its unit cell and forwards to the same functions.
+Distances are exact: the nearest wall triangle
 by the binned search of :func:`flowfem.walls.wall_kernel`, signed by the face normal when the
 closest point is inside a face, else by locating the point in the mesh. Two exact shortcuts
 keep a cell near no wall at O(1) per step: the clearance voxels
@@ -15,6 +17,7 @@ from numba import njit
 
 from flowfem.clearance import clearance_bound
 from flowfem.field import FemWalls
+from flowfem.lattice_field import LatticeWalls, wrap_point
 from flowfem.locate import locate_range
 from flowfem.walls import triangle_dist2, wall_candidates, wall_kernel
 
@@ -135,3 +138,30 @@ def fem_quick_gap(rec, ws, k, x, y, z, r_b):
 
 
 register_walls(FemWalls, fem_wall_at, fem_bead_wall, fem_quick_gap)
+
+
+@njit(cache=True, inline="always")
+def lattice_wall_at(rec, ib, ws, x, y, z, reach):
+    """Protocol ``wall_at`` for :class:`flowfem.lattice_field.LatticeWalls`: the point wrapped
+    into the cell, against the cell's walls and their images (normals are unchanged by the
+    translation)."""
+    xw, yw = wrap_point(rec.a1x, rec.a1y, rec.a2y, x, y)
+    return fem_wall_at(rec.walls, ib, ws, xw, yw, z, reach)
+
+
+@njit(cache=True, inline="always")
+def lattice_bead_wall(rec, ib, ws, k, x, y, z, r_b):
+    """Protocol ``bead_wall`` for a lattice: each bead wrapped on its own (its neighbour list
+    is kept in wrapped coordinates and is rebuilt when the bead's wrap changes)."""
+    xw, yw = wrap_point(rec.a1x, rec.a1y, rec.a2y, x, y)
+    return fem_bead_wall(rec.walls, ib, ws, k, xw, yw, z, r_b)
+
+
+@njit(cache=True, inline="always")
+def lattice_quick_gap(rec, ws, k, x, y, z, r_b):
+    """Protocol ``quick_gap`` for a lattice, on the wrapped point."""
+    xw, yw = wrap_point(rec.a1x, rec.a1y, rec.a2y, x, y)
+    return fem_quick_gap(rec.walls, ws, k, xw, yw, z, r_b)
+
+
+register_walls(LatticeWalls, lattice_wall_at, lattice_bead_wall, lattice_quick_gap)

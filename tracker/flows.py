@@ -4,9 +4,11 @@ Every flow has ``velocity(points) -> (N, 3)`` and ``gradient(points) -> (N, 3, 3
 ``grad[n, i, j] = du_i/dx_j`` (SI units), the interface of :class:`flowfem.field.FlowField`;
 ``kernel()`` returns its record of the compiled flow protocol (:mod:`tracker.flow_protocol`),
 used inside the integrators. This module registers the records of the analytic flows
-(:class:`AnalyticKernel`), of :class:`flowfem.field.FlowField` and of
-:class:`flowfem.depth_averaged.DepthAveragedField`. Any other object with ``velocity`` and
-``gradient`` runs through the scipy reference path of :func:`tracker.simulate` (no walls).
+(:class:`AnalyticKernel`), of :class:`flowfem.field.FlowField`, of
+:class:`flowfem.depth_averaged.DepthAveragedField` and of
+:class:`flowfem.lattice_field.LatticeField` (one periodic cell, points wrapped into it).
+Any other object with ``velocity`` and ``gradient`` runs through the scipy reference path
+of :func:`tracker.simulate` (no walls).
 
 Analytic flows (``kind``):
 
@@ -29,6 +31,7 @@ from numba import njit
 from flowfem.analytic import duct_pressure_gradient
 from flowfem.errors import ParameterError, check_points, check_positive
 from flowfem.field import FemKernel
+from flowfem.lattice_field import LatticeKernel, wrap_point
 from flowfem.p2eval import locate_eval_kernel
 from flowfem.tri_locate import DepthAveragedKernel, depth_averaged_point
 
@@ -127,9 +130,21 @@ def depth_averaged_evaluate(rec, fb, ib, x0, x1, x2):
     return True
 
 
+@njit(cache=True, inline="always")
+def lattice_evaluate(rec, fb, ib, x0, x1, x2):
+    """The flow protocol's ``evaluate`` for :class:`flowfem.lattice_field.LatticeKernel`: the
+    point is wrapped into the unit cell and evaluated there (the flow is periodic); outside
+    beyond ``x_stop``."""
+    if x0 > rec.x_stop:
+        return False
+    xw, yw = wrap_point(rec.a1x, rec.a1y, rec.a2y, x0, x1)
+    return fem_evaluate(rec.cell, fb, ib, xw, yw, x2)
+
+
 register_flow(AnalyticKernel, analytic_evaluate)
 register_flow(FemKernel, fem_evaluate)
 register_flow(DepthAveragedKernel, depth_averaged_evaluate)
+register_flow(LatticeKernel, lattice_evaluate)
 
 
 @njit(cache=True)
