@@ -166,6 +166,18 @@ class LatticeCell:
         }
 
 
+def cell_from_dict(d: dict) -> LatticeCell:
+    """Inverse of :meth:`LatticeCell.as_dict` (e.g. from a saved field's metadata)."""
+    post = dict(d["post"])
+    kind = {c.__name__: c for c in POST_SHAPES}.get(post.pop("shape", None))
+    if kind is None:
+        raise ParameterError("post.shape", d["post"].get("shape"), "Circle, Ellipse or Polygon")
+    if kind is Polygon:
+        post["vertices"] = tuple(tuple(v) for v in post["vertices"])
+    keys = ("row_period", "lateral_period", "row_shift", "height")
+    return LatticeCell(*(float(d[k]) for k in keys), kind(**post))
+
+
 def _plain(post: Shape) -> dict:
     from dataclasses import asdict
 
@@ -179,6 +191,47 @@ def circular_post_cell(
     *, post_diameter: float, gap: float, row_shift: float, height: float
 ) -> LatticeCell:
     """The square lattice of circular posts of a DLD design: ``lambda = lambda_r = D + G``."""
-    d = check_positive("post_diameter", post_diameter, unit="m")
+    return dld_lattice_cell(
+        post_diameter=post_diameter, gap=gap, row_shift=row_shift, height=height
+    )
+
+
+def dld_lattice_cell(
+    *,
+    post_diameter: float | None = 8e-6,
+    post_axes: tuple[float, float] | None = None,
+    post_angle: float = 0.0,
+    gap: float = 4e-6,
+    row_shift: float = 0.1,
+    height: float = 10e-6,
+    lateral_period: float | None = None,
+    row_period: float | None = None,
+) -> LatticeCell:
+    """The unit cell of the lattice that :func:`flowfem.geometry.post_array` repeats.
+
+    Same parameters and defaults (m, radians), the same post outline and the same periods:
+    ``lambda = (lateral extent of the post) + gap`` and ``lambda_r = (streamwise extent) +
+    gap`` unless given, so that a lattice case and a finite array of the same design share
+    their geometry."""
+    from .geometry.builders import _post_outline
+
+    if (post_diameter is None) == (post_axes is None):
+        raise ParameterError(
+            "post_diameter / post_axes", (post_diameter, post_axes), "exactly one of them given"
+        )
+    if post_axes is not None:
+        rx = check_positive("post_axes[0]", post_axes[0], unit="m") / 2
+        ry = check_positive("post_axes[1]", post_axes[1], unit="m") / 2
+        if not math.isfinite(post_angle):
+            raise ParameterError("post_angle", post_angle, "a finite angle in radians")
+        post = Ellipse(0.0, 0.0, rx, ry, float(post_angle))
+    else:
+        rx = ry = check_positive("post_diameter", post_diameter, unit="m") / 2
+        post = Circle(0.0, 0.0, rx)
     g = check_positive("gap", gap, unit="m")
-    return LatticeCell(d + g, d + g, row_shift, height, Circle(0.0, 0.0, d / 2))
+    ring = _post_outline(rx, ry, post_angle if post_axes is not None else 0.0)
+    lam = np.ptp(ring[:, 1]) + g if lateral_period is None else lateral_period
+    lrow = np.ptp(ring[:, 0]) + g if row_period is None else row_period
+    lam = check_positive("lateral_period", lam, unit="m")
+    lrow = check_positive("row_period", lrow, unit="m")
+    return LatticeCell(float(lrow), float(lam), row_shift, height, post)

@@ -267,3 +267,14 @@ def _image_walls(field: FlowField, cell: LatticeCell) -> _Images:
 def lattice_field(solution, *, rows: int | None = None) -> LatticeField:
     """The :class:`LatticeField` of a :class:`flowfem.periodic_stokes.LatticeSolution`."""
     return LatticeField(solution.field(), solution.cell, rows=rows)
+
+
+def from_cell_field(field: FlowField, *, rows: int | None = None) -> LatticeField:
+    """The :class:`LatticeField` of a saved cell field (its ``metadata["lattice"]``, written
+    by :meth:`flowfem.periodic_stokes.LatticeSolution.field`, describes the cell)."""
+    from .lattice import cell_from_dict
+
+    spec = field.metadata.get("lattice")
+    if not isinstance(spec, dict):
+        raise ParameterError("field", "no metadata['lattice']", "the field of a lattice cell")
+    return LatticeField(field, cell_from_dict(spec), rows=rows)
