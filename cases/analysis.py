@@ -22,6 +22,8 @@ from scipy import optimize, stats
 from flowfem.errors import check_range
 from flowfem.geometry import PostArrayParams
 
+from .lattice_case import DldLatticeParams
+
 Z95 = 1.959963984540054
 
 
@@ -85,15 +87,33 @@ def row_crossings(x_path: np.ndarray, y_path: np.ndarray, row_x: np.ndarray) -> 
     return out
 
 
-def post_rows(layout) -> PostArrayParams:
-    """The post-array record of ``layout`` (a :class:`~flowfem.geometry.Layout` built by
-    :func:`~flowfem.geometry.post_array`, or its :class:`~flowfem.geometry.PostArrayParams`)."""
-    return layout if isinstance(layout, PostArrayParams) else layout.params_of(PostArrayParams)
+ROW_RECORDS = (PostArrayParams, DldLatticeParams)
+"""Parameter records with post rows: ``row_starts()`` (x of each row's upstream cell
+boundary, m), ``row_shift``, ``lateral_period``, ``row_period``, ``n_rows``, ``bump``."""
+
+
+def row_record(layout) -> PostArrayParams | DldLatticeParams | None:
+    """The post-row record of ``layout`` (a record of :data:`ROW_RECORDS`, or a layout whose
+    ``spec`` is one), else None."""
+    if isinstance(layout, ROW_RECORDS):
+        return layout
+    spec = getattr(layout, "spec", None)
+    return spec if isinstance(spec, ROW_RECORDS) else None
+
+
+def post_rows(layout) -> PostArrayParams | DldLatticeParams:
+    """The post-row record of ``layout``: a :class:`~flowfem.geometry.Layout` built by
+    :func:`~flowfem.geometry.post_array` or a :class:`cases.lattice_case.LatticeLayout`, or
+    their :class:`~flowfem.geometry.PostArrayParams` /
+    :class:`~cases.lattice_case.DldLatticeParams`; anything else is refused, naming the
+    layout."""
+    rows = row_record(layout)
+    return rows if rows is not None else layout.params_of(PostArrayParams)
 
 
 def displacement_per_row(res, layout, first: int = 1) -> np.ndarray:
-    """Per cell: mean lateral displacement per post row (m); ``layout`` a post array's
-    layout or its :class:`~flowfem.geometry.PostArrayParams`.
+    """Per cell: mean lateral displacement per post row (m); ``layout`` a post array's or a
+    lattice's layout or its record (:func:`post_rows`).
 
     Measured over whole shift periods ``P = 1/eps`` rows, from the crossing of row
     ``first`` (skipping the entry transient) to the last crossing a whole number of periods

@@ -3,6 +3,14 @@
 The mesh is cached by :func:`flowfem.mesh.build_mesh`; the solved field is cached here under
 ``$BACTOSIM_CACHE/fields/<key>.npz``, the key hashing the mesh key, the flow rate, the
 viscosity and the solver tolerance. A rerun loads both (``CaseField.from_cache``).
+
+A ``dld_lattice`` case (:mod:`cases.lattice_case`) meshes its unit cell
+(:func:`flowfem.lattice_mesh.build_lattice_mesh`, cached the same way), solves the periodic
+Stokes problem (:func:`flowfem.periodic_stokes.solve_lattice`, AMG-preconditioned GMRES) and
+caches the cell's :class:`~flowfem.field.FlowField`, keyed by the cell mesh's key, the mean
+velocity and its direction, the viscosity and the tolerance; its
+:attr:`CaseField.field` is the :class:`~flowfem.lattice_field.LatticeField` tracked for the
+case's rows (rebuilt from the cell field with :func:`~flowfem.lattice_field.from_cell_field`).
 """
 
 from __future__ import annotations
@@ -21,6 +29,8 @@ from flowfem.geometry import UM, post_array, sieve_trap, straight_channel
 from flowfem.mesh import MeshSizes, build_mesh, default_cache_dir
 from flowfem.stokes import solve_stokes
 
+from .lattice_case import LatticeLayout, dld_lattice
+
 log = logging.getLogger(__name__)
 
 
@@ -35,6 +45,7 @@ BUILDERS = {
     "post_array": post_array,
     "straight_channel": straight_channel,
     "file": _from_file,
+    "dld_lattice": dld_lattice,
 }
 UL_MIN = 1e-9 / 60  # m^3/s per uL/min
 
@@ -117,14 +128,14 @@ class CaseField:
     """The solved field of a case and how it was obtained."""
 
     layout: object
-    field: FlowField
+    field: FlowField  # a LatticeField for a dld_lattice case
     key: str
     from_cache: bool
     info: dict
 
     def __repr__(self):
         src = "cached" if self.from_cache else f"solved in {self.info.get('solve_s', 0):.1f} s"
-        n = self.field.n_elements
+        n = getattr(self.field, "cell_field", self.field).n_elements
         return f"CaseField({self.layout.name!r}, {n} tets, {src}, key={self.key[:12]})"
 
 
@@ -143,6 +154,8 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) 
     """Mesh and solve ``case`` (or load both from the cache); ``layout``: its layout if
     already built."""
     layout = make_layout(case) if layout is None else layout
+    if isinstance(layout, LatticeLayout):
+        return lattice_case_field(case, layout, cache_dir=cache_dir, force=force)
     t0 = time.perf_counter()
     dm = build_mesh(layout, mesh_sizes(case), cache_dir=cache_dir, force=force)
     t_mesh = time.perf_counter() - t0
@@ -184,3 +197,99 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) 
     tmp.replace(info_path)
     log.info("solved %s: %d DOFs in %.1f s", layout.name, d.n_dofs, info["solve_s"])
     return CaseField(layout, field, key, False, info)
+
+
+# GMRES + AMG: about 1 s on a 24k-DOF cell, several times faster than the direct solve
+LATTICE_SOLVER = "amg"
+
+
+def lattice_field_key(mesh_key: str, case: dict) -> str:
+    """Content hash of a lattice cell's field: the cell mesh, the mean velocity and its
+    direction, the viscosity, the tolerance and the solver (not the rows tracked)."""
+    f = case["flow"]
+    spec = {
+        "builder": "dld_lattice",
+        "lattice_mesh": mesh_key,
+        "mean_velocity_um_s": f["mean_velocity_um_s"],
+        "direction_deg": f.get("direction_deg", 0.0),
+        "viscosity_pa_s": f.get("viscosity_pa_s", 8.88e-4),
+        "solver_rtol": f.get("solver_rtol", 1e-9),
+        "solver": LATTICE_SOLVER,
+    }
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()
+
+
+def lattice_case_field(
+    case: dict, layout: LatticeLayout, *, cache_dir=None, force: bool = False
+) -> CaseField:
+    """:func:`case_field` of a ``dld_lattice`` case (see the module docstring).
+
+    ``CaseField.key`` hashes the cell field's key and the rows (the field tracked for other
+    rows is another field to the ensemble's workers); ``info``: ``permeability_m2`` K (2x2),
+    ``pure_gradient_angle_deg`` (the flow angle of a pressure gradient along x),
+    ``forcing_pa_m``, ``direction_error_deg``, ``dofs``, ``iterations``, ``solve_s``,
+    ``mesh_s``, ``tets``, ``section_flux_imbalance_rms``."""
+    from flowfem.lattice_field import from_cell_field
+    from flowfem.lattice_mesh import build_lattice_mesh
+    from flowfem.periodic_stokes import solve_lattice
+
+    m = case.get("mesh", {})
+    um = lambda k: m[k] * UM if k in m else None  # noqa: E731
+    t0 = time.perf_counter()
+    lm = build_lattice_mesh(
+        layout.lattice,
+        h_max=um("h_max_um"),
+        h_post=um("h_obstacle_um"),
+        grading=m.get("grading", 0.4),
+        cache_dir=cache_dir,
+        use_cache=not force,
+    )
+    t_mesh = time.perf_counter() - t0
+    cell_key = lattice_field_key(lm.key, case)
+    rows = layout.spec.n_rows
+    key = hashlib.sha256(f"{cell_key}:rows={rows}".encode()).hexdigest()
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = folder / "fields" / f"{cell_key[:20]}.npz"
+    info_path = path.with_suffix(".json")
+    if path.exists() and not force:
+        field = from_cell_field(FlowField.load(path), rows=rows)
+        log.info("lattice field %s loaded from cache %s", layout.name, path)
+        info = json.loads(info_path.read_text()) if info_path.exists() else {}
+        info |= {"mesh_s": t_mesh, "path": str(path), "mesh_from_cache": lm.from_cache}
+        return CaseField(layout, field, key, True, info)
+    f = case["flow"]
+    angle = math.radians(f.get("direction_deg", 0.0))
+    t1 = time.perf_counter()
+    sol = solve_lattice(
+        lm,
+        viscosity=f.get("viscosity_pa_s", 8.88e-4),
+        mean_velocity=f["mean_velocity_um_s"] * UM,
+        direction=(math.cos(angle), math.sin(angle)),
+        solver=LATTICE_SOLVER,
+        rtol=f.get("solver_rtol", 1e-9),
+    )
+    cell_field = sol.field()
+    t_solve = time.perf_counter() - t1
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cell_field.save(path)
+    d = sol.diagnostics
+    info = {
+        "mesh_s": t_mesh,
+        "solve_s": t_solve,
+        "dofs": d["n_dofs"],
+        "iterations": d["iterations"],
+        "tets": lm.quality.n_elements,
+        "permeability_m2": sol.permeability.tolist(),
+        "pure_gradient_angle_deg": math.degrees(sol.pure_gradient_angle),
+        "forcing_pa_m": sol.forcing.tolist(),
+        "direction_error_deg": math.degrees(sol.direction_error),
+        "section_flux_imbalance_rms": d.get("section_flux_imbalance_rms"),
+        "path": str(path),
+    }
+    saved = dict(info)
+    info["mesh_from_cache"] = lm.from_cache
+    tmp = info_path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(saved))
+    tmp.replace(info_path)
+    log.info("solved lattice %s: %d DOFs in %.1f s", layout.name, d["n_dofs"], t_solve)
+    return CaseField(layout, from_cell_field(cell_field, rows=rows), key, False, info)

@@ -14,7 +14,9 @@ chunking and wherever its chunk runs.
 The field is sent once per worker: its arrays are scattered with ``broadcast=True`` (so a
 remote scheduler needs no shared cache folder) and each worker process builds its
 :class:`~flowfem.field.FlowField` (point locator, wall index, clearance grid) once per field
-key and keeps it (``_FIELDS``); tasks carry only their cells.
+key and keeps it (``_FIELDS``); tasks carry only their cells. A lattice case's
+:class:`~flowfem.lattice_field.LatticeField` travels as its cell field's arrays with the rows
+tracked, and is rebuilt on the worker (:func:`~flowfem.lattice_field.from_cell_field`).
 
 With ``[deposition]``, deposited cells are obstacles to the cells tracked after them in the
 same call, so a group is then one task (in cell order): pass ``deposition=None`` for
@@ -35,8 +37,9 @@ from flowfem.errors import ParameterError
 from flowfem.geometry import PostArrayParams
 from tracker.result import STATUS_NAMES
 
-from .analysis import displacement_per_row, mean_interval, wilson_interval
+from .analysis import displacement_per_row, mean_interval, row_record, wilson_interval
 from .checkpoint import Checkpoint, _manifest
+from .lattice_case import DldLatticeParams
 from .plan import Chunk, ChunkRun, GroupPlan, RunPlan, plan_run
 
 if TYPE_CHECKING:
@@ -67,7 +70,7 @@ class GroupStats:
     lateral_hist: np.ndarray
     lateral_edges: np.ndarray
     lateral_mean: tuple  # (mean, lo, hi, n): Student-t 95 %
-    disp_per_row_mean: tuple  # the same of analysis.displacement_per_row (post arrays)
+    disp_per_row_mean: tuple  # the same of analysis.displacement_per_row (post rows)
     initial_position: np.ndarray = field(repr=False)
     final_position: np.ndarray = field(repr=False)
     status: np.ndarray = field(repr=False)
@@ -146,15 +149,35 @@ class EnsembleResult:
         return "\n".join(lines)
 
 
+LATTICE_ROWS = "lattice_rows"
+"""Key of the scattered field data that marks a lattice (its value: the rows tracked)."""
+
+
+def _field_data(fld) -> dict:
+    """What a worker needs to rebuild ``fld`` (:func:`_field_of`): the constructor's arrays
+    and metadata of a :class:`~flowfem.field.FlowField`, or of a lattice's cell field with
+    the rows tracked."""
+    cell = getattr(fld, "cell_field", None)
+    if cell is not None:  # a LatticeField
+        return dict(cell.arrays(), metadata=cell.metadata, **{LATTICE_ROWS: fld.rows})
+    return dict(fld.arrays(), metadata=fld.metadata)
+
+
 def _field_of(key, data):
     if not isinstance(data, dict):
-        return data  # serial: the case's own FlowField
+        return data  # serial: the case's own FlowField (or LatticeField)
     if key not in _FIELDS:
         from flowfem.field import FlowField
 
         if len(_FIELDS) >= 4:  # a sweep over meshes: keep the last few
             _FIELDS.pop(next(iter(_FIELDS)))
-        _FIELDS[key] = FlowField(**data)
+        kw = {k: v for k, v in data.items() if k != LATTICE_ROWS}  # the scattered dict stays
+        fld = FlowField(**kw)
+        if LATTICE_ROWS in data:
+            from flowfem.lattice_field import from_cell_field
+
+            fld = from_cell_field(fld, rows=data[LATTICE_ROWS])
+        _FIELDS[key] = fld
     return _FIELDS[key]
 
 
@@ -178,12 +201,13 @@ class OutletAxis:
 @dataclass(frozen=True)
 class Variant:
     """One case of an ensemble or sweep: its sweep ``params``, the case, its
-    :class:`~cases.plan.RunPlan`, the post rows (post arrays, else None) and the outlet."""
+    :class:`~cases.plan.RunPlan`, the post rows (post arrays and lattices, else None) and the
+    outlet."""
 
     params: dict
     case: Case
     plan: RunPlan
-    rows: PostArrayParams | None
+    rows: PostArrayParams | DldLatticeParams | None
     outlet: OutletAxis
 
 
@@ -202,7 +226,7 @@ class ChunkTask:
 
     key: str
     run: ChunkRun
-    rows: PostArrayParams | None
+    rows: PostArrayParams | DldLatticeParams | None
 
 
 def _task(variant: Variant, ref: TaskRef) -> ChunkTask:
@@ -235,7 +259,7 @@ def _variant(params, case, n_cells, seed, groups, chunk, overrides) -> Variant:
         if g.coupled:
             log.warning("%s / %s: deposition couples the cells: one task", case.name, g.label)
     layout = plan.field.layout
-    rows = layout.spec if isinstance(layout.spec, PostArrayParams) else None
+    rows = row_record(layout)
     return Variant(params=params, case=case, plan=plan, rows=rows, outlet=OutletAxis.of(layout))
 
 
@@ -350,8 +374,7 @@ def _run_dask(variants, tasks, finished, pb, progress, scheduler, n_workers, t0)
         for v in variants:
             cf = v.plan.field
             if cf.key not in data:
-                arrays = dict(cf.field.arrays(), metadata=cf.field.metadata)
-                [data[cf.key]] = client.scatter([arrays], broadcast=True)
+                [data[cf.key]] = client.scatter([_field_data(cf.field)], broadcast=True)
         setup = time.perf_counter() - t0
         futs = {}
         for t in tasks:

@@ -4,14 +4,19 @@ A case file has these tables; every length key ends in its unit (``_um``), every
 dimensional key names its unit too (``flow_rate_ul_min``, ``t_end_s``):
 
 ``[case]``        name, description, figure (free text)
-``[layout]``      ``builder`` (``sieve_trap``, ``post_array``, ``straight_channel``) and that
-                  builder's parameters in um (angles in degrees); ``builder = "file"``
+``[layout]``      ``builder`` (``sieve_trap``, ``post_array``, ``straight_channel``,
+                  ``dld_lattice``) and that builder's parameters in um (angles in degrees);
+                  ``dld_lattice`` (:mod:`cases.lattice_case`): ``post_array``'s post and
+                  lattice keys and ``rows``, the rows to track; ``builder = "file"``
                   reads a DXF / GDS / OASIS drawing: ``path`` (relative to the case file),
                   ``height_um``, the layer map ``outline``, ``obstacles = {family = layer}``,
                   ``inlets``, ``outlets``, ``wall_bumps``, and ``units``, ``merge_tol_um``,
                   ``chord_tol_um``, ``fit_curves``, ``cell`` (see :mod:`flowfem.cad`)
 ``[mesh]``        ``h_max_um``, ``h_obstacle_um``, ``grading``
-``[flow]``        ``flow_rate_ul_min``, ``viscosity_pa_s``, ``solver_rtol``
+``[flow]``        ``flow_rate_ul_min`` (every builder but ``dld_lattice``), ``viscosity_pa_s``,
+                  ``solver_rtol``; for ``dld_lattice`` instead ``mean_velocity_um_s`` (the
+                  superficial mean speed, required) and ``direction_deg`` (the mean flow's
+                  angle from the array axis x, default 0)
 ``[[cells]]``     one table per cell group: ``label``, ``a_um``, ``beta``, ``density_kg_m3``
 ``[seeding]``     ``mode`` (``inlet_flux`` or ``line``), ``count`` per group, ``orientation``
                   (``flow``, ``random`` or a vector), ``inset_um``, ``z_um``, ``y_um``/``x_um``
@@ -51,7 +56,10 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "grading": (NUM, (0.01, 2.0), False),
     },
     "flow": {
-        "flow_rate_ul_min": (NUM, (1e-6, 1e3), True),
+        # required for every builder but dld_lattice, refused there (validate)
+        "flow_rate_ul_min": (NUM, (1e-6, 1e3), False),
+        "mean_velocity_um_s": (NUM, (1e-3, 1e6), False),  # dld_lattice only
+        "direction_deg": (NUM, (-45.0, 45.0), False),  # dld_lattice only
         "viscosity_pa_s": (NUM, (1e-5, 10.0), False),
         "solver_rtol": (NUM, (1e-12, 1e-3), False),
     },
@@ -97,7 +105,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
     },
 }
 CHOICES = {
-    ("layout", "builder"): ("sieve_trap", "post_array", "straight_channel", "file"),
+    ("layout", "builder"): ("sieve_trap", "post_array", "straight_channel", "file", "dld_lattice"),
     ("seeding", "mode"): ("inlet_flux", "line"),
     ("track", "model"): ("overdamped", "inertial"),
     ("track", "walls"): ("field", "none"),
@@ -105,6 +113,9 @@ CHOICES = {
     ("deposition", "region"): ("aperture", "none"),
 }
 REQUIRED_TABLES = ("case", "layout", "flow", "cells", "seeding", "track")
+LATTICE_FLOW = ("mean_velocity_um_s", "direction_deg")
+"""``[flow]`` keys of the ``dld_lattice`` builder only (an infinite lattice has no
+cross-section, so no flow rate: its flow is set by the mean velocity)."""
 
 
 def _suggest(key, known):
@@ -171,7 +182,41 @@ def validate(raw: dict, where: str = "case") -> dict:
                     raise ParameterError(
                         f"[{table}].{key}", "missing", "a required key", hint=where
                     )
+    _check_flow(raw["layout"].get("builder"), raw["flow"], where)
     return raw
+
+
+def _check_flow(builder, flow: dict, where: str) -> None:
+    """The flow keys of the builder: ``mean_velocity_um_s`` (and ``direction_deg``) for
+    ``dld_lattice``, ``flow_rate_ul_min`` for every other builder."""
+    if builder == "dld_lattice":
+        if "flow_rate_ul_min" in flow:
+            raise ParameterError(
+                "[flow].flow_rate_ul_min",
+                flow["flow_rate_ul_min"],
+                "absent for a dld_lattice case (an infinite lattice has no cross-section: "
+                "give [flow].mean_velocity_um_s, the superficial mean speed in um/s)",
+                hint=f"in {where}",
+            )
+        if "mean_velocity_um_s" not in flow:
+            raise ParameterError(
+                "[flow].mean_velocity_um_s",
+                "missing",
+                "a required key of a dld_lattice case (the superficial mean speed, um/s)",
+                hint=where,
+            )
+        return
+    for key in LATTICE_FLOW:
+        if key in flow:
+            raise ParameterError(
+                f"[flow].{key}",
+                flow[key],
+                f"absent for builder {builder!r} (a key of builder 'dld_lattice' only; "
+                "give [flow].flow_rate_ul_min)",
+                hint=f"in {where}",
+            )
+    if "flow_rate_ul_min" not in flow:
+        raise ParameterError("[flow].flow_rate_ul_min", "missing", "a required key", hint=where)
 
 
 def merge(base: dict, over: dict) -> dict:
