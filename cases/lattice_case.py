@@ -119,7 +119,9 @@ class LatticeLayout:
     def inlets(self) -> tuple[Port, ...]:
         c, x = self.lattice, -0.5 * self.spec.row_period
         y0 = -0.5 * (1.0 + c.row_shift) * c.lateral_period  # the face's corners (s2 = -+1/2)
-        return (Port("inlet", (x, y0), (x, y0 + c.lateral_period)),)
+        # drawn from +y to -y: its left normal, which flowfem.inlet.port_normal keeps when
+        # both sides are fluid, points downstream (+x)
+        return (Port("inlet", (x, y0 + c.lateral_period), (x, y0)),)
 
     @property
     def outlets(self) -> tuple[Port, ...]:
