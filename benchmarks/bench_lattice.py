@@ -1,0 +1,274 @@
+"""DLD lattice cells: solve time against trajectory accuracy, and ensembles through 100 rows.
+
+``mesh``: for each post mesh size ``h`` of a ladder, the lattice cell of Fig. 4 design A
+(8 um circular posts, gap 4 um, eps 0.1, H = 10 um) is meshed and solved (both forcings) on
+``h`` and on ``h / 2`` (``h_max = 3 h`` away from the post, so both halve); deterministic
+cells are tracked 50 rows in both fields and the largest difference of their row crossings
+(y and z where each row's cell boundary is crossed) is the trajectory error of ``h``, per
+probe (a 1 um sphere, a 3 um sphere, a beta = 2 rod). Prints DOFs, mesh and solve times (s),
+the errors (um), and the coarsest ``h`` within ``--target`` (default 0.1 um).
+
+``ensemble``: Brownian cells (Euler-Maruyama, walls on) through 100 rows of a lattice case on
+a local Dask cluster of ``--workers`` processes; prints the wall time and the cell-step rate.
+
+Usage::
+
+    python benchmarks/bench_lattice.py mesh [--sizes 1.2 0.85 0.6] [--json out.json]
+    python benchmarks/bench_lattice.py ensemble [--cells 1000] [--workers 2] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+from cases.analysis import row_crossings  # noqa: E402
+from flowfem.geometry import UM  # noqa: E402
+from flowfem.lattice import circular_post_cell  # noqa: E402
+from flowfem.lattice_field import lattice_field  # noqa: E402
+from flowfem.lattice_mesh import build_lattice_mesh  # noqa: E402
+from flowfem.periodic_stokes import solve_lattice  # noqa: E402
+from tracker import Cells, CellShape, Physics, simulate  # noqa: E402
+
+ROWS = 50
+U0 = 1e-3  # m/s: overdamped cells without Brownian motion or gravity follow the same paths at
+# any speed (Stokes flow is linear), so the speed only scales time
+
+
+def design_a(height=10 * UM):
+    return circular_post_cell(post_diameter=8 * UM, gap=4 * UM, row_shift=0.1, height=height)
+
+
+def solved(cell, h_post, cache):
+    t0 = time.perf_counter()
+    lm = build_lattice_mesh(cell, h_post=h_post, h_max=3 * h_post, cache_dir=cache)
+    t_mesh = time.perf_counter() - t0
+    sol = solve_lattice(lm, mean_velocity=U0, solver="amg", gap_section=False)
+    t_solve = time.perf_counter() - t0 - t_mesh
+    return sol, {
+        "h_post_um": h_post / UM,
+        "dofs": int(sol.diagnostics["n_dofs"]),
+        "mesh_s": t_mesh,
+        "solve_s": t_solve,
+        "iterations": sol.diagnostics["iterations"],
+        "K_m2": np.asarray(sol.permeability).tolist(),
+        "pure_gradient_angle_deg": float(np.degrees(sol.pure_gradient_angle)),
+    }
+
+
+PROBES = ("sphere 1 um", "sphere 3 um", "rod beta 2")
+
+
+def probe_cells(cell):
+    """Spheres of 1 and 3 um (zigzag and bump, Davis's Dc = 1.85 um) and beta = 2 rods, from
+    4 starts across a lateral period at the cell face x = -lambda_r / 2, mid-plane."""
+    lam = cell.lateral_period
+    y = lam * (np.arange(4) + 0.5) / 4 - lam / 2
+    x = np.column_stack([np.full(4, -cell.row_period / 2), y, np.full(4, cell.height / 2)])
+    shapes = (CellShape(a=0.5 * UM, beta=1.0), CellShape(a=1.5 * UM, beta=1.0), CellShape(beta=2))
+    return [(s, x) for s in shapes]
+
+
+def crossings(field, cell):
+    """Row crossings (cells, rows, 2: y and z) of the probe cells, 50 rows."""
+    out = []
+    rows_x = (np.arange(ROWS) + 0.5) * cell.row_period
+    for shape, x in probe_cells(cell):
+        cells = Cells(x, np.tile([1.0, 0, 0], (len(x), 1)), shape, flow_scale=(3 * U0, 1e3))
+        res = simulate(
+            field.tracked(ROWS + 1),
+            cells,
+            3 * (ROWS + 1) * cell.row_period / U0,
+            rtol=1e-8,
+            walls="field",
+            save_every=cell.row_period / U0 / 40,
+            physics=Physics(gravity=False, pressure_gradient=False),
+        )
+        for c in range(res.n_cells):
+            px, py, pz = (res.position[c, :, k] for k in range(3))
+            out.append(np.stack([row_crossings(px, py, rows_x), row_crossings(px, pz, rows_x)], 1))
+    return np.array(out)
+
+
+def mesh_ladder(sizes_um, target_um):
+    cell = design_a()
+    rows = []
+    with tempfile.TemporaryDirectory() as cache:
+        for h in sizes_um:
+            sol, info = solved(cell, h * UM, cache)
+            fine, finfo = solved(cell, h * UM / 2, cache)
+            a = crossings(lattice_field(sol), cell)
+            b = crossings(lattice_field(fine), cell)
+            d = np.abs(a - b)
+            per = d.reshape(len(PROBES), -1, ROWS, 2)
+            info["per_probe_max_um"] = {
+                k: float(np.nanmax(per[i]) / UM) for i, k in enumerate(PROBES)
+            }
+            info |= {
+                "fine_dofs": finfo["dofs"],
+                "fine_solve_s": finfo["solve_s"],
+                "trajectory_error_um": float(np.nanmax(d) / UM),
+                "rms_error_um": float(np.sqrt(np.nanmean(d**2)) / UM),
+                "unmatched_crossings": int(np.isnan(d).sum()),
+            }
+            rows.append(info)
+            print(
+                f"h {h:5.2f} um: {info['dofs']:7d} DOFs, mesh {info['mesh_s']:5.1f} s, solve "
+                f"{info['solve_s']:5.1f} s | vs h/2 ({finfo['dofs']} DOFs): max "
+                f"{info['trajectory_error_um']:.3f} um, rms {info['rms_error_um']:.3f} um "
+                f"over {ROWS} rows; max by probe {info['per_probe_max_um']}",
+                flush=True,
+            )
+    ok = [r for r in rows if r["trajectory_error_um"] <= target_um]
+    best = max(ok, key=lambda r: r["h_post_um"]) if ok else None
+    if best:
+        print(
+            f"coarsest within {target_um} um: h = {best['h_post_um']} um, "
+            f"{best['dofs']} DOFs, mesh + solve {best['mesh_s'] + best['solve_s']:.1f} s"
+        )
+    else:
+        print(f"no size in {sizes_um} within {target_um} um")
+    return {"rows": ROWS, "target_um": target_um, "ladder": rows, "chosen": best}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    sub = ap.add_subparsers(dest="what", required=True)
+    m = sub.add_parser("mesh")
+    m.add_argument("--sizes", type=float, nargs="+", default=[1.2, 0.85, 0.6])
+    m.add_argument("--target", type=float, default=0.1)
+    m.add_argument("--json")
+    f = sub.add_parser("finite")
+    f.add_argument("--h", type=float, default=1.2)
+    f.add_argument("--json")
+    e = sub.add_parser("ensemble")
+    e.add_argument("--cells", type=int, default=1000)
+    e.add_argument("--workers", type=int, default=2)
+    e.add_argument("--case", default="lattice_circular")
+    e.add_argument("--json")
+    args = ap.parse_args(argv)
+    meta = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count()}
+    if args.what == "mesh":
+        out = mesh_ladder(args.sizes, args.target)
+    elif args.what == "finite":
+        out = finite_vs_lattice(args.h)
+    else:
+        out = ensemble(args.case, args.cells, args.workers)
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(meta | out, f, indent=1)
+
+
+def interior_points(cell, n, rng):
+    """``n`` random points of the unit cell (the fluid and the post), 1 um clear of floor
+    and ceiling."""
+    s = rng.uniform(-0.5, 0.5, (n, 2))
+    xy = s[:, :1] * cell.a1 + s[:, 1:] * cell.a2
+    return np.column_stack([xy, rng.uniform(1 * UM, cell.height - 1 * UM, n)])
+
+
+def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5):
+    """The periodic cell's flow against a finite array's interior cell (row ``n_rows // 2``,
+    post ``n_posts // 2``: 2 lateral periods from a side wall, ``1/eps`` rows from either
+    end), both at the mean speed of the finite array, on meshes of post size ``h`` (and the
+    lattice at ``h / 2``, to state its own mesh error)."""
+    from flowfem.geometry import post_array
+    from flowfem.mesh import MeshSizes, build_mesh
+    from flowfem.stokes import solve_stokes
+
+    h = h_um * UM
+    Q = 0.1e-9 / 60
+    lay = post_array(
+        post_diameter=8 * UM, gap=4 * UM, row_shift=eps, n_rows=n_rows, n_posts=n_posts,
+        height=10 * UM, inlet_length=12 * UM, outlet_length=12 * UM,
+    )  # fmt: skip
+    p = lay.spec
+    U = Q / (p.width * p.height)
+    t0 = time.perf_counter()
+    dm = build_mesh(lay, MeshSizes(h_max=3 * h, h_obstacle=h), use_cache=False, write_msh=False)
+    fin = solve_stokes(dm, flow_rate=Q, solver="amg", rtol=1e-8)
+    t_fin = time.perf_counter() - t0
+    cell = circular_post_cell(post_diameter=8 * UM, gap=4 * UM, row_shift=eps, height=10 * UM)
+    lat = {}
+    with tempfile.TemporaryDirectory() as cache:
+        for k, hh in (("h", h), ("h/2", h / 2)):
+            lm = build_lattice_mesh(cell, h_post=hh, h_max=3 * hh, cache_dir=cache)
+            lat[k] = solve_lattice(lm, mean_velocity=U, solver="amg", gap_section=False).field()
+    i0, j0 = n_rows // 2, n_posts // 2
+    lam = p.lateral_period
+    cy = (j0 + 0.5) * lam + (i0 * eps * lam) % lam  # as post_array places them
+    centre = np.array([p.inlet_length + (i0 + 0.5) * p.row_period, cy, 0.0])
+    pts = interior_points(cell, 20000, np.random.default_rng(0))
+    u_f = fin.field().velocity(pts + centre)
+    u_l, u_l2 = lat["h"].velocity(pts), lat["h/2"].velocity(pts)
+    ok = np.isfinite(u_f[:, 0]) & np.isfinite(u_l[:, 0]) & np.isfinite(u_l2[:, 0])
+    umax = np.linalg.norm(u_l2[ok], axis=1).max()
+    rms = lambda d: float(np.sqrt(np.mean(np.sum(d**2, axis=1))) / umax)  # noqa: E731
+    out = {
+        "h_post_um": h_um, "eps": eps, "n_rows": n_rows, "n_posts": n_posts,
+        "finite_dofs": int(fin.diagnostics.n_dofs), "finite_solve_s": t_fin,
+        "mean_speed_m_s": U, "points": int(ok.sum()),
+        "finite_vs_lattice_rms": rms(u_f[ok] - u_l[ok]),
+        "finite_vs_lattice_max": float(np.abs(u_f[ok] - u_l[ok]).max() / umax),
+        "lattice_h_vs_h2_rms": rms(u_l[ok] - u_l2[ok]),
+        "lattice_h_vs_h2_max": float(np.abs(u_l[ok] - u_l2[ok]).max() / umax),
+    }  # fmt: skip
+    print(
+        f"eps {eps}, {n_rows} rows x {n_posts} posts, h {h_um} um ({out['finite_dofs']} DOFs, "
+        f"{t_fin:.0f} s): interior cell vs lattice: rms {out['finite_vs_lattice_rms']:.2e}, "
+        f"max {out['finite_vs_lattice_max']:.2e} of max |u|; the lattice's own mesh error "
+        f"(h vs h/2): rms {out['lattice_h_vs_h2_rms']:.2e}, max {out['lattice_h_vs_h2_max']:.2e}"
+    )
+    return out
+
+
+def ensemble(case_name, n_cells, workers, group="beta = 4"):
+    """``n_cells`` Brownian cells of one group of a lattice case through its rows on a
+    local Dask cluster; the tracking's wall time, the steps and the cell-step rate."""
+    from cases import load_case
+    from cases.ensemble import run_ensemble
+
+    case = load_case(case_name)
+    case.field()  # solved (or loaded) before the clock starts
+    t0 = time.perf_counter()
+    ens = run_ensemble(
+        case, n_cells=n_cells, groups=[group], n_workers=workers, chunk=50, progress=False
+    )
+    total = time.perf_counter() - t0
+    g = ens.groups[group]
+    steps = int(g.steps["accepted"])
+    rows = case.layout().spec.n_rows
+    out = {
+        "case": case_name,
+        "group": group,
+        "cells": n_cells,
+        "rows": rows,
+        "workers": workers,
+        "wall_s": ens.wall_s,
+        "setup_s": ens.setup_s,
+        "total_s": total,
+        "counts": g.counts,
+        "steps": steps,
+        "cell_steps_per_s": steps / ens.wall_s,
+        "disp_per_row_um": [v * 1e6 if isinstance(v, float) else v for v in g.disp_per_row_mean],
+    }
+    print(
+        f"{n_cells} cells ({group}) x {rows} rows of {case_name} on {workers} workers: "
+        f"tracking {ens.wall_s:.1f} s (+{ens.setup_s:.1f} s set-up), {steps} steps, "
+        f"{out['cell_steps_per_s']:.3g} cell-steps/s; {g.counts}"
+    )
+    return out
+
+
+if __name__ == "__main__":
+    main()
