@@ -406,10 +406,25 @@ def figures_section(figs: Path):
     return lines
 
 
+def _lattice_parts(sources, data):
+    from . import lattice_report as lr
+
+    parts = []
+    if "lattice_sorting" in sources:
+        parts += lr.critical_section(sources["lattice_sorting"], data)
+    if "lattice_designs" in sources:
+        parts += lr.designs_section(sources["lattice_designs"])
+    if "lattice_tilt" in sources:
+        parts += lr.tilt_section(sources["lattice_tilt"])
+    return parts
+
+
 def build(data: Path, figs: Path | None = None) -> Path:
     parts = ["# Report: the paper's cases, reproduced and extended", ""]
     sources = {}
-    for name in ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical"):
+    names = ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical")
+    names += ("lattice_sorting", "lattice_designs", "lattice_tilt")
+    for name in names:
         p = data / f"{name}.json"
         if p.exists():
             sources[name] = json.loads(p.read_text())
@@ -430,6 +445,7 @@ def build(data: Path, figs: Path | None = None) -> Path:
         parts += tilt_section(sources["sorting_tilt"], data)
     if "sorting_critical" in sources:
         parts += critical_section(sources["sorting_critical"], data)
+    parts += _lattice_parts(sources, data)
     if figs is not None and figs.exists():
         parts += figures_section(figs)
     out = data / "report.md"

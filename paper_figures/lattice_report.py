@@ -1,0 +1,179 @@
+"""The report's lattice sections, written from the data of :mod:`paper_figures.lattice_sorting`.
+
+Every number below is read from ``lattice_sorting.json``, ``lattice_designs.json`` or
+``lattice_tilt.json``; every verdict follows a rule stated next to it:
+
+* a simulated critical diameter is **within** the target when ``|Dc / Davis - 1| <= 0.15``;
+* spheres **left mid-height** when, at the end of a shift period, the mean distance of a
+  diameter's spheres from the mid-plane exceeds ``DRIFT_UM``;
+* a design's mean displacement per row is **distinguishable from zero** when its 95 %
+  interval excludes 0.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+TARGET = 0.15
+DRIFT_UM = 1.0
+BETAS = ("beta = 1", "beta = 2", "beta = 4")
+TITLES = {
+    "lattice_circular": "A (circles)",
+    "lattice_oval_tilted": "B (ovals at 45 deg)",
+    "lattice_oval_rotated": "C (ovals at 67.5 deg)",
+}
+
+
+def _fmt(x, f="{:.2f}"):
+    return "n/a" if x is None or not math.isfinite(x) else f.format(x)
+
+
+def _ci(d, f="{:.3f}"):
+    return f"{_fmt(d['mean'], f)} [{_fmt(d['lo'], f)}, {_fmt(d['hi'], f)}]"
+
+
+def _within(dc, davis):
+    return math.isfinite(dc) and abs(dc / davis - 1) <= TARGET
+
+
+def drift(point) -> tuple[int, float]:
+    """``(first period, distance um)``: the first shift period at whose end some diameter's
+    spheres are on average more than ``DRIFT_UM`` from mid-height, and that distance; ``(0,
+    nan)`` if none."""
+    mid = point["height_um"] / 2
+    periods = point["periods"]
+    for p in range(periods):
+        worst = 0.0
+        for r in point["runs"]:
+            z = np.asarray(r["z_end_um"], float)[:, p]
+            z = z[np.isfinite(z)]
+            if len(z):
+                worst = max(worst, float(np.mean(np.abs(z - mid))))
+        if worst > DRIFT_UM:
+            return p + 1, worst
+    return 0, math.nan
+
+
+def critical_figure(data, out: Path) -> str:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pts = data["grid"]
+    fig, axes = plt.subplots(1, len(pts), figsize=(2.6 * len(pts), 3.2), sharey=True)
+    for ax, p in zip(np.atleast_1d(axes), pts, strict=True):
+        d = [r["diameter_um"] for r in p["runs"]]
+        ax.plot(d, p["locked"]["bump_fraction"], "o-", label="periods 2-3")
+        ax.plot(d, p["final"]["bump_fraction"], "s--", label="last period")
+        ax.axvline(p["dc_davis_um"], color="k", ls="--", lw=0.8)
+        ax.axvline(p["dc_inglis_um"], color="k", ls=":", lw=0.8)
+        ax.axhline(0.5, color="0.5", lw=0.5)
+        ax.set_title(f"G {p['gap_um']:g}, eps {p['eps']:g}, H {p['height_um']:g}", fontsize=8)
+        ax.set_xlabel("sphere diameter (um)")
+    np.atleast_1d(axes)[0].set_ylabel("bump fraction")
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.tight_layout()
+    name = "lattice_critical_diameter.png"
+    fig.savefig(out / name, dpi=120)
+    plt.close(fig)
+    return name
+
+
+def critical_section(data, out: Path) -> list[str]:
+    fig = critical_figure(data, out)
+    s = data["settings"]
+    rows = [
+        "| G (um) | eps | H (um) | Dc periods 2-3 (um) | Dc last period (um) | Davis (um) | "
+        f"Inglis (um) | within {TARGET:.0%} of Davis (periods 2-3) | spheres left mid-height |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    n_within = 0
+    for p in data["grid"]:
+        dc, dcf = p["locked"]["dc_sim_um"], p["final"]["dc_sim_um"]
+        ok = _within(dc, p["dc_davis_um"])
+        n_within += ok
+        first, dist = drift(p)
+        left = f"from period {first} ({dist:.1f} um)" if first else "no"
+        rows.append(
+            f"| {p['gap_um']:g} | {p['eps']:g} | {p['height_um']:g} | {_fmt(dc)} | {_fmt(dcf)} "
+            f"| {p['dc_davis_um']:.2f} | {p['dc_inglis_um']:.2f} | {'yes' if ok else 'no'} "
+            f"| {left} |"
+        )
+    n = len(data["grid"])
+    cells = sorted({c for p in data["grid"] for c in p["locked"]["n"]})
+    return [
+        "## Lattices: critical diameter of spheres",
+        "",
+        f"Each grid point is one periodic unit cell (8 um circular posts), solved with the "
+        f"mean flow along the array and tracked as the infinite lattice. "
+        f"{s['n_diameters']} or more diameters around Davis's value, {min(cells)}-"
+        f"{max(cells)} spheres per diameter started over one lateral period at mid-height, "
+        f"deterministic (no Brownian motion, gravity or F_PG), walls on, {s['periods']} shift "
+        f"periods of 1/eps rows; the first period is the lock-in and is not counted. Mesh: "
+        f"{s['elements']:g} post elements across the gap. Dc: where the mean bump fraction "
+        "crosses 1/2. Rule: within the target when |Dc / Davis - 1| <= "
+        f"{TARGET:.2f}; spheres left mid-height when a diameter's mean distance from it "
+        f"exceeds {DRIFT_UM:g} um at a period's end.",
+        "",
+        *rows,
+        "",
+        f"{n_within} of {n} grid points are within the target (periods 2-3).",
+        "",
+        f"![lattice critical diameter]({fig})",
+        "",
+    ]
+
+
+def designs_section(d) -> list[str]:
+    rows = [
+        "| design | shape | cells | displacement per row (um) | bumping / zigzag / mixed "
+        "| distinguishable from 0 |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, title in TITLES.items():
+        if name not in d:
+            continue
+        for b in BETAS:
+            r = d[name][b]
+            m = r["modes"]
+            x = r["disp_per_row_um"]
+            nz = math.isfinite(x["lo"]) and (x["lo"] > 0 or x["hi"] < 0)
+            rows.append(
+                f"| {title} | {b} | {r['n']} | {_ci(x)} | {m['bumping']} / {m['zigzag']} / "
+                f"{m['mixed']} | {'yes' if nz else 'no'} |"
+            )
+    first = {d[n][b]["first_row"] for n in TITLES if n in d for b in BETAS}
+    return [
+        "## Lattices: the Fig. 4 designs over 100 rows",
+        "",
+        f"The three designs as infinite lattices, {d['count']} cells per shape with Brownian "
+        "translation and rotation (Euler-Maruyama), walls on. Displacement per row over whole "
+        f"shift periods from row {min(first)} on (the first period is the lock-in), mean with "
+        "its 95 % t interval; modes from the per-cell bump fraction f: bumping f > 0.8, zigzag "
+        "|f| < 0.2, mixed otherwise.",
+        "",
+        *rows,
+        "",
+    ]
+
+
+def tilt_section(t) -> list[str]:
+    ang = t["angles_deg"]
+    rows = ["| tilt (deg) | " + " | ".join(BETAS) + " |", "|---|---|---|---|"]
+    for a in ang:
+        r = t["runs"][f"{a:g}"]
+        rows.append(f"| {a:g} | " + " | ".join(_ci(r[b]["disp_per_row_um"]) for b in BETAS) + " |")
+    return [
+        "## Lattices: the oval tilt sweep",
+        "",
+        f"Design B's 2:1 oval at each tilt, each its own periodic cell; {t['count']} "
+        "deterministic cells per shape over one lateral period, 100 rows. Displacement per row "
+        "(um) after the lock-in period, mean [95 % t interval]:",
+        "",
+        *rows,
+        "",
+    ]

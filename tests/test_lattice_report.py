@@ -1,0 +1,76 @@
+"""The lattice sections of the report are computed from their data: synthetic data that flip
+each verdict flip the text (paper_figures.lattice_report)."""
+
+import copy
+import math
+
+import numpy as np
+
+from paper_figures import lattice_report as lr
+
+
+def _point(dc, davis=2.0, z_last=5.0):
+    d = [1.0, 2.0, 3.0]
+    return {
+        "gap_um": 4.0,
+        "eps": 0.1,
+        "height_um": 10.0,
+        "periods": 3,
+        "runs": [
+            {"diameter_um": x, "z_end_um": [[5.0, 5.0, z_last], [5.0, 5.0, z_last]]} for x in d
+        ],
+        "locked": {"bump_fraction": [0.0, 0.5, 1.0], "dc_sim_um": dc, "n": [16, 16, 16]},
+        "final": {"bump_fraction": [0.0, 0.0, 1.0], "dc_sim_um": math.nan, "n": [16, 16, 16]},
+        "dc_davis_um": davis,
+        "dc_inglis_um": 1.6,
+    }
+
+
+def _data(points):
+    return {"grid": points, "settings": {"n_diameters": 3, "periods": 3, "elements": 6.7}}
+
+
+def _row(lines, i=0):
+    table = [ln for ln in lines if ln.startswith("| 4 |")]
+    return [c.strip() for c in table[i].split("|")[1:-1]]
+
+
+def test_the_davis_verdict_follows_the_rule(tmp_path):
+    inside = lr.critical_section(_data([_point(2.0 * 1.149)]), tmp_path)
+    outside = lr.critical_section(_data([_point(2.0 * 1.151)]), tmp_path)
+    assert _row(inside)[7] == "yes" and _row(outside)[7] == "no"
+    assert "1 of 1 grid points" in "\n".join(inside)
+    assert "0 of 1 grid points" in "\n".join(outside)
+    assert _row(inside)[3] == f"{2.0 * 1.149:.2f}"  # the number printed is the data's
+    assert (tmp_path / "lattice_critical_diameter.png").stat().st_size > 0
+
+
+def test_the_drift_verdict_follows_the_rule(tmp_path):
+    stay = lr.critical_section(_data([_point(2.0, z_last=5.9)]), tmp_path)
+    left = lr.critical_section(_data([_point(2.0, z_last=8.5)]), tmp_path)
+    assert _row(stay)[8] == "no"
+    assert _row(left)[8] == "from period 3 (3.5 um)"
+
+
+def test_design_verdicts_follow_the_intervals():
+    group = {
+        "n": 8,
+        "first_row": 10,
+        "disp_per_row_um": {"mean": 0.5, "lo": 0.1, "hi": 0.9, "n": 8},
+        "modes": {"bumping": 3, "zigzag": 4, "mixed": 1, "unfinished": 0},
+    }
+    d = {"count": 8, "lattice_circular": {b: copy.deepcopy(group) for b in lr.BETAS}}
+    text = "\n".join(lr.designs_section(d))
+    assert text.count("| yes |") == 3 and "3 / 4 / 1" in text
+    for b in lr.BETAS:
+        d["lattice_circular"][b]["disp_per_row_um"]["lo"] = -0.1
+    text = "\n".join(lr.designs_section(d))
+    assert text.count("| no |") == 3 and "| yes |" not in text
+    assert "from row 10 on" in text
+
+
+def test_drift_reports_the_first_period_beyond_the_threshold():
+    p = _point(2.0, z_last=5.0)
+    assert lr.drift(p)[0] == 0 and np.isnan(lr.drift(p)[1])
+    p["runs"][1]["z_end_um"] = [[5.0, 6.5, 9.0], [5.0, 6.5, 9.0]]
+    assert lr.drift(p) == (2, 1.5)
