@@ -1,16 +1,16 @@
 """The tracker's regression set (tests/regression): every scenario reproduces the trajectories
-frozen on the commit named in ``provenance.json``, bit for bit.
+frozen on the commit named in the set's provenance, bit for bit, on the machine the set was
+frozen on (:func:`regression.scenarios.frozen_set` picks this machine's set).
 
 A change that must alter floating-point order (and says why in its commit) may relax a
 scenario to 1e-12 relative, listed in ``RELAXED`` with its reason; none is today."""
-
-import json
 
 import numpy as np
 import pytest
 from regression import scenarios as S
 
-FROZEN = np.load(S.FROZEN)
+SET, PROVENANCE = S.frozen_set()
+FROZEN = np.load(SET)
 SCENARIOS = S.scenarios()
 RELAXED: dict[str, str] = {}
 
@@ -27,9 +27,10 @@ def _compare(prefix, arrays):
 
 
 def test_the_set_is_frozen_on_a_clean_commit():
-    prov = json.loads((S.HERE / "provenance.json").read_text())
+    prov = PROVENANCE
     assert prov["tracker_flowfem_cases_clean"] and len(prov["commit"]) == 40
     assert set(prov["scenarios"]) == set(SCENARIOS)
+    assert {k.split("/")[0] for k in FROZEN.files} == set(SCENARIOS) | {"ensemble", "case_run"}
 
 
 @pytest.mark.parametrize("name", list(SCENARIOS))

@@ -2,7 +2,7 @@
 
 Every scenario is one :func:`tracker.simulate` call (or one ensemble) on fixed inputs; its
 saved positions, quaternions, statuses, final times, step statistics and contact modes are
-stored in ``trajectories.npz`` next to this file. The set covers every compiled integrator
+stored next to this file. The set covers every compiled integrator
 on both models, analytic and FEM flows, walls on and off (analytic planes, circles and
 ellipses, a FEM field's wall triangles), both wall rules, near-wall terms, Brownian motion
 with a seed, deposition, and an ensemble on a local Dask cluster. The FEM flow is a frozen
@@ -11,6 +11,14 @@ field (``field.npz``), so the set does not depend on gmsh's or pyamg's bits.
     OPENBLAS_NUM_THREADS=1 PYTHONPATH=.:tests python -m regression.scenarios --freeze
 
 (on the commit the set is frozen on only; one BLAS thread, as in the test run)
+
+Bits depend on the machine as well as on the code: numba compiles for the host CPU, and
+OpenBLAS picks its kernels by CPU (the LU solves of the Rosenbrock methods and the mesh
+locator's affine inverses differ in the last bit between an Intel and an AMD Zen 3 core;
+contacts then amplify that). A freeze therefore records :func:`machine` and is kept per
+machine under ``frozen/``; the test compares bit for bit against the set of the machine it
+runs on, and falls back to the first freeze (``trajectories.npz``, whose machine was not
+recorded) elsewhere. Every set is frozen from the code before the redesign.
 """
 
 from __future__ import annotations
@@ -25,7 +33,8 @@ import numpy as np
 
 HERE = Path(__file__).parent
 FIELD = HERE / "field.npz"
-FROZEN = HERE / "trajectories.npz"
+FROZEN = HERE / "trajectories.npz"  # the first freeze (machine not recorded)
+FROZEN_DIR = HERE / "frozen"
 UM = 1e-6
 
 
@@ -355,6 +364,35 @@ def ensemble_arrays(ens) -> dict:
     return out
 
 
+def machine() -> dict:
+    """What the bits of a run depend on besides the code: the CPU as LLVM sees it (numba
+    compiles for it, OpenBLAS dispatches on it) and the numerical libraries' versions."""
+    import hashlib
+
+    import llvmlite.binding as llvm
+    import numba
+    import scipy
+
+    feats = llvm.get_host_cpu_features().flatten()
+    return {
+        "cpu": llvm.get_host_cpu_name(),
+        "cpu_features": hashlib.sha256(feats.encode()).hexdigest()[:16],
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "numba": numba.__version__,
+    }
+
+
+def frozen_set(m: dict | None = None) -> tuple[Path, dict]:
+    """``(arrays .npz, provenance)`` of the set frozen on this machine, else the first one."""
+    m = machine() if m is None else m
+    for p in sorted(FROZEN_DIR.glob("*.json")):
+        prov = json.loads(p.read_text())
+        if prov.get("machine") == m:
+            return p.with_suffix(".npz"), prov
+    return FROZEN, json.loads((HERE / "provenance.json").read_text())
+
+
 def freeze():
     import tempfile
 
@@ -375,7 +413,10 @@ def freeze():
         for label, g in runs.items():
             for k, v in result_arrays(g.result).items():
                 arrays[f"case_run/{label}/{k}"] = v
-    np.savez_compressed(FROZEN, **arrays)
+    m = machine()
+    target = FROZEN_DIR / f"{m['cpu']}-{m['cpu_features'][:8]}.npz"
+    target.parent.mkdir(exist_ok=True)
+    np.savez_compressed(target, **arrays)
     commit = subprocess.run(
         ["git", "rev-parse", "HEAD"], capture_output=True, text=True, cwd=HERE
     ).stdout.strip()
@@ -385,12 +426,8 @@ def freeze():
         text=True,
         cwd=HERE,
     ).stdout.strip()
-    (HERE / "provenance.json").write_text(
-        json.dumps(
-            {"commit": commit, "tracker_flowfem_cases_clean": not dirty, "scenarios": meta},
-            indent=1,
-        )
-    )
+    prov = {"commit": commit, "tracker_flowfem_cases_clean": not dirty, "machine": m}
+    target.with_suffix(".json").write_text(json.dumps(prov | {"scenarios": meta}, indent=1))
 
 
 if __name__ == "__main__":
