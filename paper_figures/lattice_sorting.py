@@ -59,6 +59,8 @@ from flowfem.lattice_field import lattice_field
 from flowfem.lattice_mesh import build_lattice_mesh
 from flowfem.periodic_stokes import solve_lattice
 from tracker import Cells, CellShape, Physics, simulate
+from tracker.beads import BeadModel
+from tracker.contacts import MAX_BEAD_STEP
 
 log = logging.getLogger("paper_figures.lattice_sorting")
 POST_UM = 8.0
@@ -69,7 +71,7 @@ HEIGHT_POINT = {"gap_um": 4.0, "eps": 0.1, "height_um": 20.0}
 U0 = 1e-3  # m/s; the deterministic overdamped paths do not depend on it (linear Stokes flow)
 
 
-def lattice_of(gap_um, eps, height_um, *, elements_across_gap, cache_dir=None):
+def lattice_of(gap_um, eps, height_um, *, elements_across_gap, cache_dir=None, speed=U0):
     """The solved lattice of one grid point; the post mesh size is ``G / elements``."""
     cell = circular_post_cell(
         post_diameter=POST_UM * UM, gap=gap_um * UM, row_shift=eps, height=height_um * UM
@@ -78,7 +80,7 @@ def lattice_of(gap_um, eps, height_um, *, elements_across_gap, cache_dir=None):
     t0 = time.perf_counter()
     h_max = min(3 * h_post, height_um * UM / 6)  # as benchmarks/bench_lattice.py, >= 6 over H
     lm = build_lattice_mesh(cell, h_post=h_post, h_max=h_max, cache_dir=cache_dir)
-    sol = solve_lattice(lm, mean_velocity=U0, solver="amg", gap_section=False)
+    sol = solve_lattice(lm, mean_velocity=speed, solver="amg", gap_section=False)
     info = {
         "h_post_um": h_post / UM,
         "dofs": int(sol.diagnostics["n_dofs"]),
@@ -116,24 +118,38 @@ def period_fractions(res, cell, periods):
     return frac, z_end
 
 
-def sphere_runs(field, diameters_um, count, periods):
-    """Bump fractions per diameter (list of (cells, periods) arrays) and step counts."""
+def brownian_dt(field, shape):
+    """The largest Euler-Maruyama step the wall rule allows: a quarter bead radius at the
+    cell's largest nodal speed, with a 10 % margin."""
+    r_b = BeadModel(shape).bead_radius
+    u = np.linalg.norm(field.cell_field.arrays()["node_velocity"], axis=-1).max()
+    return 0.9 * MAX_BEAD_STEP * r_b / float(u)
+
+
+def sphere_runs(field, diameters_um, count, periods, *, speed=U0, brownian=False, seed=0):
+    """Bump fractions per diameter (list of (cells, periods) arrays) and step counts;
+    deterministic (DOPRI5), or with Brownian translation and rotation (Euler-Maruyama)."""
     cell = field.cell
     rows = periods * int(round(1 / cell.row_shift))
     tracked = field.tracked(rows + 1)
     out = []
-    for d in diameters_um:
+    for k, d in enumerate(diameters_um):
         shape = CellShape(a=d / 2 * UM, beta=1.0)
         x = starts(cell, count)
-        cells = Cells(x, np.tile([1.0, 0, 0], (count, 1)), shape, flow_scale=(3 * U0, 1e3))
+        cells = Cells(x, np.tile([1.0, 0, 0], (count, 1)), shape, flow_scale=(3 * speed, 1e3))
+        noise = (
+            dict(brownian=True, dt=brownian_dt(field, shape), seed=[seed, k])
+            if brownian
+            else dict(rtol=1e-6)
+        )
         res = simulate(
             tracked,
             cells,
-            6 * (rows + 1) * cell.row_period / U0,
-            rtol=1e-6,
+            6 * (rows + 1) * cell.row_period / speed,
             walls="field",
-            save_every=cell.row_period / U0 / 20,
+            save_every=cell.row_period / speed / 20,
             physics=Physics(gravity=False, pressure_gradient=False),
+            **noise,
         )
         frac, z_end = period_fractions(res, cell, periods)
         out.append(
@@ -164,40 +180,61 @@ def summarise(runs, periods=slice(1, None)):
     return {"bump_fraction": mean, "mixed": mixed, "n": n, "dc_sim_um": critical_diameter(d, mean)}
 
 
-def grid_point(gap_um, eps, height_um, *, count, n_diameters, periods, elements, cache_dir):
+def grid_point(
+    gap_um, eps, height_um, *, count, n_diameters, periods, elements, cache_dir, **tracking
+):
+    """One grid point: its lattice, the diameters (extended until periods 2-3 bracket the
+    critical one, or a sphere would not fit the gap), the runs and the critical diameters.
+    ``tracking``: ``speed``, ``brownian``, ``seed`` of :func:`sphere_runs`."""
+    speed = tracking.get("speed", U0)
     field, info = lattice_of(
-        gap_um, eps, height_um, elements_across_gap=elements, cache_dir=cache_dir
+        gap_um, eps, height_um, elements_across_gap=elements, cache_dir=cache_dir, speed=speed
     )
     davis = davis_dc(gap_um, eps)
     diameters = np.round(davis * np.linspace(0.55, 1.45, n_diameters), 3)
     diameters = diameters[diameters < min(gap_um, height_um) * 0.95]
-    runs = sphere_runs(field, diameters, count, periods)
-    s = summarise(runs)
-    while not np.isfinite(s["dc_sim_um"]) and len(runs) < 3 * n_diameters:
-        # no bracket: extend toward the side the data point to
-        lo = s["bump_fraction"][0] >= 0.5
+    runs = sphere_runs(field, diameters, count, periods, **tracking)
+    locked = summarise(runs, slice(1, 3))  # periods 2-3: before spheres leave mid-height
+    while not np.isfinite(locked["dc_sim_um"]) and len(runs) < 3 * n_diameters:
+        lo = locked["bump_fraction"][0] >= 0.5  # no bracket: extend toward the data's side
         d_new = runs[0]["diameter_um"] * 0.8 if lo else runs[-1]["diameter_um"] * 1.15
         if not lo and d_new >= 0.95 * min(gap_um, height_um):
             break
-        new = sphere_runs(field, [round(d_new, 3)], count, periods)
+        new = sphere_runs(field, [round(d_new, 3)], count, periods, **tracking)
         runs = new + runs if lo else runs + new
-        s = summarise(runs)
-    locked = summarise(runs, slice(1, 3))  # periods 2-3: before any sphere leaves mid-height
-    final = summarise(runs, slice(-1, None))
+        locked = summarise(runs, slice(1, 3))
     return {
         "gap_um": gap_um,
         "eps": eps,
-        "locked": locked,
-        "final": final,
         "height_um": height_um,
         "post_um": POST_UM,
+        "tracking": {"speed_m_s": speed, "brownian": bool(tracking.get("brownian", False))},
         "field": info,
         "count": count,
         "periods": periods,
         "runs": runs,
-        **s,
+        "locked": locked,
+        "final": summarise(runs, slice(-1, None)),
+        "all": summarise(runs),
         "dc_davis_um": davis,
         "dc_inglis_um": inglis_dc(gap_um, eps),
+    }
+
+
+SENSITIVITY_POINT = (4.0, 0.1, 10.0)
+DESIGN_SPEED = 2.778e-3  # m/s: the finite posts_circular case's mean speed (lattice_circular)
+
+
+def sensitivity(*, count, n_diameters, periods, elements, cache_dir):
+    """Dc at one grid point with one thing changed: a 1.5x finer mesh; Brownian motion at the
+    designs' mean speed (diffusion matters only at a finite speed)."""
+    g, e, h = SENSITIVITY_POINT
+    kw = dict(count=count, n_diameters=n_diameters, periods=periods, cache_dir=cache_dir)
+    return {
+        "finer mesh": grid_point(g, e, h, elements=1.5 * elements, **kw),
+        "brownian": grid_point(
+            g, e, h, elements=elements, speed=DESIGN_SPEED, brownian=True, seed=1, **kw
+        ),
     }
 
 
@@ -221,7 +258,12 @@ def compute(out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=
         data["grid"].append(p)
         log.info(
             "G %g um, eps %g, H %g um: Dc %.3f um (Davis %.3f, Inglis %.3f)",
-            g, e, h, p["dc_sim_um"], p["dc_davis_um"], p["dc_inglis_um"],
+            g, e, h, p["locked"]["dc_sim_um"], p["dc_davis_um"], p["dc_inglis_um"],
+        )  # fmt: skip
+    if not quick:
+        data["sensitivity"] = sensitivity(
+            count=count, n_diameters=n_diameters, periods=periods, elements=elements,
+            cache_dir=cache,
         )  # fmt: skip
     data["wall_s"] = time.perf_counter() - t0
     path = out_dir / "lattice_sorting.json"
