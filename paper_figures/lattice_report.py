@@ -104,6 +104,7 @@ def critical_section(data, out: Path) -> list[str]:
             f"| {left} |"
         )
     n = len(data["grid"])
+    sens = sensitivity_lines(data)
     cells = sorted({c for p in data["grid"] for c in p["locked"]["n"]})
     return [
         "## Lattices: critical diameter of spheres",
@@ -123,9 +124,40 @@ def critical_section(data, out: Path) -> list[str]:
         "",
         f"{n_within} of {n} grid points are within the target (periods 2-3).",
         "",
+        *sens,
         f"![lattice critical diameter]({fig})",
         "",
     ]
+
+
+def sensitivity_lines(data) -> list[str]:
+    """Dc at the sensitivity point with one thing changed, beside the grid's own value."""
+    sens = data.get("sensitivity")
+    if not sens:
+        return []
+    any_p = next(iter(sens.values()))
+    key = (any_p["gap_um"], any_p["eps"], any_p["height_um"])
+    base = next((p for p in data["grid"] if (p["gap_um"], p["eps"], p["height_um"]) == key), None)
+    if base is None:
+        return []
+    ref = base["locked"]["dc_sim_um"]
+    lines = [
+        f"Sensitivity at G {key[0]:g} um, eps {key[1]:g}, H {key[2]:g} um (Dc from periods 2-3; "
+        f"the grid's value {_fmt(ref)} um):",
+        "",
+        "| change | Dc (um) | change of Dc |",
+        "|---|---|---|",
+    ]
+    for name, p in sens.items():
+        dc = p["locked"]["dc_sim_um"]
+        rel = dc / ref - 1 if math.isfinite(dc) and math.isfinite(ref) else math.nan
+        what = name
+        if name == "brownian":
+            what = f"Brownian motion at {p['tracking']['speed_m_s'] * 1e3:.2f} mm/s"
+        elif name == "finer mesh":
+            what = f"finer mesh ({p['field']['h_post_um']:.2f} um at the post)"
+        lines.append(f"| {what} | {_fmt(dc)} | {_fmt(100 * rel, '{:+.1f}')} % |")
+    return lines + [""]
 
 
 def designs_section(d) -> list[str]:

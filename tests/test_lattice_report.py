@@ -74,3 +74,13 @@ def test_drift_reports_the_first_period_beyond_the_threshold():
     assert lr.drift(p)[0] == 0 and np.isnan(lr.drift(p)[1])
     p["runs"][1]["z_end_um"] = [[5.0, 6.5, 9.0], [5.0, 6.5, 9.0]]
     assert lr.drift(p) == (2, 1.5)
+
+
+def test_sensitivity_rows_are_read_from_the_data(tmp_path):
+    data = _data([_point(2.0)])
+    finer = _point(2.2) | {"field": {"h_post_um": 0.4}, "tracking": {"speed_m_s": 1e-3}}
+    noisy = _point(1.9) | {"field": {"h_post_um": 0.6}, "tracking": {"speed_m_s": 2.5e-3}}
+    data["sensitivity"] = {"finer mesh": finer, "brownian": noisy}
+    text = "\n".join(lr.critical_section(data, tmp_path))
+    assert "| finer mesh (0.40 um at the post) | 2.20 | +10.0 % |" in text
+    assert "| Brownian motion at 2.50 mm/s | 1.90 | -5.0 % |" in text
