@@ -242,7 +242,7 @@ def compute(out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=
     """The whole grid (and the height point), written to ``out_dir/lattice_sorting.json``."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    cache = out_dir / "lattice_cache"
+    cache = None  # the meshes go to the default cache (flowfem.mesh.default_cache_dir)
     points = [(g, e, HEIGHT_UM) for g in GAPS_UM for e in EPS]
     points.append((HEIGHT_POINT["gap_um"], HEIGHT_POINT["eps"], HEIGHT_POINT["height_um"]))
     if quick:
