@@ -71,6 +71,16 @@ HEIGHT_POINT = {"gap_um": 4.0, "eps": 0.1, "height_um": 20.0}
 U0 = 1e-3  # m/s; the deterministic overdamped paths do not depend on it (linear Stokes flow)
 
 
+def source_commit() -> str:
+    """The commit the data come from (``-dirty`` if the code differs from it)."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent.parent
+    run = lambda *a: subprocess.run(a, capture_output=True, text=True, cwd=here).stdout  # noqa: E731
+    dirty = run("git", "status", "--porcelain", "flowfem", "tracker", "cases", "paper_figures")
+    return run("git", "rev-parse", "--short", "HEAD").strip() + ("-dirty" if dirty.strip() else "")
+
+
 def lattice_of(gap_um, eps, height_um, *, elements_across_gap, cache_dir=None, speed=U0):
     """The solved lattice of one grid point; the post mesh size is ``G / elements``."""
     cell = circular_post_cell(
@@ -249,7 +259,7 @@ def compute(out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=
         points = points[:1]
     t0 = time.perf_counter()
     settings = dict(count=count, n_diameters=n_diameters, periods=periods, elements=elements)
-    data = {"grid": [], "settings": settings}
+    data = {"commit": source_commit(), "grid": [], "settings": settings}
     for g, e, h in points:
         p = grid_point(
             g, e, h, count=count, n_diameters=n_diameters, periods=periods,
@@ -313,7 +323,7 @@ def designs(preset, count, seed=1):
     """The three Fig. 4 designs as lattices, ``count`` Brownian cells per shape."""
     from cases import load_case
 
-    out = {"preset": preset, "count": count}
+    out = {"commit": source_commit(), "preset": preset, "count": count}
     t0 = time.perf_counter()
     for name in LATTICE_DESIGNS:
         case = load_case(name, preset, {"seeding": {"seed": seed}})
@@ -337,7 +347,8 @@ def tilt(preset, count, angles=TILT_ANGLES):
     """Design B's oval at each tilt: its own lattice cell, deterministic cells."""
     from cases import load_case
 
-    out = {"preset": preset, "count": count, "angles_deg": list(angles), "runs": {}}
+    out = {"commit": source_commit(), "preset": preset, "count": count}
+    out |= {"angles_deg": list(angles), "runs": {}}
     t0 = time.perf_counter()
     for ang in angles:
         over = {"layout": {"post_angle_deg": float(ang)}, "track": {"brownian": False}}
