@@ -11,7 +11,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: test test-all reproduce repro-fields repro-kernels bench charts lint format syslibs clean clean-numba
+.PHONY: test test-all reproduce lattice repro-fields repro-kernels bench charts lint format syslibs clean clean-numba
 
 syslibs:
 	@missing=""; for lib in libGLU.so.1 libGL.so.1 libXcursor.so.1 libXft.so.2 libXinerama.so.1 libgomp.so.1; do \
@@ -52,6 +52,12 @@ reproduce: $(STAMP)
 	$(PY) -m paper_figures.sorting --out $(REPORT) --preset $(PRESET)
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
+
+# DLD lattices (issue 16): critical diameters, the designs and the tilt sweep as periodic
+# cells, into the report's data folder (about 10 min on 2 cores), then the report
+lattice: $(STAMP)
+	$(PY) -m paper_figures.lattice_sorting --out $(REPORT)
+	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 
 repro-fields: $(STAMP)
 	$(PY) -m paper_figures.fields --preset $(PRESET)
