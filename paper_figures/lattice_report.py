@@ -209,3 +209,38 @@ def tilt_section(t) -> list[str]:
         *rows,
         "",
     ]
+
+
+def build(data: Path, out: Path) -> Path:
+    """The lattice sections alone, from the JSON files in ``data``, into ``out`` (markdown;
+    its figure beside it)."""
+    import json
+
+    parts = ["# DLD lattices: the report's sections, generated from the stored data", ""]
+    loaders = (
+        ("lattice_sorting", lambda d: critical_section(d, out.parent)),
+        ("lattice_designs", designs_section),
+        ("lattice_tilt", tilt_section),
+    )
+    for name, section in loaders:
+        p = data / f"{name}.json"
+        if p.exists():
+            d = json.loads(p.read_text())
+            parts += [f"Data: `{p.name}` (commit {d.get('commit', 'not recorded')}).", ""]
+            parts += section(d)
+    out.write_text("\n".join(parts))
+    return out
+
+
+def main(argv=None):
+    import argparse
+
+    ap = argparse.ArgumentParser(description=build.__doc__)
+    ap.add_argument("--data", default="docs/charts")
+    ap.add_argument("--out", default="docs/charts/lattice_report.md")
+    a = ap.parse_args(argv)
+    print(f"wrote {build(Path(a.data), Path(a.out))}")
+
+
+if __name__ == "__main__":
+    main()
