@@ -224,6 +224,22 @@ class LatticeField:
         return self.cell_field.wall_names
 
     @property
+    def n_nodes(self):
+        """P2 nodes of the cell's mesh."""
+        return self.cell_field.n_nodes
+
+    def arrays(self):
+        """The cell field's arrays (:meth:`FlowField.arrays`)."""
+        return self.cell_field.arrays()
+
+    def to_vtu(self, path, *, metadata=None, wall_distance=True):
+        """The unit cell as a ``.vtu`` (ParaView), as :meth:`FlowField.to_vtu`; the wall
+        distance is the lattice's (the neighbours' posts included)."""
+        from .fieldio import write_vtu
+
+        write_vtu(self, path, metadata=metadata, wall_distance=wall_distance)
+
+    @property
     def metadata(self):
         """The cell field's metadata, with the port ``"outlet"`` when ``rows`` is set."""
         meta = self.cell_field.metadata

@@ -245,3 +245,15 @@ def test_a_lattice_translation_gives_the_same_path(lattice, tracked):
     assert ok.sum() > 0.9 * np.isfinite(a[:, 0]).sum()
     steps = again.stats["accepted"]
     assert np.abs(a[ok] - b[ok]).max() <= steps * np.finfo(float).eps * np.abs(a[ok]).max()
+
+
+def test_the_cell_opens_in_paraview_with_the_lattice_wall_distance(lattice, tmp_path):
+    import meshio
+
+    lattice.to_vtu(tmp_path / "cell.vtu")
+    m = meshio.read(tmp_path / "cell.vtu")
+    assert m.cells[0].type == "tetra10"
+    d = lattice.wall_distance(m.points)[0]
+    assert np.allclose(m.point_data["wall_distance"], d, rtol=1e-6, atol=0)
+    own = lattice.cell_field.wall_distance(m.points)[0]
+    assert np.any(own > d + 0.1 * UM)  # near the faces the neighbours' posts are nearer
