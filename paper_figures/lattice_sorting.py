@@ -71,6 +71,19 @@ HEIGHT_POINT = {"gap_um": 4.0, "eps": 0.1, "height_um": 20.0}
 U0 = 1e-3  # m/s; the deterministic overdamped paths do not depend on it (linear Stokes flow)
 
 
+def _json(obj) -> str:
+    """JSON of the data; numpy scalars and arrays become plain numbers and lists."""
+
+    def plain(o):
+        if isinstance(o, np.generic):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        raise TypeError(f"{type(o).__name__} in the data")
+
+    return json.dumps(obj, indent=1, default=plain)
+
+
 def source_commit() -> str:
     """The commit the data come from (``-dirty`` if the code differs from it)."""
     import subprocess
@@ -277,7 +290,7 @@ def compute(out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=
         )  # fmt: skip
     data["wall_s"] = time.perf_counter() - t0
     path = out_dir / "lattice_sorting.json"
-    path.write_text(json.dumps(data, indent=1))
+    path.write_text(_json(data))
     return data
 
 
@@ -307,7 +320,7 @@ def group_summary(res, layout):
     hist, edges = np.histogram(f[np.isfinite(f)], bins=np.linspace(-0.5, 1.5, 21))
     return {
         "n": int(res.n_cells),
-        "status": dict(zip(*np.unique(res.status_names, return_counts=True), strict=True)),
+        "status": {str(k): int(v) for k, v in zip(*np.unique(res.status_names, return_counts=True), strict=True)},  # noqa: E501
         "first_row": first,
         "disp_per_row_um": {"mean": m, "lo": lo, "hi": hi, "n": n},
         "bump_fraction": (f).tolist(),
@@ -386,10 +399,10 @@ def main(argv=None):
         compute(out, count=args.count, elements=args.elements, quick=args.quick)
     if "designs" in parts:
         d = designs(args.preset, args.cells)
-        (out / "lattice_designs.json").write_text(json.dumps(d, indent=1))
+        (out / "lattice_designs.json").write_text(_json(d))
     if "tilt" in parts:
         t = tilt(args.preset, max(args.cells // 4, 4))
-        (out / "lattice_tilt.json").write_text(json.dumps(t, indent=1))
+        (out / "lattice_tilt.json").write_text(_json(t))
 
 
 if __name__ == "__main__":
