@@ -213,20 +213,14 @@ def dld_lattice_cell(
     ``lambda = (lateral extent of the post) + gap`` and ``lambda_r = (streamwise extent) +
     gap`` unless given, so that a lattice case and a finite array of the same design share
     their geometry."""
-    from .geometry.builders import _post_outline
+    from .geometry.builders import _post_outline, post_radii
 
-    if (post_diameter is None) == (post_axes is None):
-        raise ParameterError(
-            "post_diameter / post_axes", (post_diameter, post_axes), "exactly one of them given"
-        )
+    rx, ry = post_radii(post_diameter, post_axes)
     if post_axes is not None:
-        rx = check_positive("post_axes[0]", post_axes[0], unit="m") / 2
-        ry = check_positive("post_axes[1]", post_axes[1], unit="m") / 2
         if not math.isfinite(post_angle):
             raise ParameterError("post_angle", post_angle, "a finite angle in radians")
         post = Ellipse(0.0, 0.0, rx, ry, float(post_angle))
     else:
-        rx = ry = check_positive("post_diameter", post_diameter, unit="m") / 2
         post = Circle(0.0, 0.0, rx)
     g = check_positive("gap", gap, unit="m")
     ring = _post_outline(rx, ry, post_angle if post_axes is not None else 0.0)

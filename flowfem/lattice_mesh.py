@@ -15,8 +15,6 @@ vertex of ``right`` has a vertex of ``left`` at ``x - a1`` (and ``back`` / ``fro
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
 import time
 from dataclasses import asdict, dataclass, field
@@ -28,8 +26,15 @@ import skfem
 from .errors import GeometryError, ParameterError, check_positive, check_range
 from .geometry.layout import size_for_gap
 from .lattice import LatticeCell, support
-from .mesh import MeshQuality, _to_skfem, default_cache_dir, mesh_quality
-from .provenance import atomic_savez, package_version
+from .mesh import (
+    MeshQuality,
+    _to_skfem,
+    content_key,
+    default_cache_dir,
+    load_cached_mesh,
+    mesh_quality,
+    save_cached_mesh,
+)
 
 log = logging.getLogger(__name__)
 LATTICE_MESH_FORMAT = 1
@@ -111,19 +116,7 @@ def resolve_sizes(cell: LatticeCell, h_max=None, h_post=None, grading=0.4) -> La
 
 def lattice_mesh_key(cell: LatticeCell, sizes: LatticeSizes) -> str:
     """Content hash of everything that determines the mesh."""
-    import gmsh
-
-    blob = json.dumps(
-        {
-            "cell": cell.as_dict(),
-            "sizes": asdict(sizes),
-            "gmsh": gmsh.__version__,
-            "format": LATTICE_MESH_FORMAT,
-        },
-        sort_keys=True,
-        default=str,
-    )
-    return hashlib.sha256(blob.encode()).hexdigest()
+    return content_key(cell=cell.as_dict(), sizes=asdict(sizes), format=LATTICE_MESH_FORMAT)
 
 
 def _face_name(cell: LatticeCell, bb, centre, tol_z, tol_s) -> str:
@@ -294,24 +287,14 @@ def build_lattice_mesh(
     npz = folder / "lattice_meshes" / key[:16] / "mesh.npz"
     if use_cache and npz.exists():
         t0 = time.perf_counter()
-        with np.load(npz) as d:
-            tris = {k[4:]: d[k] for k in d.files if k.startswith("tri:")}
-            mesh = _to_skfem(d["p"], d["t"], tris)
+        mesh = load_cached_mesh(npz)
         q = mesh_quality(mesh.p, mesh.t)
         timings = {"load_s": time.perf_counter() - t0}
         return LatticeMesh(cell, mesh, sizes, q, key, timings, from_cache=True)
     mesh, timings = _mesh_with_gmsh(cell, sizes, verbose, algorithm3d)
     periodic_vertex_pairs(cell, mesh)  # raises if gmsh did not make the faces periodic
     if use_cache:
-        atomic_savez(
-            npz,
-            p=mesh.p,
-            t=mesh.t,
-            **{f"tri:{k}": mesh.facets[:, v] for k, v in mesh.boundaries.items()},
-            meta=json.dumps(
-                {"cell": cell.as_dict(), "sizes": asdict(sizes), "version": package_version()}
-            ),
-        )
+        save_cached_mesh(npz, mesh, cell=cell.as_dict(), sizes=asdict(sizes))
     q = mesh_quality(mesh.p, mesh.t)
     log.info(
         "meshed lattice cell: %d tets, min dihedral %.1f deg in %.1f s",

@@ -173,21 +173,36 @@ class DeviceMesh:
         return path
 
 
-def mesh_key(layout: Layout, sizes: MeshSizes) -> str:
-    """Content hash of everything that determines the mesh."""
+def save_cached_mesh(npz: Path, mesh: skfem.MeshTet, **meta) -> None:
+    """Write a mesh and its boundary groups to the cache file ``npz`` (atomically), with
+    ``meta`` and the package version as JSON."""
+    atomic_savez(
+        npz,
+        p=mesh.p,
+        t=mesh.t,
+        **{f"tri:{k}": mesh.facets[:, v] for k, v in mesh.boundaries.items()},
+        meta=json.dumps(meta | {"version": package_version()}),
+    )
+
+
+def load_cached_mesh(npz: Path) -> skfem.MeshTet:
+    """The mesh of a cache file written by :func:`save_cached_mesh`."""
+    with np.load(npz) as d:
+        tris = {k[4:]: d[k] for k in d.files if k.startswith("tri:")}
+        return _to_skfem(d["p"], d["t"], tris)
+
+
+def content_key(**parts) -> str:
+    """SHA-256 of ``parts`` (JSON, sorted keys) and the gmsh version: a mesh cache key."""
     import gmsh
 
-    blob = json.dumps(
-        {
-            "layout": layout.describe(),
-            "sizes": asdict(sizes),
-            "gmsh": gmsh.__version__,
-            "format": MESH_FORMAT,
-        },
-        sort_keys=True,
-        default=str,
-    )
+    blob = json.dumps(parts | {"gmsh": gmsh.__version__}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()
+
+
+def mesh_key(layout: Layout, sizes: MeshSizes) -> str:
+    """Content hash of everything that determines the mesh."""
+    return content_key(layout=layout.describe(), sizes=asdict(sizes), format=MESH_FORMAT)
 
 
 def default_cache_dir() -> Path:
@@ -230,9 +245,7 @@ def build_mesh(
     npz = folder / "meshes" / key[:16] / "mesh.npz"
     if use_cache and not force and npz.exists():
         t0 = time.perf_counter()
-        with np.load(npz) as d:
-            tris = {k[4:]: d[k] for k in d.files if k.startswith("tri:")}
-            mesh = _to_skfem(d["p"], d["t"], tris)
+        mesh = load_cached_mesh(npz)
         log.info("mesh %s loaded from cache %s", layout.name, npz.parent)
         msh = npz.with_name("mesh.msh")
         return DeviceMesh(
@@ -281,15 +294,7 @@ def build_mesh(
             os.replace(tmp, msh_path)
     mesh = _to_skfem(p.T.copy(), t.T.copy(), {k: v.T for k, v in tris.items()})
     if use_cache:
-        atomic_savez(
-            npz,
-            p=mesh.p,
-            t=mesh.t,
-            **{f"tri:{k}": mesh.facets[:, v] for k, v in mesh.boundaries.items()},
-            meta=json.dumps(
-                {"layout": layout.describe(), "sizes": asdict(sizes), "version": package_version()}
-            ),
-        )
+        save_cached_mesh(npz, mesh, layout=layout.describe(), sizes=asdict(sizes))
     q = mesh_quality(mesh.p, mesh.t)
     log.info(
         "meshed %s: %d tets, min dihedral %.1f deg in %.1f s",

@@ -251,6 +251,20 @@ def _wall_post(shape, cx, cy, half_x, half_y, W, G):
     return shape if W - (cy - half_y) >= G else None
 
 
+def post_radii(post_diameter, post_axes) -> tuple[float, float]:
+    """Semi-axes ``(rx, ry)`` (m) of a post given by exactly one of ``post_diameter`` (a
+    circle) and ``post_axes`` (an ellipse's full axes, before rotation)."""
+    if (post_diameter is None) == (post_axes is None):
+        raise ParameterError(
+            "post_diameter / post_axes", (post_diameter, post_axes), "exactly one of them given"
+        )
+    if post_axes is not None:
+        rx = check_positive("post_axes[0]", post_axes[0], unit="m") / 2
+        return rx, check_positive("post_axes[1]", post_axes[1], unit="m") / 2
+    r = check_positive("post_diameter", post_diameter, unit="m") / 2
+    return r, r
+
+
 def post_array(
     *,
     post_diameter: float | None = 8 * UM,
@@ -295,15 +309,7 @@ def post_array(
     height, inlet_length, outlet_length : float
         Device height and the empty lengths before and after the array (m).
     """
-    if (post_diameter is None) == (post_axes is None):
-        raise ParameterError(
-            "post_diameter / post_axes", (post_diameter, post_axes), "exactly one of them given"
-        )
-    if post_axes is not None:
-        rx = check_positive("post_axes[0]", post_axes[0], unit="m") / 2
-        ry = check_positive("post_axes[1]", post_axes[1], unit="m") / 2
-    else:
-        rx = ry = check_positive("post_diameter", post_diameter, unit="m") / 2
+    rx, ry = post_radii(post_diameter, post_axes)
     G = check_positive("gap", gap, unit="m")
     eps = check_range("row_shift", row_shift, 0.0, 1.0, lo_open=True, hi_open=True)
     n_rows = check_int("n_rows", n_rows, 1)
