@@ -35,6 +35,11 @@ def _ci(d, f="{:.3f}"):
     return f"{_fmt(d['mean'], f)} [{_fmt(d['lo'], f)}, {_fmt(d['hi'], f)}]"
 
 
+def _span(values) -> str:
+    lo, hi = min(values), max(values)
+    return f"{lo}" if lo == hi else f"{lo}-{hi}"
+
+
 def _within(dc, davis):
     return math.isfinite(dc) and abs(dc / davis - 1) <= TARGET
 
@@ -111,8 +116,8 @@ def critical_section(data, out: Path) -> list[str]:
         "",
         f"Each grid point is one periodic unit cell (8 um circular posts), solved with the "
         f"mean flow along the array and tracked as the infinite lattice. "
-        f"{s['n_diameters']} or more diameters around Davis's value, {min(cells)}-"
-        f"{max(cells)} spheres per diameter started over one lateral period at mid-height, "
+        f"{s['n_diameters']} or more diameters around Davis's value, {_span(cells)} spheres "
+        "per diameter started over one lateral period at mid-height, "
         f"deterministic (no Brownian motion, gravity or F_PG), walls on, {s['periods']} shift "
         f"periods of 1/eps rows; the first period is the lock-in and is not counted. Mesh: "
         f"{s['elements']:g} post elements across the gap. Dc: where the mean bump fraction "
