@@ -85,3 +85,17 @@ def test_snippets_run(name, tmp_path, monkeypatch):
         exec(compile("\n" * (line - 1) + code, str(ROOT / name), "exec"), ns)
     if name in CLAIMS:
         CLAIMS[name](ns, tmp_path)
+
+
+def test_the_readme_stokes_range_is_the_stored_data():
+    """README quotes the bundled cases' Stokes numbers; they must be those of
+    docs/charts/model_selection.json (to the two digits printed)."""
+    import json
+
+    text = (ROOT / "README.md").read_text()
+    m = re.search(r"Stokes numbers of the bundled cases are ([0-9.e+-]+)\.\.([0-9.e+-]+)", text)
+    assert m, "README no longer quotes the Stokes range"
+    rows = json.loads((ROOT / "docs/charts/model_selection.json").read_text())["rows"]
+    st = [r["stokes"] for r in rows]
+    assert float(m.group(1)) == float(f"{min(st):.1e}")
+    assert float(m.group(2)) == float(f"{max(st):.1e}")
