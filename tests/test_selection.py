@@ -61,3 +61,40 @@ def test_selected_model_stays_within_its_estimate_in_a_post_array():
     assert 0.5 <= row["diff_um_before_contact"] / row["predicted_um"] <= 2.0, row
     # the dimensionless 2 tau U ignores the strain near posts: here it underestimates
     assert row["bound_2tauU_um"] < row["diff_um_before_contact"]
+
+
+def test_relaxation_times_follow_the_given_fluid():
+    """The Stokes number and the inertia error scale with m / (mu ...): a fluid of 10 % more
+    viscosity shortens the relaxation time by 1/1.1 (it was computed with the default fluid
+    whatever was given)."""
+    shape = CellShape(beta=4.0)
+    kw = dict(speed=5e-3, length=4e-6, height=10e-6, path_length=280e-6)
+    base = select_model(shape, fluid=Fluid(viscosity=8.88e-4), **kw)
+    thick = select_model(shape, fluid=Fluid(viscosity=1.1 * 8.88e-4), **kw)
+    ratio = thick.numbers["relaxation_time_s"] / base.numbers["relaxation_time_s"]
+    assert ratio == pytest.approx(1 / 1.1, rel=1e-12)
+    assert thick.numbers["stokes"] / base.numbers["stokes"] == pytest.approx(1 / 1.1, rel=1e-12)
+    assert thick.errors["inertia_deg"] / base.errors["inertia_deg"] == pytest.approx(
+        1 / 1.1, rel=1e-12
+    )
+
+
+def test_the_inertia_estimate_uses_the_given_fluid_for_rotation():
+    """A tumbling rod in shear: its axis lag ``tau_r * d(omega)/dt`` scales with the
+    rotational relaxation time, ``1 / mu`` (the rotational part used the default fluid)."""
+    import numpy as np
+
+    from tracker.flows import SimpleShear
+    from tracker.inertia_estimate import inertia_shift
+
+    shape, flow = CellShape(beta=4.0), SimpleShear(rate=200.0)
+    t = np.linspace(0.0, 0.05, 2001)
+    x = np.zeros((len(t), 3))
+    ang = 0.3 + 20.0 * t  # any smooth turning of the axis in the shear plane
+    p = np.column_stack([np.cos(ang), np.sin(ang), np.zeros(len(t))])
+    runs = [
+        inertia_shift(flow, t, x, p, shape, Fluid(viscosity=mu), inertia=True)[1]
+        for mu in (8.88e-4, 1.1 * 8.88e-4)
+    ]
+    assert runs[0].max() > 0
+    assert runs[1].max() / runs[0].max() == pytest.approx(1 / 1.1, rel=1e-6)

@@ -79,7 +79,7 @@ def inertia_shift(
         raise ParameterError("x", "points outside the flow", "a path inside the flow domain")
     tau_t = shape.translational_relaxation_times(fluid)
     tau_ax, tau_perp = float(tau_t[1]), float(tau_t[0])
-    rr = shape.rotational_relaxation_times()
+    rr = shape.rotational_relaxation_times(fluid)
     tau_r = float(max(rr[0], rr[2]))
     lam = (shape.beta**2 - 1) / (shape.beta**2 + 1)
     acc = np.einsum("nij,nj->ni", G, u)

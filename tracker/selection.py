@@ -123,8 +123,8 @@ def select_model(
     else:
         T = check_positive("transit_time", transit_time, unit="s")
     gamma = 4 * U / L if shear_rate is None else check_positive("shear_rate", shear_rate)
-    tau = float(shape.translational_relaxation_times().max())
-    tau_r = float(shape.rotational_relaxation_times().max())
+    tau = float(shape.translational_relaxation_times(fluid).max())
+    tau_r = float(shape.rotational_relaxation_times(fluid).max())
     Dt = float(np.mean(shape.diffusivities(fluid)))
     Dr = float(np.max(shape.rotational_diffusivities(fluid)[[0, 2]]))
     K = shape.drag_coefficients
