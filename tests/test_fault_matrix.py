@@ -66,6 +66,11 @@ CASES = [
     ("brownian dt", sim(brownian=True), "dt"),
     ("brownian kind", sim(brownian="spin", dt=1e-3), "brownian"),
     ("save_every", sim(save_every=-1.0), "save_every"),
+    ("seed", sim(brownian=True, dt=1e-3, seed="abc"), "seed"),
+    ("seed float", sim(brownian=True, dt=1e-3, seed=1.5), "seed"),
+    ("physics type", sim(physics="gravity"), "physics"),
+    ("fluid type", sim(fluid=1e-3), "fluid"),
+    ("flow type", lambda: simulate("shear", ONE, 1.0), "flow"),
     ("cells type", lambda: simulate(SHEAR, [1, 2, 3], 1.0), "cells"),
     ("start outside", lambda: simulate(PlanePoiseuille(h=1e-5), Cells.single((0, 0, 2e-5),
                                                                            (1, 0, 0)), 1.0),
@@ -117,8 +122,20 @@ def test_bad_input_is_refused_naming_the_parameter(fn, name):
     assert "must be" in str(e.value)
 
 
-def test_the_matrix_has_at_least_40_cases():
-    assert len(CASES) >= 40
+# simulate's keywords that take any value: nothing to refuse
+ANY_VALUE = {"error_fast": "a switch: any truthy value turns it on"}
+
+
+def test_every_simulate_keyword_has_a_refusal_case():
+    """Each argument of :func:`tracker.simulate` is refused by name when it is wrong: the
+    matrix holds a case naming it (or it takes any value, with the reason in ANY_VALUE)."""
+    import inspect
+
+    named = {c[2] for c in CASES}
+    missing = [
+        p for p in inspect.signature(simulate).parameters if p not in named and p not in ANY_VALUE
+    ]
+    assert not missing, f"simulate arguments with no refusal case: {missing}"
 
 
 @pytest.fixture(scope="module")

@@ -36,10 +36,30 @@ def test_random_post_arrays_mesh_and_solve_or_refuse_clearly(gap, diameter, shif
     except ParameterError as e:  # a clear refusal names its parameter
         assert e.name and "must be" in str(e)
         return
-    sol = solve_stokes(dm, flow_rate=1e-12, solver="amg", rtol=1e-8)
-    d = sol.diagnostics
+    _solves_with_mass_balance(dm)
+
+
+RTOL = 1e-8
+
+
+def _solves_with_mass_balance(dm):
+    """The solve is finite and what enters leaves: the discrete continuity equations include
+    the test function q = 1 (P1 pressure, natural outlet), so the net boundary flux vanishes
+    to the solver's tolerance (measured 0.1-0.4 rtol on three post arrays)."""
+    sol = solve_stokes(dm, flow_rate=1e-12, solver="amg", rtol=RTOL)
     assert np.all(np.isfinite(sol.velocity))
-    assert abs(d.mass_balance) < 1e-3  # what enters leaves (P2-P1, discrete divergence)
+    assert abs(sol.diagnostics.mass_balance) < 10 * RTOL
+
+
+def test_a_typical_post_array_is_not_refused_and_balances_its_mass():
+    """The property above passes if every example is refused; this one may not be."""
+    layout = post_array(
+        post_diameter=8 * UM, gap=4 * UM, row_shift=0.1, n_rows=2, n_posts=2,
+        inlet_length=10 * UM, outlet_length=10 * UM,
+    )  # fmt: skip
+    dm = build_mesh(layout, MeshSizes(h_max=4 * UM, h_obstacle=2 * UM), use_cache=False,
+                    write_msh=False)  # fmt: skip
+    _solves_with_mass_balance(dm)
 
 
 @settings(max_examples=15, **SETTINGS)

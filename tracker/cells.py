@@ -160,7 +160,15 @@ class Cells:
         if isinstance(seed, np.random.Generator):
             ss = np.random.SeedSequence(int(seed.integers(2**63 - 1)))
         else:
-            ss = np.random.SeedSequence(seed)
+            try:
+                ss = np.random.SeedSequence(seed)
+            except (TypeError, ValueError):
+                raise ParameterError(
+                    "seed",
+                    seed,
+                    "None, a non-negative int (or a sequence of them), a numpy Generator, or "
+                    f"an integer array of shape ({self.n},)",
+                ) from None
         return np.array(
             [int(c.generate_state(1, np.uint32)[0]) for c in ss.spawn(self.n)], dtype=np.int64
         )

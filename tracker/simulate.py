@@ -135,8 +135,9 @@ def simulate(
     atol = rtol if atol is None else check_positive("atol", atol)
     if max_steps < 1:
         raise ParameterError("max_steps", max_steps, "an integer >= 1")
-    fluid = fluid or Fluid()
-    physics = physics or Physics()
+    fluid = _typed("fluid", fluid, Fluid)
+    physics = _typed("physics", physics, Physics)
+    _check_flow(flow)
     P = model_vector(cells.shape, fluid, physics)
     meth = METHODS.get(integrator)
     fixed = meth is not None and not meth.adaptive
@@ -277,6 +278,28 @@ def _run_compiled(meth, m, Y0, h0, ctl, t_save, P, flow_rec, D, con, seeds, t0, 
         meth.props(), meth.tableau(), m, Y, 0.0, h0, ctl, t_save, P, flow_rec, D, con, seeds, res
     )
     return assemble_result(res, t_save, m, P, flow_rec, time.perf_counter() - t0, settings, Y)
+
+
+def _typed(name, value, kind):
+    """``value`` if it is a ``kind``, a default ``kind()`` for None, else a ParameterError."""
+    if value is None:
+        return kind()
+    if not isinstance(value, kind):
+        raise ParameterError(name, type(value).__name__, f"a tracker.{kind.__name__} or None")
+    return value
+
+
+def _check_flow(flow):
+    """A flow is one with a compiled record, or one with ``velocity`` and ``gradient``."""
+    if kernel_of(flow) is None and not (
+        callable(getattr(flow, "velocity", None)) and callable(getattr(flow, "gradient", None))
+    ):
+        raise ParameterError(
+            "flow",
+            type(flow).__name__,
+            "a FlowField, a LatticeField, an analytic flow of tracker.flows, or an object with "
+            "velocity(points) and gradient(points)",
+        )
 
 
 def _check_contact_options(m, physics, walls, deposition, contact, contact_tol):
