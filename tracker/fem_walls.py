@@ -2,12 +2,12 @@
 
 The record is :class:`flowfem.field.FemWalls`; :class:`flowfem.lattice_field.LatticeWalls`
 (a periodic lattice) wraps each point into its unit cell and forwards to the same functions.
-Distances are exact: the nearest wall triangle
-by the binned search of :func:`flowfem.walls.wall_kernel`, signed by the face normal when the
-closest point is inside a face, else by locating the point in the mesh. Two exact shortcuts
-keep a cell near no wall at O(1) per step: the clearance voxels
-(:mod:`flowfem.clearance`), a lower bound on the distance, and per-bead lists of nearby
-triangles (:func:`bead_wall`), valid while the bead stays within their radius.
+Distances are exact: the nearest wall triangle by the binned search of
+:func:`flowfem.walls.wall_kernel`, signed by the face normal when the closest point is inside
+a face, else by locating the point in the mesh. Two exact shortcuts keep a cell near no wall
+at O(1) per step: the clearance voxels (:mod:`flowfem.clearance`), a lower bound on the
+distance, and per-bead lists of nearby triangles (:func:`bead_wall`), valid while the bead
+stays within their radius.
 """
 
 from __future__ import annotations
