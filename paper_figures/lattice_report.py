@@ -63,11 +63,7 @@ def drift(point) -> tuple[int, float]:
 
 
 def critical_figure(data, out: Path) -> str:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _plt()
     pts = data["grid"]
     fig, axes = plt.subplots(1, len(pts), figsize=(2.6 * len(pts), 3.2), sharey=True)
     for ax, p in zip(np.atleast_1d(axes), pts, strict=True):
@@ -165,7 +161,59 @@ def sensitivity_lines(data) -> list[str]:
     return lines + [""]
 
 
-def designs_section(d) -> list[str]:
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def designs_figure(d, out: Path) -> str:
+    """Per design and shape, the histogram of the cells' bump fractions."""
+    plt = _plt()
+    names = [n for n in TITLES if n in d]
+    fig, axes = plt.subplots(1, len(names), figsize=(3.2 * len(names), 3.0), sharey=True)
+    for ax, name in zip(np.atleast_1d(axes), names, strict=True):
+        for b in BETAS:
+            r = d[name][b]
+            e = np.asarray(r["hist_edges"])
+            ax.step(e[:-1], r["hist"], where="post", label=b)
+        ax.set_title(TITLES[name], fontsize=9)
+        ax.set_xlabel("bump fraction (1 bump, 0 zigzag)")
+    np.atleast_1d(axes)[0].set_ylabel("cells")
+    np.atleast_1d(axes)[0].legend(fontsize=7)
+    fig.tight_layout()
+    name = "lattice_designs.png"
+    fig.savefig(out / name, dpi=120)
+    plt.close(fig)
+    return name
+
+
+def tilt_figure(t, out: Path) -> str:
+    """Displacement per row against the oval's tilt, with the 95 % intervals."""
+    plt = _plt()
+    ang = t["angles_deg"]
+    fig, ax = plt.subplots(figsize=(5, 3.4))
+    for b in BETAS:
+        m = [t["runs"][f"{a:g}"][b]["disp_per_row_um"] for a in ang]
+        y = np.array([x["mean"] for x in m], float)
+        lo = np.array([x["lo"] for x in m], float)
+        hi = np.array([x["hi"] for x in m], float)
+        ax.errorbar(ang, y, yerr=[y - lo, hi - y], marker="o", capsize=3, label=b)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("oval tilt (deg)")
+    ax.set_ylabel("displacement per row (um)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    name = "lattice_tilt.png"
+    fig.savefig(out / name, dpi=120)
+    plt.close(fig)
+    return name
+
+
+def designs_section(d, out: Path | None = None) -> list[str]:
     rows = [
         "| design | shape | cells | displacement per row (um) | bumping / zigzag / mixed "
         "| distinguishable from 0 |",
@@ -195,10 +243,11 @@ def designs_section(d) -> list[str]:
         "",
         *rows,
         "",
+        *([f"![lattice designs]({designs_figure(d, out)})", ""] if out is not None else []),
     ]
 
 
-def tilt_section(t) -> list[str]:
+def tilt_section(t, out: Path | None = None) -> list[str]:
     ang = t["angles_deg"]
     rows = ["| tilt (deg) | " + " | ".join(BETAS) + " |", "|---|---|---|---|"]
     for a in ang:
@@ -213,6 +262,7 @@ def tilt_section(t) -> list[str]:
         "",
         *rows,
         "",
+        *([f"![lattice tilt]({tilt_figure(t, out)})", ""] if out is not None else []),
     ]
 
 
@@ -224,8 +274,8 @@ def build(data: Path, out: Path) -> Path:
     parts = ["# DLD lattices: the report's sections, generated from the stored data", ""]
     loaders = (
         ("lattice_sorting", lambda d: critical_section(d, out.parent)),
-        ("lattice_designs", designs_section),
-        ("lattice_tilt", tilt_section),
+        ("lattice_designs", lambda d: designs_section(d, out.parent)),
+        ("lattice_tilt", lambda d: tilt_section(d, out.parent)),
     )
     for name, section in loaders:
         p = data / f"{name}.json"

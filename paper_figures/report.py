@@ -413,9 +413,9 @@ def _lattice_parts(sources, data):
     if "lattice_sorting" in sources:
         parts += lr.critical_section(sources["lattice_sorting"], data)
     if "lattice_designs" in sources:
-        parts += lr.designs_section(sources["lattice_designs"])
+        parts += lr.designs_section(sources["lattice_designs"], data)
     if "lattice_tilt" in sources:
-        parts += lr.tilt_section(sources["lattice_tilt"])
+        parts += lr.tilt_section(sources["lattice_tilt"], data)
     return parts
 
 
@@ -430,7 +430,7 @@ def build(data: Path, figs: Path | None = None) -> Path:
             sources[name] = json.loads(p.read_text())
     if not sources:
         raise FileNotFoundError(f"no report data in {data}: run paper_figures.trapping/sorting")
-    pre = {s.get("preset", "default") for s in sources.values()}
+    pre = {s.get("preset") or "default" for s in sources.values()}
     wall = {k: v.get("wall_s", float("nan")) for k, v in sources.items()}
     parts += [
         f"Preset: {', '.join(sorted(pre))}. Compute time per part (s): "

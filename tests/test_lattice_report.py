@@ -69,6 +69,28 @@ def test_design_verdicts_follow_the_intervals():
     assert "from row 10 on" in text
 
 
+def _group(mean, lo, hi):
+    return {
+        "n": 4, "first_row": 10,
+        "disp_per_row_um": {"mean": mean, "lo": lo, "hi": hi, "n": 4},
+        "modes": {"bumping": 4, "zigzag": 0, "mixed": 0, "unfinished": 0},
+        "hist": [0, 1, 3], "hist_edges": [0.0, 0.5, 1.0, 1.5],
+    }  # fmt: skip
+
+
+def test_the_design_and_tilt_figures_are_drawn_from_the_data(tmp_path):
+    d = {"count": 4, "lattice_circular": {b: _group(1.2, 1.1, 1.3) for b in lr.BETAS}}
+    text = "\n".join(lr.designs_section(d, tmp_path))
+    assert "![lattice designs](lattice_designs.png)" in text
+    t = {"count": 4, "angles_deg": [0.0, 45.0],
+         "runs": {"0": {b: _group(1.0, 0.9, 1.1) for b in lr.BETAS},
+                  "45": {b: _group(0.0, -0.1, 0.1) for b in lr.BETAS}}}  # fmt: skip
+    text = "\n".join(lr.tilt_section(t, tmp_path))
+    assert "| 45 | 0.000 [-0.100, 0.100] |" in text and "lattice_tilt.png" in text
+    for name in ("lattice_designs.png", "lattice_tilt.png"):
+        assert (tmp_path / name).stat().st_size > 0
+
+
 def test_drift_reports_the_first_period_beyond_the_threshold():
     p = _point(2.0, z_last=5.0)
     assert lr.drift(p)[0] == 0 and np.isnan(lr.drift(p)[1])
@@ -84,3 +106,20 @@ def test_sensitivity_rows_are_read_from_the_data(tmp_path):
     text = "\n".join(lr.critical_section(data, tmp_path))
     assert "| finer mesh (0.40 um at the post) | 2.20 | +10.0 % |" in text
     assert "| Brownian motion at 2.50 mm/s | 1.90 | -5.0 % |" in text
+
+
+def test_the_report_builds_from_lattice_data_alone(tmp_path):
+    """paper_figures.report with only the lattice files (whose preset is None)."""
+    import json
+
+    from paper_figures import report
+
+    sorting = _data([_point(2.0)]) | {"wall_s": 1.0}
+    designs = {"count": 4, "preset": None, "wall_s": 2.0,
+               "lattice_circular": {b: _group(1.2, 1.1, 1.3) for b in lr.BETAS}}  # fmt: skip
+    for name, d in (("lattice_sorting", sorting), ("lattice_designs", designs)):
+        (tmp_path / f"{name}.json").write_text(json.dumps(d))
+    text = report.build(tmp_path).read_text()
+    assert "## Lattices: critical diameter of spheres" in text
+    assert "## Lattices: the Fig. 4 designs over 100 rows" in text
+    assert "Preset: default" in text
