@@ -45,6 +45,7 @@ from flowfem.lattice import circular_post_cell  # noqa: E402
 from flowfem.lattice_field import lattice_field  # noqa: E402
 from flowfem.lattice_mesh import build_lattice_mesh  # noqa: E402
 from flowfem.periodic_stokes import solve_lattice  # noqa: E402
+from flowfem.provenance import git_hash  # noqa: E402
 from tracker import Cells, CellShape, Physics, simulate  # noqa: E402
 
 ROWS = 50
@@ -178,20 +179,11 @@ def main(argv=None):
     else:
         out = ensemble(args.case, args.cells, args.workers)
     if args.json:
-        meta |= {"commit": _commit()}
+        meta |= {"commit": git_hash()}
         with open(args.json, "w") as f:
             json.dump(meta | out, f, indent=1)
         with open(os.path.splitext(args.json)[0] + ".md", "w") as f:
             f.write(MARKDOWN[args.what](meta | out))
-
-
-def _commit() -> str:
-    import subprocess
-
-    here = os.path.dirname(os.path.abspath(__file__))
-    run = lambda *a: subprocess.run(a, capture_output=True, text=True, cwd=here).stdout  # noqa: E731
-    dirty = run("git", "status", "--porcelain", "flowfem", "tracker", "cases", "benchmarks")
-    return run("git", "rev-parse", "--short", "HEAD").strip() + ("-dirty" if dirty.strip() else "")
 
 
 def _mesh_md(d) -> str:

@@ -115,9 +115,37 @@ def drawing_path(case: dict) -> Path:
     return (base / p).resolve()
 
 
-def mesh_sizes(case: dict) -> MeshSizes:
+def _mesh_um(case: dict):
+    """``(mesh table, um)``: ``um(key)`` is the table's ``key`` in metres, None if absent."""
     m = case.get("mesh", {})
-    um = lambda k: m[k] * UM if k in m else None  # noqa: E731
+    return m, (lambda k: m[k] * UM if k in m else None)
+
+
+def _field_paths(cache_dir, key: str) -> tuple[Path, Path]:
+    """The cached field ``fields/<key>.npz`` and its info ``.json``."""
+    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    path = folder / "fields" / f"{key[:20]}.npz"
+    return path, path.with_suffix(".json")
+
+
+def _cached_info(path: Path, info_path: Path, t_mesh: float, mesh_from_cache: bool) -> dict:
+    """The stored info of a cached field, with this load's mesh time and source."""
+    info = json.loads(info_path.read_text()) if info_path.exists() else {}
+    return info | {"mesh_s": t_mesh, "path": str(path), "mesh_from_cache": mesh_from_cache}
+
+
+def _store(field, path: Path, info_path: Path, info: dict, mesh_from_cache: bool) -> dict:
+    """Save a solved field and its info (atomically); the info with ``mesh_from_cache``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    field.save(path)
+    tmp = info_path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(info))
+    tmp.replace(info_path)
+    return info | {"mesh_from_cache": mesh_from_cache}
+
+
+def mesh_sizes(case: dict) -> MeshSizes:
+    m, um = _mesh_um(case)
     return MeshSizes(
         h_max=um("h_max_um"), h_obstacle=um("h_obstacle_um"), grading=m.get("grading", 0.4)
     )
@@ -160,14 +188,11 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) 
     dm = build_mesh(layout, mesh_sizes(case), cache_dir=cache_dir, force=force)
     t_mesh = time.perf_counter() - t0
     key = field_key(dm.key, case)
-    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = folder / "fields" / f"{key[:20]}.npz"
-    info_path = path.with_suffix(".json")
+    path, info_path = _field_paths(cache_dir, key)
     if path.exists() and not force:
         field = FlowField.load(path)
         log.info("field %s loaded from cache %s", layout.name, path)
-        info = json.loads(info_path.read_text()) if info_path.exists() else {}
-        info |= {"mesh_s": t_mesh, "path": str(path), "mesh_from_cache": dm.from_cache}
+        info = _cached_info(path, info_path, t_mesh, dm.from_cache)
         return CaseField(layout, field, key, True, info)
     f = case["flow"]
     t1 = time.perf_counter()
@@ -178,8 +203,6 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) 
         rtol=f.get("solver_rtol", 1e-9),
     )
     field = sol.field()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    field.save(path)
     d = sol.diagnostics
     info = {
         "mesh_s": t_mesh,
@@ -190,11 +213,7 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) 
         "tets": dm.quality.n_elements,
         "path": str(path),
     }
-    saved = dict(info)
-    info["mesh_from_cache"] = dm.from_cache
-    tmp = info_path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(saved))
-    tmp.replace(info_path)
+    info = _store(field, path, info_path, info, dm.from_cache)
     log.info("solved %s: %d DOFs in %.1f s", layout.name, d.n_dofs, info["solve_s"])
     return CaseField(layout, field, key, False, info)
 
@@ -233,8 +252,7 @@ def lattice_case_field(
     from flowfem.lattice_mesh import build_lattice_mesh
     from flowfem.periodic_stokes import solve_lattice
 
-    m = case.get("mesh", {})
-    um = lambda k: m[k] * UM if k in m else None  # noqa: E731
+    m, um = _mesh_um(case)
     t0 = time.perf_counter()
     lm = build_lattice_mesh(
         layout.lattice,
@@ -248,14 +266,11 @@ def lattice_case_field(
     cell_key = lattice_field_key(lm.key, case)
     rows = layout.spec.n_rows
     key = hashlib.sha256(f"{cell_key}:rows={rows}".encode()).hexdigest()
-    folder = Path(cache_dir) if cache_dir is not None else default_cache_dir()
-    path = folder / "fields" / f"{cell_key[:20]}.npz"
-    info_path = path.with_suffix(".json")
+    path, info_path = _field_paths(cache_dir, cell_key)
     if path.exists() and not force:
         field = from_cell_field(FlowField.load(path), rows=rows)
         log.info("lattice field %s loaded from cache %s", layout.name, path)
-        info = json.loads(info_path.read_text()) if info_path.exists() else {}
-        info |= {"mesh_s": t_mesh, "path": str(path), "mesh_from_cache": lm.from_cache}
+        info = _cached_info(path, info_path, t_mesh, lm.from_cache)
         return CaseField(layout, field, key, True, info)
     f = case["flow"]
     angle = math.radians(f.get("direction_deg", 0.0))
@@ -270,8 +285,6 @@ def lattice_case_field(
     )
     cell_field = sol.field()
     t_solve = time.perf_counter() - t1
-    path.parent.mkdir(parents=True, exist_ok=True)
-    cell_field.save(path)
     d = sol.diagnostics
     info = {
         "mesh_s": t_mesh,
@@ -286,10 +299,6 @@ def lattice_case_field(
         "section_flux_imbalance_rms": d.get("section_flux_imbalance_rms"),
         "path": str(path),
     }
-    saved = dict(info)
-    info["mesh_from_cache"] = lm.from_cache
-    tmp = info_path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(saved))
-    tmp.replace(info_path)
+    info = _store(cell_field, path, info_path, info, lm.from_cache)
     log.info("solved lattice %s: %d DOFs in %.1f s", layout.name, d["n_dofs"], t_solve)
     return CaseField(layout, from_cell_field(cell_field, rows=rows), key, False, info)

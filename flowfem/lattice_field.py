@@ -125,35 +125,31 @@ class LatticeField:
         """``(wrapped (N, 3), offsets (N, 2))``: see :meth:`LatticeCell.wrap`."""
         return self.cell.wrap(check_points("points", points))
 
-    def _inside_rows(self, points, values):
+    def _in_cell(self, points, evaluate):
+        """``evaluate`` of the cell field at the wrapped points; NaN beyond the rows."""
         p = check_points("points", points)
-        out = values
+        out = evaluate(self.cell.wrap(p)[0])
         beyond = p[:, 0] > self._x_stop
         if np.any(beyond):
-            out = out.copy()
             out[beyond] = np.nan
         return out
 
     def velocity(self, points):
         """Velocity (m/s) ``(N, 3)``; NaN in a post or beyond the tracked rows."""
-        w, _ = self.wrap(points)
-        return self._inside_rows(points, self.cell_field.velocity(w))
+        return self._in_cell(points, self.cell_field.velocity)
 
     def gradient(self, points):
         """Velocity gradient ``grad[n, i, j] = du_i/dx_j`` (1/s) ``(N, 3, 3)``; NaN outside."""
-        w, _ = self.wrap(points)
-        return self._inside_rows(points, self.cell_field.gradient(w))
+        return self._in_cell(points, self.cell_field.gradient)
 
     def pressure(self, points):
         """The periodic part of the pressure (Pa) ``(N,)`` (see the module docstring)."""
-        w, _ = self.wrap(points)
-        return self._inside_rows(points, self.cell_field.pressure(w))
+        return self._in_cell(points, self.cell_field.pressure)
 
     def contains(self, points):
         """Whether each point is in the fluid (and within the tracked rows)."""
-        w, _ = self.wrap(points)
         p = check_points("points", points)
-        return self.cell_field.contains(w) & (p[:, 0] <= self._x_stop)
+        return self.cell_field.contains(self.cell.wrap(p)[0]) & (p[:, 0] <= self._x_stop)
 
     def wall_distance(self, points, signed=False):
         """Distance (m) to the nearest wall of the lattice, unit normal into the fluid and

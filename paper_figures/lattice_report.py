@@ -62,6 +62,23 @@ def drift(point) -> tuple[int, float]:
     return 0, math.nan
 
 
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save(fig, out: Path, name: str) -> str:
+    """Lay out, write ``out/name`` and close ``fig``; its name for the markdown."""
+    fig.tight_layout()
+    fig.savefig(out / name, dpi=120)
+    _plt().close(fig)
+    return name
+
+
 def critical_figure(data, out: Path) -> str:
     plt = _plt()
     pts = data["grid"]
@@ -77,11 +94,7 @@ def critical_figure(data, out: Path) -> str:
         ax.set_xlabel("sphere diameter (um)")
     np.atleast_1d(axes)[0].set_ylabel("bump fraction")
     np.atleast_1d(axes)[0].legend(fontsize=7)
-    fig.tight_layout()
-    name = "lattice_critical_diameter.png"
-    fig.savefig(out / name, dpi=120)
-    plt.close(fig)
-    return name
+    return _save(fig, out, "lattice_critical_diameter.png")
 
 
 def critical_section(data, out: Path) -> list[str]:
@@ -161,15 +174,6 @@ def sensitivity_lines(data) -> list[str]:
     return lines + [""]
 
 
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
 def designs_figure(d, out: Path) -> str:
     """Per design and shape, the histogram of the cells' bump fractions."""
     plt = _plt()
@@ -184,11 +188,7 @@ def designs_figure(d, out: Path) -> str:
         ax.set_xlabel("bump fraction (1 bump, 0 zigzag)")
     np.atleast_1d(axes)[0].set_ylabel("cells")
     np.atleast_1d(axes)[0].legend(fontsize=7)
-    fig.tight_layout()
-    name = "lattice_designs.png"
-    fig.savefig(out / name, dpi=120)
-    plt.close(fig)
-    return name
+    return _save(fig, out, "lattice_designs.png")
 
 
 def tilt_figure(t, out: Path) -> str:
@@ -206,11 +206,7 @@ def tilt_figure(t, out: Path) -> str:
     ax.set_xlabel("oval tilt (deg)")
     ax.set_ylabel("displacement per row (um)")
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    name = "lattice_tilt.png"
-    fig.savefig(out / name, dpi=120)
-    plt.close(fig)
-    return name
+    return _save(fig, out, "lattice_tilt.png")
 
 
 def designs_section(d, out: Path | None = None) -> list[str]:

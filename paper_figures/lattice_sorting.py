@@ -58,9 +58,10 @@ from flowfem.lattice import circular_post_cell
 from flowfem.lattice_field import lattice_field
 from flowfem.lattice_mesh import build_lattice_mesh
 from flowfem.periodic_stokes import solve_lattice
+from flowfem.provenance import git_hash
 from tracker import Cells, CellShape, Physics, simulate
-from tracker.beads import BeadModel
-from tracker.contacts import MAX_BEAD_STEP
+
+from .sorting import brownian_dt
 
 log = logging.getLogger("paper_figures.lattice_sorting")
 POST_UM = 8.0
@@ -82,16 +83,6 @@ def _json(obj) -> str:
         raise TypeError(f"{type(o).__name__} in the data")
 
     return json.dumps(obj, indent=1, default=plain)
-
-
-def source_commit() -> str:
-    """The commit the data come from (``-dirty`` if the code differs from it)."""
-    import subprocess
-
-    here = Path(__file__).resolve().parent.parent
-    run = lambda *a: subprocess.run(a, capture_output=True, text=True, cwd=here).stdout  # noqa: E731
-    dirty = run("git", "status", "--porcelain", "flowfem", "tracker", "cases", "paper_figures")
-    return run("git", "rev-parse", "--short", "HEAD").strip() + ("-dirty" if dirty.strip() else "")
 
 
 def lattice_of(gap_um, eps, height_um, *, elements_across_gap, cache_dir=None, speed=U0):
@@ -139,14 +130,6 @@ def period_fractions(res, cell, periods):
         frac[c] = np.diff(y[::per]) / cell.lateral_period
         z_end[c] = row_crossings(px, pz, rows_x)[per::per]
     return frac, z_end
-
-
-def brownian_dt(field, shape):
-    """The largest Euler-Maruyama step the wall rule allows: a quarter bead radius at the
-    cell's largest nodal speed, with a 10 % margin."""
-    r_b = BeadModel(shape).bead_radius
-    u = np.linalg.norm(field.cell_field.arrays()["node_velocity"], axis=-1).max()
-    return 0.9 * MAX_BEAD_STEP * r_b / float(u)
 
 
 def sphere_runs(field, diameters_um, count, periods, *, speed=U0, brownian=False, seed=0):
@@ -272,7 +255,7 @@ def compute(out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=
         points = points[:1]
     t0 = time.perf_counter()
     settings = dict(count=count, n_diameters=n_diameters, periods=periods, elements=elements)
-    data = {"commit": source_commit(), "grid": [], "settings": settings}
+    data = {"commit": git_hash(), "grid": [], "settings": settings}
     for g, e, h in points:
         p = grid_point(
             g, e, h, count=count, n_diameters=n_diameters, periods=periods,
@@ -336,7 +319,7 @@ def designs(preset, count, seed=1):
     """The three Fig. 4 designs as lattices, ``count`` Brownian cells per shape."""
     from cases import load_case
 
-    out = {"commit": source_commit(), "preset": preset, "count": count}
+    out = {"commit": git_hash(), "preset": preset, "count": count}
     t0 = time.perf_counter()
     for name in LATTICE_DESIGNS:
         case = load_case(name, preset, {"seeding": {"seed": seed}})
@@ -360,7 +343,7 @@ def tilt(preset, count, angles=TILT_ANGLES):
     """Design B's oval at each tilt: its own lattice cell, deterministic cells."""
     from cases import load_case
 
-    out = {"commit": source_commit(), "preset": preset, "count": count}
+    out = {"commit": git_hash(), "preset": preset, "count": count}
     out |= {"angles_deg": list(angles), "runs": {}}
     t0 = time.perf_counter()
     for ang in angles:
