@@ -2,7 +2,10 @@
 run (issue 4, acceptance 7: a step with contacts active <= 2x a contact-free step for a cell
 near a wall).
 
-Two scenes, each run with contacts off (``walls=None``) and on, same cells, same steps:
+Two scenes, each run with contacts off (``walls=None``) and on, with the walls seeing the
+32-bead envelope (``wall_shape="beads"``) and the true spheroid (``"spheroid"``, the
+default; issue 15, acceptance 5: <= 2x a contact-free step at rtol 1e-6 in the FEM post
+array), same cells, same steps:
 
 - ``fem``: cells seeded within one cell length of the posts, floor and ceiling of a meshed
   post array, tracked through its FEM field with the FEM walls (``walls="field"``): the
@@ -68,7 +71,7 @@ def row(scene, method, walls, wall, res, base):
             contact_fraction=cs / max(acc, 1),
         )
     )
-    print(f"{scene:>8} {method:>8} {walls:>14} {us:10.3f} {ratio:6.2f} {acc:9d} {cs / acc:8.1%}")
+    print(f"{scene:>8} {method:>8} {walls:>16} {us:10.3f} {ratio:6.2f} {acc:9d} {cs / acc:8.1%}")
     return us
 
 
@@ -101,7 +104,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     print(f"# {platform.processor() or platform.machine()}, beta = 4, best of 3 after a warm-up")
     print(
-        f"{'scene':>8} {'method':>8} {'walls':>14} {'us/step':>10} {'ratio':>6} "
+        f"{'scene':>8} {'method':>8} {'walls':>16} {'us/step':>10} {'ratio':>6} "
         f"{'steps':>9} {'contact':>8}"
     )
     field, cells = fem_scene(a.cells, a.t_end)
@@ -113,8 +116,14 @@ def main(argv=None):
         ("rodas4", dict(integrator="rodas4", rtol=1e-6)),
     ):
         base = None
-        for wname, walls in (("none", None), ("field", "field")):
-            wall, res = timed(field, cells, a.t_end, walls=walls, save_every=a.t_end, **kw)
+        for wname, walls, shape in (
+            ("none", None, None),
+            ("field beads", "field", "beads"),
+            ("field spheroid", "field", "spheroid"),
+        ):
+            wall, res = timed(
+                field, cells, a.t_end, walls=walls, wall_shape=shape, save_every=a.t_end, **kw
+            )
             us = row("fem", method, wname, wall, res, base)
             base = base or us
     rng = np.random.default_rng(0)
@@ -127,17 +136,18 @@ def main(argv=None):
     print(f"# sliding: {n} cells lying on the floor, pushed into it, {1000} steps")
     for method in ("euler", "rk4"):
         base = None
-        for wname, walls in (
-            ("none", None),
-            ("plane", Walls(PlaneWall((0, 0, 0), (0, 0, 1)))),
-            (
-                "plane + posts",
-                Walls(
-                    PlaneWall((0, 0, 0), (0, 0, 1)),
-                    CircularPost((30 * UM, 5 * UM), 4 * UM),
-                    CircularPost((50 * UM, 5 * UM), 4 * UM),
-                ),
-            ),
+        plane = Walls(PlaneWall((0, 0, 0), (0, 0, 1)))
+        posts = Walls(
+            PlaneWall((0, 0, 0), (0, 0, 1)),
+            CircularPost((30 * UM, 5 * UM), 4 * UM),
+            CircularPost((50 * UM, 5 * UM), 4 * UM),
+        )
+        for wname, walls, ws in (
+            ("none", None, None),
+            ("plane beads", plane, "beads"),
+            ("plane spheroid", plane, "spheroid"),
+            ("posts beads", posts, "beads"),
+            ("posts spheroid", posts, "spheroid"),
         ):
             wall, res = timed(
                 Uniform((1e-3, 0, -1e-4)),
@@ -148,6 +158,7 @@ def main(argv=None):
                 save_every=1000 * dt,
                 physics=Physics.none(),
                 walls=walls,
+                wall_shape=ws,
             )
             us = row("sliding", method, wname, wall, res, base)
             base = base or us
@@ -221,6 +232,7 @@ def paper_vs_projection(n):
                 physics=Physics.none(),
                 walls=walls,
                 contact=rule,
+                wall_shape="beads",  # both rules on the bead envelope, as the paper
             )
             wall = time.perf_counter() - t0
             ov = overlaps(res, shape, walls)

@@ -149,6 +149,7 @@ class Case:
             physics=self.physics(),
             walls=None if t.get("walls", "field") == "none" else "field",
             contact=t.get("contact", "projection"),
+            wall_shape=t.get("wall_shape"),
             max_steps=t.get("max_steps", 2_000_000),
             deposition=self.deposition(layout),
         )

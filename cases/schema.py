@@ -90,6 +90,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "brownian": ((bool, str), None, False),
         "walls": (str, None, False),
         "contact": (str, None, False),
+        "wall_shape": (str, None, False),
         "max_steps": (int, (1, 10**10), False),
     },
     "physics": {
@@ -110,6 +111,7 @@ CHOICES = {
     ("track", "model"): ("overdamped", "inertial"),
     ("track", "walls"): ("field", "none"),
     ("track", "contact"): ("projection", "paper"),
+    ("track", "wall_shape"): ("spheroid", "beads"),
     ("deposition", "region"): ("aperture", "none"),
 }
 REQUIRED_TABLES = ("case", "layout", "flow", "cells", "seeding", "track")

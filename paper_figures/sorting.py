@@ -36,8 +36,8 @@ from cases.analysis import (
 )
 from flowfem.geometry import UM, PostArrayParams
 from tracker import Cells, CellShape, simulate
-from tracker.beads import BeadModel
-from tracker.contacts import MAX_BEAD_STEP
+from tracker.contacts import step_motion
+from tracker.step_guard import device_speeds, fixed_step_cap
 
 log = logging.getLogger("paper_figures.sorting")
 DESIGNS = ("posts_circular", "posts_oval_tilted", "posts_oval_rotated")
@@ -69,20 +69,20 @@ def contact_episodes(contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lying, standing
 
 
-def brownian_dt(field, shape):
-    """The largest Euler-Maruyama step the wall rule allows anywhere in ``field``: a quarter
-    bead radius (:data:`tracker.contacts.MAX_BEAD_STEP`) at the field's largest nodal speed,
-    with a 10 % margin."""
-    r_b = BeadModel(shape).bead_radius
-    U = float(np.linalg.norm(field.arrays()["node_velocity"], axis=-1).max())
-    return 0.9 * MAX_BEAD_STEP * r_b / U
+def brownian_dt(field, shape, wall_shape="spheroid"):
+    """The largest Euler-Maruyama step the wall rule allows anywhere in ``field``
+    (:func:`tracker.step_guard.fixed_step_cap` at the device's largest speed and rotation,
+    :func:`tracker.contacts.step_motion` of ``wall_shape``), with a 10 % margin."""
+    speed, grad = device_speeds(field)
+    return 0.9 * fixed_step_cap(shape, step_motion(shape, wall_shape), speed, grad)
 
 
 def track(case, field, layout, shape, x, *, brownian=False, seed=0, t_end=None):
     kw = case.track_kwargs(layout)
     kw["save_every"] = min(kw["save_every"] or 5e-4, 2.5e-4)
     if brownian:
-        kw.update(brownian=True, integrator="euler_maruyama", dt=brownian_dt(field, shape))
+        dt = brownian_dt(field, shape, kw.get("wall_shape") or "spheroid")
+        kw.update(brownian=True, integrator="euler_maruyama", dt=dt)
     p = np.tile([1.0, 0.0, 0.0], (len(x), 1))
     return simulate(
         field, Cells(x, p, shape), t_end or case.spec["track"]["t_end_s"], seed=seed, **kw

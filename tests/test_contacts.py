@@ -9,6 +9,7 @@ import pytest
 from tracker import Cells, CellShape, Physics, simulate
 from tracker.beads import BeadModel
 from tracker.flows import Quiescent, Uniform
+from tracker.shape_projection import spheroid_gaps
 from tracker.walls import CircularPost, EllipticalPost, PlaneWall, Walls
 
 UM = 1e-6
@@ -49,19 +50,21 @@ def approaches(wall_name, n, rng):
     return walls, flow, x, rng.normal(size=(n, 3))
 
 
+@pytest.mark.parametrize("rule", ["beads", "spheroid"])
 @pytest.mark.parametrize("model", ["overdamped", "inertial"])
 @pytest.mark.parametrize("beta", [0.5, 1.0, 2.0, 4.0])
 @pytest.mark.parametrize("wall_name", ["plane", "circle", "ellipse"])
-def test_no_penetration(wall_name, beta, model):
-    """12 overdamped combinations x 780 + 12 inertial x 60 = 10,080 >= 1e4 seeded approaches;
-    the bead gaps are checked after every other step (overdamped) or every 1 % of the run."""
+def test_no_penetration(wall_name, beta, model, rule):
+    """12 overdamped combinations x 780 + 12 inertial x 60 = 10,080 >= 1e4 seeded approaches
+    per wall rule; the gaps of what the walls see (the beads, or the exact spheroid) are
+    checked after every other step (overdamped) or every 1 % of the run."""
     # a fixed seed per combination (hash() of a str changes between processes)
     rng = np.random.default_rng([zlib.crc32(f"{wall_name}{beta}{model}".encode())])
     n = 780 if model == "overdamped" else 60  # the inertial model's steps are ~20x dearer
     walls, flow, x, p = approaches(wall_name, n, rng)
     shape = CellShape(beta=beta)
     t_end = 12 * UM / U
-    kw = dict(physics=Physics.none(), walls=walls)
+    kw = dict(physics=Physics.none(), walls=walls, wall_shape=rule)
     if model == "overdamped":
         res = simulate(
             flow,
@@ -83,7 +86,11 @@ def test_no_penetration(wall_name, beta, model):
             **kw,
         )
     assert np.all(res.status == 1)
-    gaps = bead_gaps(res, shape, walls)
+    if rule == "beads":
+        gaps = bead_gaps(res, shape, walls)
+    else:
+        gaps = spheroid_gaps(res.position, res.quaternion, walls, shape)
+        gaps = gaps[np.isfinite(gaps)]
     assert gaps.min() >= -1e-3 * shape.a
     assert res.stats["contact_steps_lying"] + res.stats["contact_steps_standing"] > 0
 

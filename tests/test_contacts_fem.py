@@ -9,6 +9,7 @@ from flowfem.stokes import solve_stokes
 from tracker import Cells, CellShape, Physics, simulate
 from tracker.beads import BeadModel
 from tracker.quaternion import rotation_matrix
+from tracker.shape_projection import spheroid_gaps
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +22,10 @@ def posts_field():
     ).field()
 
 
-def test_cells_never_enter_posts_or_floor(posts_field):
+@pytest.mark.parametrize("rule", ["beads", "spheroid"])
+def test_cells_never_enter_posts_or_floor(posts_field, rule):
+    """What the walls see stays out of them: every bead (bead rule), or the spheroid (the
+    exact gap, and a sample of its surface by flowfem's own wall distance)."""
     lay, field = posts_field
     rng = np.random.default_rng(7)
     n = 24
@@ -41,21 +45,37 @@ def test_cells_never_enter_posts_or_floor(posts_field):
         0.05,
         rtol=1e-5,
         walls="field",
+        wall_shape=rule,
         save_every=2.5e-4,
         physics=Physics(g=(0, 0, -200.0)),
     )
     assert set(res.status_names) <= {"done", "exited"}
     assert res.stats["contact_steps_lying"] + res.stats["contact_steps_standing"] > 0
     bm = BeadModel(shape)
-    body = bm.body_positions()
     ok = np.isfinite(res.position[..., 0])
     X, Q = res.position[ok], res.quaternion[ok]
-    beads = X[:, None, :] + np.einsum("kj,nji->nki", body, rotation_matrix(Q))
-    beads = beads.reshape(-1, 3)
     L = lay.bbox()[2]
-    beads = beads[(beads[:, 0] > 0) & (beads[:, 0] < L)]  # beyond the ports is not a wall
-    d, _, _ = field.wall_distance(beads, signed=True)
-    assert d.min() - bm.bead_radius >= -1e-3 * shape.a
+    if rule == "beads":
+        body, r = bm.body_positions(), bm.bead_radius
+    else:  # a 12 x 12 sample of the surface (its clearance is >= the exact gap)
+        nu, sg = np.meshgrid(np.linspace(-np.pi / 2, np.pi / 2, 12), np.linspace(0, 2 * np.pi, 12))
+        body = np.stack(
+            [
+                shape.a * np.cos(nu) * np.cos(sg),
+                shape.b * np.sin(nu),
+                shape.a * np.cos(nu) * np.sin(sg),
+            ],
+            -1,
+        ).reshape(-1, 3)
+        r = 0.0
+        inside = (X[:, 0] > shape.b) & (X[:, 0] < L - shape.b)
+        g = spheroid_gaps(X[inside], Q[inside], field, shape)
+        assert np.nanmin(g) >= -1e-3 * shape.a
+    pts = X[:, None, :] + np.einsum("kj,nji->nki", body, rotation_matrix(Q))
+    pts = pts.reshape(-1, 3)
+    pts = pts[(pts[:, 0] > 0) & (pts[:, 0] < L)]  # beyond the ports is not a wall
+    d, _, _ = field.wall_distance(pts, signed=True)
+    assert d.min() - r >= -1e-3 * shape.a
 
 
 def test_exit_status_names_the_port(posts_field):

@@ -87,6 +87,10 @@ CASES = [
     # contact
     ("contact rule", sim(contact="foo"), "contact"),
     ("paper rule model", sim(contact="paper", walls=FLOOR), "contact"),
+    # wall_shape
+    ("wall shape name", sim(wall_shape="ellipsoid", walls=FLOOR), "wall_shape"),
+    ("paper rule on the spheroid", sim(model="inertial", contact="paper", walls=FLOOR,
+                                       wall_shape="spheroid"), "wall_shape"),
     ("deposition walls", sim(deposition=Deposition(1e-6, 1e-3)), "deposition"),
     ("deposition type", sim(deposition=3.0, walls=FLOOR), "deposition"),
     ("near_wall walls", sim(physics=Physics(near_wall=True)), "physics.near_wall"),

@@ -9,7 +9,7 @@ import numpy as np
 from flowfem.errors import ParameterError
 
 from . import dynamics as dyn
-from .quaternion import quat_from_orientation
+from .quaternion import quat_from_orientation, quat_multiply
 from .shape import CellShape
 
 
@@ -33,6 +33,10 @@ class Cells:
         the first step and the wall step cap (default: the largest at these cells, so a
         cell's trajectory depends on which cells share its batch; fix it, e.g. from a whole
         ensemble, to make trajectories independent of batching).
+    spins : (N,) array, optional
+        Initial rotation (rad) of each cell about its own symmetry axis (default 0). An
+        axisymmetric cell's motion does not depend on it; with ``wall_shape="beads"`` its
+        bead envelope does (a spin-invariance check).
     """
 
     positions: np.ndarray
@@ -40,6 +44,7 @@ class Cells:
     shape: CellShape
     velocities: np.ndarray | None = None
     flow_scale: tuple[float, float] | None = None
+    spins: np.ndarray | None = None
 
     def __post_init__(self):
         x = np.array(self.positions, dtype=float, ndmin=2)
@@ -77,6 +82,13 @@ class Cells:
                     "flow_scale", self.flow_scale, "(speed in m/s, rate in 1/s), both > 0"
                 )
             object.__setattr__(self, "flow_scale", sc)
+        if self.spins is not None:
+            sp = np.array(self.spins, dtype=float, ndmin=1)
+            if sp.shape != (x.shape[0],) or not np.all(np.isfinite(sp)):
+                raise ParameterError(
+                    "spins", f"shape {sp.shape}", f"({x.shape[0]},) finite angles in rad"
+                )
+            object.__setattr__(self, "spins", sp)
 
     @classmethod
     def single(cls, position, orientation, shape: CellShape | None = None) -> Cells:
@@ -91,7 +103,13 @@ class Cells:
         return self.positions.shape[0]
 
     def quaternions(self) -> np.ndarray:
-        return np.atleast_2d(quat_from_orientation(self.orientations))
+        q = np.atleast_2d(quat_from_orientation(self.orientations))
+        if self.spins is None:
+            return q
+        # q (x) exp(spin e2 / 2): a rotation about the body's symmetry axis x2
+        h = 0.5 * self.spins
+        s = np.column_stack([np.zeros(self.n), np.sin(h), np.zeros(self.n), np.cos(h)])
+        return quat_multiply(q, s)
 
     def initial_state(self, model: int, flow) -> np.ndarray:
         q = self.quaternions()

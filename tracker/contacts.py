@@ -23,6 +23,23 @@ NO_CONTACT, LYING, STANDING = 0, 1, 2
 # the no-tunnelling rule: with walls, no step may move any bead further than this fraction of
 # the bead radius (the adaptive driver rejects longer steps; fixed steps are checked before)
 MAX_BEAD_STEP = 0.25
+# the true-shape rule (tracker.shape_projection): no surface point moves further than
+# MAX_SHAPE_STEP min(a, b) in a step, nor than half the spheroid's least normal chord
+# min(a, b)^2 / max(a, b) (so a one-step overlap never exceeds it: see tracker.spheroid_geometry)
+MAX_SHAPE_STEP = 0.25
+WALL_SHAPES = {"beads": 0, "spheroid": 1}
+BEADS, SPHEROID = 0, 1
+
+
+def step_motion(shape, wall_shape="spheroid") -> float:
+    """Largest motion (m) of any point of the cell in one step with walls: a quarter bead
+    radius (``"beads"``) or the true-shape rule above (``"spheroid"``)."""
+    if wall_shape == "beads":
+        from .beads import BeadModel
+
+        return MAX_BEAD_STEP * BeadModel(shape).bead_radius
+    lo, hi = min(shape.a, shape.b), max(shape.a, shape.b)
+    return min(MAX_SHAPE_STEP * lo, 0.5 * lo * lo / hi)
 
 
 class ContactParams(NamedTuple):
@@ -38,6 +55,11 @@ class ContactParams(NamedTuple):
     paper_rule: bool  # eq. 18-22 instead of the projection
     box: np.ndarray  # (6,) Deposition region: lower then upper corner
     h_stable: float  # largest stable explicit step of one eq. 7 spring
+    wall_shape: int  # what the walls see: BEADS (32-bead envelope) or SPHEROID (true shape)
+    a: float  # the cell's semi-axes: across
+    b: float  # along the axis
+    step_motion: float  # largest motion of any point of the cell in one step (step_motion())
+    motion_arm: float  # lever of the motion bound: b_half (beads), |b^2 - a^2| / b (spheroid)
 
 
 class ContactData(NamedTuple):
@@ -47,6 +69,7 @@ class ContactData(NamedTuple):
     params: ContactParams
     tips: np.ndarray  # (nb,) 1.0 for the beads of the two outermost rings
     walls: tuple  # a wall record (tracker.wall_protocol); no walls: tracker.walls.NoWalls
+    aux: np.ndarray  # the wall record's auxiliary array (tracker.spheroid_walls.wall_aux)
 
 
 @dataclass(frozen=True)
@@ -105,11 +128,16 @@ def _spring_step(shape, P, beads, k_p):
     return 0.5 / (k_p * m)
 
 
-def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False) -> ContactData:
+def contact_data(
+    shape, walls, P, tol, deposition=None, paper_rule=False, wall_shape="beads"
+) -> ContactData:
     """The :class:`ContactData` of a run. ``walls``: a wall record of
     :mod:`tracker.wall_protocol` (None: no walls, contacts off); ``paper_rule``: eq. 18-22
-    (:mod:`tracker.paper_contact`) instead of the projection."""
+    (:mod:`tracker.paper_contact`) instead of the projection; ``wall_shape``: what the walls
+    see, ``"spheroid"`` (:mod:`tracker.shape_projection`) or ``"beads"``
+    (:mod:`tracker.wall_projection`). Beads always serve the contacts between cells."""
     from .beads import BeadModel
+    from .spheroid_walls import wall_aux
 
     bm = BeadModel(shape)
     beads = bm.body_positions()
@@ -130,8 +158,19 @@ def contact_data(shape, walls, P, tol, deposition=None, paper_rule=False) -> Con
             Deposition().box() if deposition is None else deposition.box(), dtype=np.float64
         ),
         h_stable=float(_spring_step(shape, P, beads, k_p)),
+        wall_shape=WALL_SHAPES[wall_shape],
+        a=float(shape.a),
+        b=float(shape.b),
+        step_motion=float(step_motion(shape, wall_shape)),
+        motion_arm=float(
+            np.linalg.norm(beads, axis=1).max()
+            if wall_shape == "beads"
+            else abs(shape.b**2 - shape.a**2) / shape.b
+        ),
     )
-    return ContactData(beads, cp, tips, no_walls() if walls is None else walls)
+    rec = no_walls() if walls is None else walls
+    aux = wall_aux(rec) if wall_shape == "spheroid" else np.zeros((1, 3), bool)
+    return ContactData(beads, cp, tips, rec, aux)
 
 
 @njit(cache=True, inline="always")

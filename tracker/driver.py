@@ -28,13 +28,14 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from .contacts import LYING, MAX_BEAD_STEP, STANDING, bead_world, push_by_deposited
+from .contacts import LYING, SPHEROID, STANDING, bead_world, push_by_deposited
 from .control import error_norm, propose_step
 from .dynamics import FB_W, INERTIAL, OUTSIDE, SW_WALL, rhs, rotation, wall_c, workspace
 from .methods import prepare_jacobian, take_step
-from .near_wall import update_wall_factors
+from .near_wall import update_wall_factors, update_wall_factors_exact
 from .paper_contact import paper_walls
 from .result import S_DEPOSITED, S_DONE, S_MAX_STEPS, S_NONFINITE, S_OUTSIDE, S_UNDERFLOW
+from .shape_projection import resolve_spheroid, shape_motion_bound
 from .state import q_at, x_at
 from .steppers import exp_map
 from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
@@ -104,9 +105,26 @@ def brownian_kick(model, y, h, D, P, fb):
 
 
 @njit(cache=True, inline="always")
-def wall_step(model, y, P, con, ib, cws, fb, D, stats, initial):
-    """Wall contacts after an accepted step (``initial``: before the first step, always the
-    projection); returns the contact mode (0 none, LYING, STANDING)."""
+def _spheroid_step(model, y, P, con, ib, cws, fb, D):
+    """The true-shape rule (:mod:`tracker.shape_projection`), then the near-wall factors
+    from the exact gap of the nearest contact row where there is one."""
+    cp = con.params
+    mode, _, gap, k = resolve_spheroid(
+        model, y, P, con.walls, con.aux, cp.tol, cp.a, cp.b, cp.cdrag, ib, cws
+    )
+    if P[SW_WALL] != 0.0:
+        cb = cws.cb
+        j = max(k, 0)
+        update_wall_factors_exact(
+            model, y, P, con.walls, ib, cws, fb, D, gap, cb[j, 1], cb[j, 2], cb[j, 3], k >= 0
+        )
+    return mode
+
+
+@njit(cache=True, inline="always")
+def _bead_step(model, y, P, con, ib, cws, fb, D, initial):
+    """The 32-bead rules: the projection of :mod:`tracker.wall_projection` or the paper's
+    eq. 18-22, then the near-wall factors."""
     cp = con.params
     mode = 0
     if model == INERTIAL and cp.paper_rule and not initial:  # the paper's eq. 18-22
@@ -128,6 +146,18 @@ def wall_step(model, y, P, con, ib, cws, fb, D, stats, initial):
         )
     if P[SW_WALL] != 0.0:
         update_wall_factors(model, y, P, con.walls, ib, cws, fb, D)
+    return mode
+
+
+@njit(cache=True, inline="always")
+def wall_step(model, y, P, con, ib, cws, fb, D, stats, initial):
+    """Wall contacts after an accepted step (``initial``: before the first step, always the
+    projection), by the rule of ``con.params.wall_shape``; returns the contact mode (0 none,
+    LYING, STANDING)."""
+    if con.params.wall_shape == SPHEROID:  # the walls see the true shape
+        mode = _spheroid_step(model, y, P, con, ib, cws, fb, D)
+    else:
+        mode = _bead_step(model, y, P, con, ib, cws, fb, D, initial)
     if not initial:
         if mode == LYING:
             stats[4] += 1
@@ -258,6 +288,15 @@ def _has_walls(walls):
 
 
 @njit(cache=True, inline="always")
+def step_motion_bound(y, y1, xo, qo, cp):
+    """How far a step from ``y`` to ``y1`` may have moved the cell toward a wall: the bead
+    bound (any bead centre) or, for the true shape, the spheroid's (spin-free) bound."""
+    if cp.wall_shape == SPHEROID:
+        return shape_motion_bound(y, xo, qo, y1, xo, qo, cp.motion_arm)
+    return motion_bound(y, xo, qo, y1, xo, qo, cp.motion_arm)
+
+
+@njit(cache=True, inline="always")
 def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
     """One trial step of the method (Jacobian first if ``jac`` asks for it); returns the
     stages' status."""
@@ -326,7 +365,7 @@ def integrate_cell(
     need_jac = True
     rejected_last = False
     steps = 0
-    r_b = con.params.r_b  # no bead may move more than a quarter bead radius a step
+    lim = con.params.step_motion  # no point of the cell may move further in a step
     t_out = -1.0  # time of the last step rejected for leaving the domain
     while t < ctl.t_end:
         if steps >= ctl.max_steps:
@@ -381,9 +420,9 @@ def integrate_cell(
             return S_NONFINITE, t
         reach = 0.0
         if meth.adaptive and contacts:
-            reach = motion_bound(y, xo, qo, y1, xo, qo, con.params.b_half)
-            if reach > MAX_BEAD_STEP * r_b:
-                h = 0.9 * hh * MAX_BEAD_STEP * r_b / reach
+            reach = step_motion_bound(y, y1, xo, qo, con.params)
+            if reach > lim:
+                h = 0.9 * hh * lim / reach
                 stats[1] += 1
                 continue
         if meth.adaptive:
@@ -391,7 +430,7 @@ def integrate_cell(
                 hh, error_norm(err, y, y1, ctl.rtol, ctl.atol, ctl.ysc, ctl.w), meth.order
             )
             if accepted and reach > 0.0:
-                h_new = min(h_new, 0.9 * hh * MAX_BEAD_STEP * r_b / reach)
+                h_new = min(h_new, 0.9 * hh * lim / reach)
             if not accepted:
                 stats[1] += 1
                 h = h_new

@@ -13,8 +13,13 @@ radius ``r`` whose surface is a gap ``delta`` from a plane wall (centre at ``h =
   two, which switches at ``d ~ 0.03`` where they cross (continuous).
 
 Spheroids (an approximation, not an exact result): the sphere of the same mean translational
-drag (Stokes radius ``r_s = a (2 K11 + K22) / 18``) at the spheroid's exact surface-to-wall
-gap ``delta = h - sqrt(a^2 + (b^2 - a^2) (p . n)^2)``.
+drag (Stokes radius ``r_s = a (2 K11 + K22) / 18``) at the spheroid's surface-to-wall gap.
+With the true-shape contact rule (``wall_shape="spheroid"``) that gap is exact
+(:mod:`tracker.spheroid_geometry`) within the contact rows' reach of a wall, and never below
+``MIN_GAP``; farther away, and with the bead rule, it is the plane formula
+``delta = h - sqrt(a^2 + (b^2 - a^2) (p . n)^2)`` at the centre's nearest wall (exact for a
+plane wall). With the bead rule a cell in contact may have ``delta < 0`` (the envelope is not
+the cell), clamped to ``D_MIN r_s``.
 
 How it enters (``C = P_par / sqrt(f_par) + P_perp / sqrt(f_perp)`` with the projections on
 and normal to the nearest wall): the mobility becomes ``C M C`` (overdamped: ``u_p = u_f +
@@ -39,6 +44,11 @@ from .wall_protocol import wall_at
 
 GCB_PAR = (-8.0 / 15.0, 0.9588)
 D_MIN = 1e-6  # gaps below this fraction of r are clamped (contact)
+# the true-shape rule's physical minimum gap (m): surface roughness and the molecular layers
+# on a cell and a PDMS or glass wall are of order 10 nm, below which the lubrication
+# resistances diverge without physical meaning; the bead rule keeps D_MIN (its spheroid gap
+# may be negative in contact)
+MIN_GAP = 10e-9
 
 
 @njit(cache=True)
@@ -88,12 +98,35 @@ def brenner_series(h_over_r, terms=None):
 @njit(cache=True)
 def update_wall_factors(model, y, P, walls, ib, ws, fb, D):
     """Store ``1/sqrt(f_par)``, ``1/sqrt(f_perp)``, the wall normal and the Ito drift speed
-    ``dD_perp/dh`` for the cell in ``y`` at ``fb[FB_W:]`` (see the module docstring)."""
+    ``dD_perp/dh`` for the cell in ``y`` at ``fb[FB_W:]`` (see the module docstring): the
+    gap of the 32-bead rule, from the centre's wall distance and the plane formula."""
     xo = x_at(model)
-    qo = q_at(model)
     x0, x1, x2 = y[xo], y[xo + 1], y[xo + 2]
+    h, n0, n1, n2 = wall_at(walls, ib, ws, x0, x1, x2, P[A] * P[BETA])
+    _store_factors(model, y, P, h, n0, n1, n2, fb, D, False, 0.0)
+
+
+@njit(cache=True)
+def update_wall_factors_exact(model, y, P, walls, ib, ws, fb, D, gap, g0, g1, g2, exact):
+    """As :func:`update_wall_factors` for the true-shape rule: the exact gap ``gap`` and
+    normal ``g`` of the nearest contact row where ``exact`` (the cell is within the rows'
+    reach of a wall), else the plane formula at the centre's nearest wall; either way at
+    least ``MIN_GAP``."""
+    if exact:
+        _store_factors(model, y, P, 0.0, g0, g1, g2, fb, D, True, max(gap, 0.0))
+    else:
+        xo = x_at(model)
+        h, n0, n1, n2 = wall_at(walls, ib, ws, y[xo], y[xo + 1], y[xo + 2], P[A] * P[BETA])
+        _store_factors(model, y, P, h, n0, n1, n2, fb, D, True, -1.0)
+
+
+@njit(cache=True, inline="always")
+def _store_factors(model, y, P, h, n0, n1, n2, fb, D, floor, gap):
+    """The factors at ``fb[FB_W:]`` from the centre's wall distance ``h`` (or from ``gap``
+    where ``gap >= 0`` and ``floor``) and the normal ``n``; ``floor``: gaps below
+    ``MIN_GAP`` count as ``MIN_GAP``."""
+    qo = q_at(model)
     a, b = P[A], P[A] * P[BETA]
-    h, n0, n1, n2 = wall_at(walls, ib, ws, x0, x1, x2, b)
     e1, e2, e3, et = y[qo], y[qo + 1], y[qo + 2], y[qo + 3]
     # rows of R (eq. 4) dotted with n: the normal in body coordinates
     bn0 = (
@@ -112,7 +145,11 @@ def update_wall_factors(model, y, P, walls, ib, ws, fb, D):
         + (1 - 2 * (e1 * e1 + e2 * e2)) * n2
     )
     rs = a * (2.0 * P[K11] + P[K22]) / 18.0
-    d = spheroid_gap(h, a, b, bn1) / rs
+    if floor:
+        g = gap if gap >= 0.0 else spheroid_gap(h, a, b, bn1)
+        d = max(g, MIN_GAP) / rs
+    else:
+        d = spheroid_gap(h, a, b, bn1) / rs
     fpa, fpe = f_par(d), f_perp(d)
     fb[FB_W] = 1.0 / math.sqrt(fpa)
     fb[FB_W + 1] = 1.0 / math.sqrt(fpe)

@@ -17,14 +17,15 @@ from flowfem.errors import ParameterError, check_positive, check_range
 
 from . import dynamics as dyn
 from .cells import Cells
-from .contacts import MAX_BEAD_STEP, Deposition, contact_data
+from .contacts import SPHEROID, WALL_SHAPES, Deposition, contact_data
 from .driver import BatchOutput, StepControl, integrate_batch
 from .flows import kernel_of
 from .methods import METHODS
 from .params import Physics, model_vector
 from .result import Result
 from .shape import Fluid
-from .wall_protocol import is_wall_record
+from .step_guard import device_speeds, fixed_step_cap
+from .wall_protocol import has_spheroid, is_wall_record
 
 INTEGRATORS = METHODS  # the integrator table's names (tracker.methods)
 SCIPY_METHODS = ("radau", "bdf", "lsoda", "rk45")
@@ -65,6 +66,7 @@ def simulate(
     contact_tol: float = 1e-4,
     deposition=None,
     contact: str = "projection",
+    wall_shape: str | None = None,
 ) -> Result:
     """Track ``cells`` through ``flow`` from t = 0 to ``t_end``.
 
@@ -110,17 +112,23 @@ def simulate(
         Include u_p and omega in the inertial model's error norm (off: their fast relaxation
         would set the step at tight tolerances).
     walls : tracker.walls.Walls or "field", optional
-        Walls the cells must not pass (bead model, :mod:`tracker.wall_projection`): analytic walls,
-        or ``"field"`` for a :class:`flowfem.field.FlowField`'s own wall triangles (posts,
+        Walls the cells must not pass: analytic walls, or ``"field"`` for a
+        :class:`flowfem.field.FlowField`'s (or a lattice field's) own wall triangles (posts,
         sieves, floor, ceiling, side walls); default none.
     contact_tol : float
-        Allowed bead overlap after the contact projection, as a fraction of ``a``, in (0, 1).
+        Allowed overlap of the cell (or of a bead) with a wall after the contact projection,
+        as a fraction of ``a``, in (0, 1).
     deposition : Deposition, optional
         Rule that stops a cell held against a wall (status ``deposited``).
     contact : {"projection", "paper"}
         Wall rule: the mobility-weighted projection (default, both models, no overlap beyond
         ``contact_tol``) or the paper's eq. 18-22 (inertial model only, for comparison; see
         :mod:`tracker.paper_contact`).
+    wall_shape : {"spheroid", "beads"}, optional
+        What the walls see: the cell's true spheroid (exact gaps, independent of the spin;
+        :mod:`tracker.shape_projection`; the default) or the paper's 32-bead envelope
+        (:mod:`tracker.wall_projection`; the default, and the only choice, with
+        ``contact="paper"``). Contacts between cells (deposition) always use the beads.
     """
     t0 = time.perf_counter()
     if not isinstance(cells, Cells):
@@ -152,9 +160,17 @@ def simulate(
     if m == dyn.INERTIAL and not error_fast:
         w[0:3] = 0.0
         w[6:9] = 0.0
-    _check_contact_options(m, physics, walls, deposition, contact, contact_tol)
+    wall_shape = _check_contact_options(
+        m, physics, walls, deposition, contact, contact_tol, wall_shape
+    )
     settings = dict(
-        model=model, integrator=integrator, rtol=rtol, atol=atol, dt=dt, brownian=(bt, br)
+        model=model,
+        integrator=integrator,
+        rtol=rtol,
+        atol=atol,
+        dt=dt,
+        brownian=(bt, br),
+        wall_shape=None if walls is None else wall_shape,
     )
     if integrator in SCIPY_METHODS:
         _refuse_for_scipy(integrator, walls)
@@ -173,11 +189,16 @@ def simulate(
             "one of scipy's " + ", ".join(SCIPY_METHODS) + " for a flow without a compiled kernel",
         )
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
-    con = contact_data(
-        cells.shape, _wall_record(walls, flow), P, contact_tol, deposition, contact == "paper"
-    )
+    rec = _wall_record(walls, flow)
+    if rec is not None and wall_shape == "spheroid" and not has_spheroid(rec):
+        raise ParameterError(
+            "wall_shape", wall_shape, f"'beads' for {type(rec).__name__} (no spheroid contacts)"
+        )
+    con = contact_data(cells.shape, rec, P, contact_tol, deposition, contact == "paper", wall_shape)
     if walls is not None:
-        hmax = _wall_step_cap(cells.shape, fluid, physics, con, U, fixed, bt or br, dt, hmax)
+        hmax = _wall_step_cap(
+            cells.shape, fluid, physics, con, U, rate, flow, fixed, bt or br, dt, hmax
+        )
     ctl = StepControl(
         float(t_end), float(hmax), float(rtol), float(atol), scales, w, int(max_steps)
     )
@@ -242,18 +263,29 @@ def _diffusivities(shape, fluid, translation, rotation):
     return D
 
 
-def _wall_step_cap(sh, fluid, physics, con, U, fixed, brownian, dt, hmax):
-    """With walls no step may carry a cell further than a quarter bead radius (no
+def _wall_step_cap(sh, fluid, physics, con, U, rate, flow, fixed, brownian, dt, hmax):
+    """With walls no step may move a cell toward a wall by more than ``step_motion`` (no
     tunnelling): a fixed ``dt`` beyond the bound is refused; the adaptive methods reject such
-    steps themselves (the cap follows the local speed), except with noise (``hmax``)."""
+    steps themselves (the cap follows the local motion), except with noise (``hmax``). The
+    true-shape rule's bound (:mod:`tracker.step_guard`) takes the device's largest speed and
+    the axis's turning where the flow has them, else the cells'; the bead rule's is a quarter
+    bead radius at the speed at the cells."""
     v_g = (sh.mass - sh.displaced_fluid_mass(fluid)) * float(np.linalg.norm(physics.g))
     drag = np.pi * sh.a * fluid.viscosity * sh.drag_coefficients.min()
-    h_wall = MAX_BEAD_STEP * con.params.r_b / (U + physics.gravity * v_g / drag)
+    v_settle = physics.gravity * v_g / drag
+    lim = con.params.step_motion
+    if con.params.wall_shape == SPHEROID:
+        dev = device_speeds(flow)
+        speed, grad = dev if dev is not None else (U, rate)
+        h_wall = fixed_step_cap(sh, lim, speed, grad, v_settle)
+    else:
+        h_wall = lim / (U + v_settle)
     if fixed and dt > h_wall:
         raise ParameterError(
             "dt",
             dt,
-            f"<= {h_wall:.3g} s with walls: a step may carry a cell at most a quarter bead radius",
+            f"<= {h_wall:.3g} s with walls: a step may move a cell toward a wall by at most "
+            f"{lim:.3g} m (tracker.step_guard)",
         )
     if not fixed and not brownian:
         h_wall = np.inf
@@ -302,8 +334,9 @@ def _check_flow(flow):
         )
 
 
-def _check_contact_options(m, physics, walls, deposition, contact, contact_tol):
-    """Every wall and contact option, checked before a backend is chosen."""
+def _check_contact_options(m, physics, walls, deposition, contact, contact_tol, wall_shape):
+    """Every wall and contact option, checked before a backend is chosen; returns the wall
+    shape to use."""
     check_range("contact_tol", contact_tol, 0.0, 1.0, lo_open=True, hi_open=True)
     if deposition is not None and not isinstance(deposition, Deposition):
         raise ParameterError("deposition", type(deposition).__name__, "a tracker.Deposition")
@@ -323,6 +356,15 @@ def _check_contact_options(m, physics, walls, deposition, contact, contact_tol):
             contact,
             "'paper' only with model='inertial' and walls (eq. 18-22 act on the cell's velocity)",
         )
+    if wall_shape is None:
+        return "beads" if contact == "paper" else "spheroid"
+    if wall_shape not in WALL_SHAPES:
+        raise ParameterError("wall_shape", wall_shape, "'spheroid', 'beads' or None")
+    if contact == "paper" and wall_shape != "beads":
+        raise ParameterError(
+            "wall_shape", wall_shape, "'beads' with contact='paper' (eq. 18-22 act on beads)"
+        )
+    return wall_shape
 
 
 def _wall_record(walls, flow):

@@ -33,12 +33,13 @@ from numba import njit
 from . import fem_walls as _fem_walls  # noqa: F401 - registers the FEM wall record
 from .contacts import LYING, NO_CONTACT, STANDING, body_mobilities
 from .dynamics import INERTIAL, rotation4
+from .spheroid_walls import N_ROWS, NS_CAND
 from .state import q_at, x_at
 from .steppers import exp_map
 from .wall_protocol import bead_wall, quick_gap
 
 # layout of the pose array of a contact workspace
-ST_ACC, ST_X, ST_Q, ST_MIN, ST_ETA = 0, 1, 4, 8, 9
+ST_ACC, ST_X, ST_Q, ST_MIN, ST_ETA, ST_NEAR = 0, 1, 4, 8, 9, 15
 N_CAND = 160  # capacity of a bead's list of nearby FEM wall triangles
 
 
@@ -46,12 +47,12 @@ class ContactWorkspace(NamedTuple):
     """Scratch of one cell's wall projection (:func:`contact_workspace`; ``nb`` beads)."""
 
     lbq: np.ndarray  # (nb,) per bead: gap lower bound plus the motion bound at its query
-    st: np.ndarray  # (15,) motion bound, last pose, min(lbq), displacement (ST_* indices)
+    st: np.ndarray  # (16,) motion bound, last pose, min(lbq), displacement (ST_* indices)
     gaps: np.ndarray  # (nb,) bead gaps h_k - r_b
     nrm: np.ndarray  # (nb, 3) wall normals
-    B: np.ndarray  # (nb, 6) constraint rows
-    gs: np.ndarray  # (nb,) gaps of the rows
-    lam: np.ndarray  # (nb,) impulses
+    B: np.ndarray  # (max(nb, N_ROWS), 6) constraint rows
+    gs: np.ndarray  # (max(nb, N_ROWS),) gaps of the rows
+    lam: np.ndarray  # (max(nb, N_ROWS),) impulses
     R: np.ndarray  # (3, 3) rotation
     sq: np.ndarray  # (6,) square roots of the body mobilities
     qp: np.ndarray  # (1, 3) FEM query point
@@ -68,12 +69,18 @@ class ContactWorkspace(NamedTuple):
     cskin: np.ndarray  # (nb,) its validity radius
     g0: np.ndarray  # (nb,) gap at the bead's last query
     p0: np.ndarray  # (nb, 3) bead position at its last query
+    cb: np.ndarray  # (N_ROWS, 7) exact spheroid contact rows (tracker.shape_projection)
+    scand: np.ndarray  # (NS_CAND,) int64 the cell's list of nearby FEM wall triangles
+    sn: np.ndarray  # (1,) int64 its count (-1: no list)
+    sref: np.ndarray  # (5,) its reference point, validity radius and reach
 
 
 @njit(cache=True)
 def contact_workspace(nb):
-    """A :class:`ContactWorkspace` for ``nb`` beads."""
-    st = np.zeros(15)
+    """A :class:`ContactWorkspace` for ``nb`` beads (the constraint buffers hold at least
+    ``N_ROWS`` rows, for the spheroid's contacts)."""
+    nr = max(nb, N_ROWS)
+    st = np.zeros(16)
     st[ST_MIN] = -np.inf
     st[ST_Q + 3] = 1.0
     return ContactWorkspace(
@@ -81,9 +88,9 @@ def contact_workspace(nb):
         st,
         np.empty(nb),
         np.empty((nb, 3)),
-        np.empty((nb, 6)),
-        np.empty(nb),
-        np.empty(nb),
+        np.empty((nr, 6)),
+        np.empty(nr),
+        np.empty(nr),
         np.empty((3, 3)),
         np.empty(6),
         np.empty((1, 3)),
@@ -103,6 +110,10 @@ def contact_workspace(nb):
         # NaN left in uninitialised memory would turn into NaN, and a NaN bound is never
         # re-checked (the bead would pass through walls)
         np.zeros((nb, 3)),
+        np.empty((N_ROWS, 7)),
+        np.empty(NS_CAND, np.int64),
+        np.full(1, -1, np.int64),
+        np.zeros(5),
     )
 
 

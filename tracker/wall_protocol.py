@@ -15,6 +15,15 @@ its gradient, pointing into the fluid)::
     quick_gap(rec, ws, k, x, y, z, r_b) -> (d, valid)
         a cheap exact distance if one is at hand (``valid``), else ``valid`` False.
 
+A wall record may also register the exact spheroid contacts (:func:`register_spheroid`,
+:mod:`tracker.spheroid_walls`), the walls' view of the cell's true shape::
+
+    spheroid_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb) -> m
+        contact rows of the spheroid with centre ``c``, unit axis ``e`` and semi-axes ``a``
+        (across), ``b`` (along): ``cb[j] = (gap, n (3), r (3))`` for every wall primitive
+        whose gap is below ``reach``, ``m`` of them (see :mod:`tracker.spheroid_geometry`);
+        ``aux`` is the record's auxiliary array (:func:`tracker.spheroid_walls.wall_aux`).
+
 ``ib`` is the cell's integer scratch
 (``ib[0]`` its mesh element hint, as in :mod:`tracker.flow_protocol`). The contact code
 (:mod:`tracker.wall_projection`, :mod:`tracker.paper_contact`, :mod:`tracker.near_wall`)
@@ -40,6 +49,37 @@ def register_walls(record_class: type, wall_at, bead_wall, quick_gap) -> None:
     if not (isinstance(record_class, type) and hasattr(record_class, "_fields")):
         raise TypeError(f"a wall record is a NamedTuple class, not {record_class!r}")
     _IMPLS[record_class] = (wall_at, bead_wall, quick_gap)
+
+
+_SPHEROID: dict[type, object] = {}
+
+
+def register_spheroid(record_class: type, spheroid_contacts) -> None:
+    """Register the exact spheroid contacts of a wall record class (module docstring)."""
+    if record_class not in _IMPLS:
+        raise TypeError(f"{record_class!r} is not a registered wall record")
+    _SPHEROID[record_class] = spheroid_contacts
+
+
+def has_spheroid(rec) -> bool:
+    """True if the wall record's class has exact spheroid contacts."""
+    return type(rec) in _SPHEROID
+
+
+def spheroid_contacts(
+    rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb
+):  # pragma: no cover - compiled code only
+    raise NotImplementedError
+
+
+@overload(spheroid_contacts, jit_options={"cache": True}, inline="always")
+def _spheroid_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
+    f = _SPHEROID.get(getattr(rec, "instance_class", None))
+    if f is None:
+        return None
+    return lambda rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb: f(
+        rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb
+    )
 
 
 def is_wall_record(rec) -> bool:

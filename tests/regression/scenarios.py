@@ -143,6 +143,7 @@ def scenarios():
             integrator=i,
             rtol=1e-6,
             walls=box,
+            wall_shape="beads",
             physics=heavy,
         )
     sc["inertial-rodas4-walls-paper"] = lambda: simulate(
@@ -152,6 +153,7 @@ def scenarios():
         model="inertial",
         rtol=1e-6,
         walls=box,
+        wall_shape="beads",
         physics=heavy,
         contact="paper",
     )
@@ -161,6 +163,7 @@ def scenarios():
         0.02,
         rtol=1e-6,
         walls=box,
+        wall_shape="beads",
         physics=Physics(g=(0, 0, -3000.0), near_wall=True),
     )
     sc["overdamped-rk4-walls"] = lambda: simulate(
@@ -170,6 +173,7 @@ def scenarios():
         integrator="rk4",
         dt=5e-6,
         walls=box,
+        wall_shape="beads",
         physics=heavy,
     )
     sc["overdamped-em-brownian-walls-deposition"] = lambda: simulate(
@@ -180,6 +184,7 @@ def scenarios():
         brownian=True,
         seed=11,
         walls=box,
+        wall_shape="beads",
         physics=heavy,
         deposition=Deposition(speed=2e-5, duration=2e-3),
     )
@@ -216,6 +221,7 @@ def scenarios():
         0.04,
         rtol=1e-5,
         walls="field",
+        wall_shape="beads",
         physics=Physics(g=(0, 0, -200.0)),
     )
     sc["inertial-rodas4-fem-walls"] = lambda: simulate(
@@ -225,6 +231,7 @@ def scenarios():
         model="inertial",
         rtol=1e-5,
         walls="field",
+        wall_shape="beads",
         physics=Physics(g=(0, 0, -200.0)),
     )
     sc["overdamped-em-fem-walls-brownian-deposition"] = lambda: simulate(
@@ -235,6 +242,7 @@ def scenarios():
         brownian=True,
         seed=20,
         walls="field",
+        wall_shape="beads",
         physics=Physics(g=(0, 0, -2000.0)),
         deposition=Deposition(speed=3e-5, duration=1e-3),
     )
@@ -244,6 +252,7 @@ def scenarios():
         0.02,
         rtol=1e-5,
         walls="field",
+        wall_shape="beads",
         physics=Physics(g=(0, 0, -500.0), near_wall=True),
     )
     return sc
@@ -284,6 +293,7 @@ rtol = 1e-6
 brownian = true
 dt_s = 1e-5
 walls = "field"
+wall_shape = "beads"
 
 [physics]
 gravity = false

@@ -1,0 +1,208 @@
+"""The exact spheroid-wall gaps (tracker.spheroid_geometry) against an independent search.
+
+The reference minimises the wall's own signed distance (tracker.walls, flowfem.walls) over
+the spheroid's surface: the best of a 121 x 121 grid in the surface angles, refined by
+Nelder-Mead to 1e-13 in the angles. A surface point is feasible, so the reference can only
+lie above the exact gap; the refinement brings it within ``REF_TOL`` of it."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize
+
+from flowfem.walls import closest_on_triangle
+from tracker import Cells, CellShape
+from tracker.quaternion import orientation
+from tracker.spheroid_geometry import (
+    circle_post_gap,
+    ellipse_post_gap,
+    plane_gap,
+    point_distance,
+    triangle_gap,
+)
+from tracker.spheroid_walls import flat_edges
+from tracker.walls import EllipticalPost
+
+UM = 1e-6
+A, B = 0.5 * UM, 2.0 * UM
+# Nelder-Mead stops at 1e-13 rad in the angles: the surface moves by < b 1e-13 = 2e-19 m,
+# the gap by far less; 1e-14 m leaves room for the round-off of distances of ~1e-6 m
+REF_TOL = 1e-14
+ROUND = 1e-20  # round-off of distances of ~1e-6 m (a 1e-14 relative), either way
+
+
+def _frame(e):
+    t = np.array([1.0, 0, 0]) if abs(e[0]) < 0.9 else np.array([0, 1.0, 0])
+    u = np.cross(e, t)
+    u /= np.linalg.norm(u)
+    return u, np.cross(u, e)
+
+
+def _surface(c, e, nu, sg):
+    u, w = _frame(e)
+    cn = np.cos(nu)
+    return (
+        c
+        + A * (cn * np.cos(sg))[..., None] * u
+        + B * np.sin(nu)[..., None] * e
+        + A * (cn * np.sin(sg))[..., None] * w
+    )
+
+
+def _reference(c, e, wall_distance):
+    """Least of ``wall_distance(points)`` over the spheroid's surface (see the docstring)."""
+    nu, sg = np.meshgrid(np.linspace(-np.pi / 2, np.pi / 2, 121), np.linspace(0, 2 * np.pi, 121))
+    d = wall_distance(_surface(c, e, nu, sg).reshape(-1, 3))
+    k = int(np.argmin(d))
+    x0 = np.array([nu.ravel()[k], sg.ravel()[k]])
+    res = minimize(
+        lambda v: float(wall_distance(_surface(c, e, v[0], v[1])[None])[0]),
+        x0,
+        method="Nelder-Mead",
+        options=dict(xatol=1e-13, fatol=1e-22, maxiter=4000),
+    )
+    return min(float(res.fun), float(d[k]))
+
+
+def _poses(n, seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        e = rng.normal(size=3)
+        yield rng.normal(size=3) * UM, e / np.linalg.norm(e), rng
+
+
+def test_plane_gap_is_the_least_signed_distance_of_the_surface():
+    for c, e, rng in _poses(40, 1):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        p0 = c - n * rng.uniform(2.1, 3.0) * UM  # the cell in front of the plane
+        g = plane_gap(*c, *e, A, B, *p0, *n)[0]
+        ref = _reference(c, e, lambda p, p0=p0, n=n: (p - p0) @ n)
+        assert -ROUND <= ref - g <= REF_TOL
+
+
+@pytest.mark.parametrize("post", ["circle", "ellipse"])
+def test_post_gaps_are_the_least_signed_distance_of_the_surface(post):
+    checked = 0
+    for c, e, rng in _poses(60, 2):
+        pc = c[:2] + rng.normal(size=2) * 4 * UM
+        if post == "circle":
+            R = 2.5 * UM
+            g = circle_post_gap(*c, *e, A, B, pc[0], pc[1], R)[0]
+
+            def dist(p, pc=pc, R=R):
+                return np.hypot(p[:, 0] - pc[0], p[:, 1] - pc[1]) - R
+
+        else:
+            ep = EllipticalPost(pc, 3 * UM, 1.2 * UM, angle=rng.uniform(0, np.pi))
+            g = ellipse_post_gap(*c, *e, A, B, ep.params())[0]
+            dist = ep.signed_distance
+        ref = _reference(c, e, dist)
+        if ref <= 0.0:  # overlapping poses: the measures differ inside, see the next test
+            continue
+        checked += 1
+        assert -ROUND <= ref - g <= REF_TOL
+    assert checked >= 20
+
+
+def _triangle_distance(V, n):
+    def dist(p):
+        out = np.empty(len(p))
+        for i, (x, y, z) in enumerate(p):
+            q = closest_on_triangle(x, y, z, *V[0], *V[1], *V[2])
+            out[i] = math.dist((x, y, z), q[:3])
+        return out
+
+    return dist
+
+
+def test_triangle_gap_is_the_distance_from_the_surface_to_the_triangle():
+    checked = 0
+    for c, e, rng in _poses(60, 3):
+        V = c + rng.normal(size=(3, 3)) * 2 * UM
+        n = np.cross(V[1] - V[0], V[2] - V[0])
+        n /= np.linalg.norm(n)
+        if (c - V[0]) @ n < 0:
+            n = -n
+        g = triangle_gap(V[None], n[None], np.zeros((1, 3), bool), 0, *c, *e, A, B, 1.0)[0]
+        # disjoint poses only (the surface-to-triangle distance is unsigned)
+        uu = rng.random((400, 2))
+        uu[uu.sum(1) > 1] = 1 - uu[uu.sum(1) > 1]
+        pts = V[0] + uu[:, :1] * (V[1] - V[0]) + uu[:, 1:] * (V[2] - V[0])
+        if min(point_distance(*p, *c, *e, A, B)[0] for p in pts) < 0.05 * UM:
+            continue
+        checked += 1
+        ref = _reference(c, e, _triangle_distance(V, n))
+        assert -ROUND <= ref - g <= 1e-12  # the triangle distance has a kink: NM stalls sooner
+    assert checked >= 20
+
+
+def test_overlap_within_one_step_is_always_detected():
+    """Overlaps of up to one guarded step (tracker.contacts.step_motion): the triangle's gap
+    is negative exactly when the triangle enters the spheroid (a dense sample of the
+    triangle, signed distance to the spheroid)."""
+    from tracker.contacts import step_motion
+
+    lim = step_motion(CellShape(a=A, beta=B / A))
+    seen = 0
+    for c, e, rng in _poses(300, 4):
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        h = math.sqrt(A * A + (B * B - A * A) * (n @ e) ** 2)
+        depth = rng.uniform(-lim, lim)
+        foot = c - (A * A * n + (B * B - A * A) * (n @ e) * e) / h  # lowest point
+        p0 = foot - depth * n  # the plane cuts ``depth`` into the cell (negative: clear)
+        u, w = _frame(n)
+        off = rng.normal(size=2) * 1.5 * UM
+        ctr = p0 + off[0] * u + off[1] * w
+        ang = rng.uniform(0, 2 * np.pi) + np.array([0, 2.1, 4.2])
+        V = ctr + 1.2 * UM * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * w)
+        g = triangle_gap(V[None], n[None], np.zeros((1, 3), bool), 0, *c, *e, A, B, 1.0)[0]
+        s = np.linspace(0, 1, 60)
+        S, T = np.meshgrid(s, s)
+        keep = S + T <= 1
+        pts = V[0] + S[keep][:, None] * (V[1] - V[0]) + T[keep][:, None] * (V[2] - V[0])
+        phi = np.array([point_distance(*p, *c, *e, A, B)[0] for p in pts])
+        # a sample of spacing h misses overlaps shallower than the sag h^2 / (2 rho_min),
+        # rho_min = a^2 / b the spheroid's least radius of curvature: skip those
+        h = max(np.linalg.norm(V[i] - V[j]) for i in range(3) for j in range(3)) / 59
+        if abs(g) < h * h / (2 * A * A / B):
+            continue
+        seen += 1
+        assert (g < 0) == (phi.min() < 0)
+    assert seen >= 200
+
+
+def test_gaps_do_not_depend_on_the_spin():
+    """Cells spun about their axis have the same axis to round-off, hence the same gaps."""
+    rng = np.random.default_rng(5)
+    axes = rng.normal(size=(20, 3))
+    spins = rng.uniform(0, 2 * np.pi, 20)
+    shape = CellShape(a=A, beta=B / A)
+    e0 = orientation(Cells(np.zeros((20, 3)), axes, shape).quaternions())
+    e1 = orientation(Cells(np.zeros((20, 3)), axes, shape, spins=spins).quaternions())
+    np.testing.assert_allclose(e1, e0, atol=1e-15)
+    q0 = Cells(np.zeros((20, 3)), axes, shape).quaternions()
+    q1 = Cells(np.zeros((20, 3)), axes, shape, spins=spins).quaternions()
+    assert np.abs(q1 - q0).max() > 0.1  # the spin did change the quaternions
+    for k in range(20):
+        pc = rng.normal(size=2) * 3 * UM
+        g0 = circle_post_gap(0.0, 0.0, 0.0, *e0[k], A, B, pc[0], pc[1], 2 * UM)[0]
+        g1 = circle_post_gap(0.0, 0.0, 0.0, *e1[k], A, B, pc[0], pc[1], 2 * UM)[0]
+        assert abs(g1 - g0) <= 1e-15 * UM
+
+
+def test_flat_edges_flag_only_coplanar_neighbours():
+    # a unit square split in two (one flat edge each) and a folded third triangle
+    tp = np.array(
+        [
+            [[0, 0, 0], [1, 0, 0], [1, 1, 0]],
+            [[0, 0, 0], [1, 1, 0], [0, 1, 0]],
+            [[1, 0, 0], [1, 1, 0], [1.5, 0.5, 0.7]],
+        ],
+        float,
+    )
+    tn = np.array([[0, 0, 1.0], [0, 0, 1.0], [0.8, 0, -0.6]])
+    flat = flat_edges(tp * UM, tn)
+    assert flat.tolist() == [[False, False, True], [True, False, False], [False] * 3]
