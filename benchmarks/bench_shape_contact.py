@@ -36,7 +36,10 @@ ROD = CellShape(a=0.5 * UM, beta=4.0)
 SPHERE = CellShape(a=0.5 * UM, beta=1.0)
 
 
-def widths(spins_deg=np.arange(0.0, 91.0, 7.5)):
+SPINS_DEG = tuple(np.arange(0.0, 91.0, 7.5))
+
+
+def widths(spins_deg=SPINS_DEG):
     """Width (m) of the bead envelope along one fixed direction across the axis (a wall's
     normal, say) as the cell spins about its axis, from its support function; the
     spheroid's is 2a at every spin."""
@@ -108,8 +111,10 @@ def _past_post(rtol, rule, integrator):
         save_every=0.16,
     )
     st = res.stats
-    return float(res.final_position[0, 1]), int(st["accepted"]), int(
-        st["contact_steps_lying"] + st["contact_steps_standing"]
+    return (
+        float(res.final_position[0, 1]),
+        int(st["accepted"]),
+        int(st["contact_steps_lying"] + st["contact_steps_standing"]),
     )
 
 
