@@ -1,7 +1,8 @@
 """The report's lattice sections, written from the data of :mod:`paper_figures.lattice_sorting`.
 
-Every number below is read from ``lattice_sorting.json``, ``lattice_designs.json`` or
-``lattice_tilt.json``; every verdict follows a rule stated next to it:
+Every number below is read from ``lattice_sorting.json`` (and ``lattice_sorting_beads.json``),
+``lattice_designs.json`` or ``lattice_tilt.json``, or computed here (the bead envelope's
+reach); every verdict follows a rule stated next to it:
 
 * a simulated critical diameter is **within** the target when ``|Dc / Davis - 1| <= 0.15``;
 * spheres **left mid-height** when, at the end of a shift period, the mean distance of a
@@ -144,6 +145,76 @@ def critical_section(data, out: Path) -> list[str]:
     ]
 
 
+def envelope_reach(beta=1.0) -> float:
+    """Least support function of the 32-bead envelope over all directions, in units of the
+    cell's semi-axis a (a sphere of ``beta = 1``): how small the walls' sphere is."""
+    from tracker import CellShape
+    from tracker.beads import BeadModel
+
+    bm = BeadModel(CellShape(a=1.0, beta=beta))
+    body = bm.body_positions()
+    rng = np.random.default_rng(0)
+    n = rng.normal(size=(20000, 3))
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    return float((body @ n.T).max(axis=0).min() + bm.bead_radius)
+
+
+def rules_section(data, beads) -> list[str]:
+    """The critical diameter with the walls seeing the true spheroid (``data``) beside the
+    32-bead envelope (``beads``), per grid point; the change is explained by the envelope's
+    reach, computed here."""
+    key = ("gap_um", "eps", "height_um")
+    by = {tuple(p[k] for k in key): p for p in beads["grid"]}
+    rows = [
+        "| G (um) | eps | H (um) | Dc spheroid (um) | Dc beads (um) | spheroid / beads "
+        "| spheroid / Davis | beads / Davis |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    ratios, within = [], [0, 0]
+    for p in data["grid"]:
+        b = by.get(tuple(p[k] for k in key))
+        if b is None:
+            continue
+        ds, db, dv = p["locked"]["dc_sim_um"], b["locked"]["dc_sim_um"], p["dc_davis_um"]
+        r = ds / db if math.isfinite(ds) and math.isfinite(db) else math.nan
+        ratios.append(r)
+        within[0] += _within(ds, dv)
+        within[1] += _within(db, dv)
+        rows.append(
+            f"| {p['gap_um']:g} | {p['eps']:g} | {p['height_um']:g} | {_fmt(ds)} | {_fmt(db)} "
+            f"| {_fmt(r, '{:.3f}')} | {_fmt(ds / dv, '{:.3f}')} | {_fmt(db / dv, '{:.3f}')} |"
+        )
+    reach = envelope_reach()
+    fin = [r for r in ratios if math.isfinite(r)]
+    mean = float(np.mean(fin)) if fin else math.nan
+    direction = "smaller" if mean < 1 else "larger"
+    # the rule: the envelope's reach predicts spheroid / beads ~ reach (< 1); the text says
+    # whether the data agree with that direction
+    why = (
+        f"Why: the envelope of a sphere's 32 beads reaches only {reach:.3f} of its radius in "
+        "the directions between beads, so to the walls a bead sphere of diameter D is a "
+        f"sphere of diameter down to {reach:.3f} D and a larger one is needed to bump; the "
+        "true sphere bumps at its own size."
+        if mean < 1
+        else f"The envelope's reach ({reach:.3f} of the radius) predicts a smaller Dc with the "
+        "spheroid; the data do not show it, so something else dominates."
+    )
+    return [
+        "### What the walls see: the spheroid against the 32-bead envelope",
+        "",
+        f"Data: `lattice_sorting.json` (commit {data.get('commit', '?')}, the walls see the "
+        f"spheroid) and `lattice_sorting_beads.json` (commit {beads.get('commit', '?')}, the "
+        "bead envelope), same lattices, spheres and starts (periods 2-3).",
+        "",
+        *rows,
+        "",
+        f"Within {TARGET:.0%} of Davis: {within[0]} of {len(ratios)} points with the spheroid, "
+        f"{within[1]} with the beads. The spheroid's Dc is on average {mean:.3f} x the beads' "
+        f"({direction}). {why}",
+        "",
+    ]
+
+
 def sensitivity_lines(data) -> list[str]:
     """Dc at the sensitivity point with one thing changed, beside the grid's own value."""
     sens = data.get("sensitivity")
@@ -279,6 +350,9 @@ def build(data: Path, out: Path) -> Path:
             d = json.loads(p.read_text())
             parts += [f"Data: `{p.name}` (commit {d.get('commit', 'not recorded')}).", ""]
             parts += section(d)
+            beads = data / "lattice_sorting_beads.json"
+            if name == "lattice_sorting" and beads.exists():
+                parts += rules_section(d, json.loads(beads.read_text()))
     out.write_text("\n".join(parts))
     return out
 

@@ -9,7 +9,8 @@ lattice (:class:`flowfem.lattice_field.LatticeField`). For each of ``n_diameters
 diameters around Davis's ``Dc = 1.4 G eps^0.48``, ``count`` spheres start evenly over one
 lateral period on the cell face upstream of row 0, at mid-height, and are tracked
 deterministically (no Brownian motion, gravity or F_PG: the kinematics that the correlations
-describe) through ``periods`` shift periods of ``1/eps`` rows, walls on.
+describe) through ``periods`` shift periods of ``1/eps`` rows, walls on: the walls see the
+true spheroid (``--wall-shape beads``: the 32-bead envelope, ``lattice_sorting_beads.json``).
 
 Per sphere, the lateral position is read where it crosses each row's downstream cell
 boundary. The first shift period is the lock-in transient: the displacement over each later
@@ -32,7 +33,7 @@ magnitude) or mixed.
 lattice cell, deterministic cells from evenly spaced starts, 100 rows.
 
 Usage: ``python -m paper_figures.lattice_sorting --out outputs/report [--only critical]
-[--preset paper] [--quick]``
+[--preset paper] [--quick] [--wall-shape beads]``
 """
 
 from __future__ import annotations
@@ -132,9 +133,12 @@ def period_fractions(res, cell, periods):
     return frac, z_end
 
 
-def sphere_runs(field, diameters_um, count, periods, *, speed=U0, brownian=False, seed=0):
+def sphere_runs(
+    field, diameters_um, count, periods, *, speed=U0, brownian=False, seed=0, wall_shape="spheroid"
+):
     """Bump fractions per diameter (list of (cells, periods) arrays) and step counts;
-    deterministic (DOPRI5), or with Brownian translation and rotation (Euler-Maruyama)."""
+    deterministic (DOPRI5), or with Brownian translation and rotation (Euler-Maruyama);
+    ``wall_shape``: what the walls see (:func:`tracker.simulate`)."""
     cell = field.cell
     rows = periods * int(round(1 / cell.row_shift))
     tracked = field.tracked(rows + 1)
@@ -144,7 +148,7 @@ def sphere_runs(field, diameters_um, count, periods, *, speed=U0, brownian=False
         x = starts(cell, count)
         cells = Cells(x, np.tile([1.0, 0, 0], (count, 1)), shape, flow_scale=(3 * speed, 1e3))
         noise = (
-            dict(brownian=True, dt=brownian_dt(field, shape), seed=[seed, k])
+            dict(brownian=True, dt=brownian_dt(field, shape, wall_shape), seed=[seed, k])
             if brownian
             else dict(rtol=1e-6)
         )
@@ -153,6 +157,7 @@ def sphere_runs(field, diameters_um, count, periods, *, speed=U0, brownian=False
             cells,
             6 * (rows + 1) * cell.row_period / speed,
             walls="field",
+            wall_shape=wall_shape,
             save_every=cell.row_period / speed / 20,
             physics=Physics(gravity=False, pressure_gradient=False),
             **noise,
@@ -191,7 +196,7 @@ def grid_point(
 ):
     """One grid point: its lattice, the diameters (extended until periods 2-3 bracket the
     critical one, or a sphere would not fit the gap), the runs and the critical diameters.
-    ``tracking``: ``speed``, ``brownian``, ``seed`` of :func:`sphere_runs`."""
+    ``tracking``: ``speed``, ``brownian``, ``seed``, ``wall_shape`` of :func:`sphere_runs`."""
     speed = tracking.get("speed", U0)
     field, info = lattice_of(
         gap_um, eps, height_um, elements_across_gap=elements, cache_dir=cache_dir, speed=speed
@@ -214,7 +219,11 @@ def grid_point(
         "eps": eps,
         "height_um": height_um,
         "post_um": POST_UM,
-        "tracking": {"speed_m_s": speed, "brownian": bool(tracking.get("brownian", False))},
+        "tracking": {
+            "speed_m_s": speed,
+            "brownian": bool(tracking.get("brownian", False)),
+            "wall_shape": tracking.get("wall_shape", "spheroid"),
+        },
         "field": info,
         "count": count,
         "periods": periods,
@@ -228,14 +237,18 @@ def grid_point(
 
 
 SENSITIVITY_POINT = (4.0, 0.1, 10.0)
+SORTING_BEADS = "lattice_sorting_beads.json"  # the grid with the 32-bead wall rule
 DESIGN_SPEED = 2.778e-3  # m/s: the finite posts_circular case's mean speed (lattice_circular)
 
 
-def sensitivity(*, count, n_diameters, periods, elements, cache_dir):
+def sensitivity(*, count, n_diameters, periods, elements, cache_dir, wall_shape="spheroid"):
     """Dc at one grid point with one thing changed: a 1.5x finer mesh; Brownian motion at the
     designs' mean speed (diffusion matters only at a finite speed)."""
     g, e, h = SENSITIVITY_POINT
-    kw = dict(count=count, n_diameters=n_diameters, periods=periods, cache_dir=cache_dir)
+    kw = dict(
+        count=count, n_diameters=n_diameters, periods=periods, cache_dir=cache_dir,
+        wall_shape=wall_shape,
+    )  # fmt: skip
     return {
         "finer mesh": grid_point(g, e, h, elements=1.5 * elements, **kw),
         "brownian": grid_point(
@@ -244,8 +257,12 @@ def sensitivity(*, count, n_diameters, periods, elements, cache_dir):
     }
 
 
-def compute(out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=False):
-    """The whole grid (and the height point), written to ``out_dir/lattice_sorting.json``."""
+def compute(
+    out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=False, wall_shape="spheroid"
+):
+    """The whole grid (and the height point), written to ``out_dir/lattice_sorting.json``
+    (the walls seeing the true spheroid) or ``lattice_sorting_beads.json`` (the 32-bead
+    envelope, ``wall_shape="beads"``)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cache = None  # the meshes go to the default cache (flowfem.mesh.default_cache_dir)
@@ -254,12 +271,15 @@ def compute(out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=
     if quick:
         points = points[:1]
     t0 = time.perf_counter()
-    settings = dict(count=count, n_diameters=n_diameters, periods=periods, elements=elements)
+    settings = dict(
+        count=count, n_diameters=n_diameters, periods=periods, elements=elements,
+        wall_shape=wall_shape,
+    )  # fmt: skip
     data = {"commit": git_hash(), "grid": [], "settings": settings}
     for g, e, h in points:
         p = grid_point(
             g, e, h, count=count, n_diameters=n_diameters, periods=periods,
-            elements=elements, cache_dir=cache,
+            elements=elements, cache_dir=cache, wall_shape=wall_shape,
         )  # fmt: skip
         data["grid"].append(p)
         log.info(
@@ -269,10 +289,10 @@ def compute(out_dir, *, count=16, n_diameters=9, periods=6, elements=6.7, quick=
     if not quick:
         data["sensitivity"] = sensitivity(
             count=count, n_diameters=n_diameters, periods=periods, elements=elements,
-            cache_dir=cache,
+            cache_dir=cache, wall_shape=wall_shape,
         )  # fmt: skip
     data["wall_s"] = time.perf_counter() - t0
-    path = out_dir / "lattice_sorting.json"
+    path = out_dir / ("lattice_sorting.json" if wall_shape == "spheroid" else SORTING_BEADS)
     path.write_text(_json(data))
     return data
 
@@ -373,13 +393,25 @@ def main(argv=None):
     ap.add_argument("--count", type=int, default=16, help="spheres per diameter")
     ap.add_argument("--cells", type=int, default=32, help="cells per shape (designs, tilt)")
     ap.add_argument("--elements", type=float, default=6.7, help="elements across the gap")
+    ap.add_argument(
+        "--wall-shape",
+        choices=("spheroid", "beads"),
+        default="spheroid",
+        help="what the walls see in the critical-diameter grid",
+    )
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     parts = args.only or ("critical", "designs", "tilt")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if "critical" in parts:
-        compute(out, count=args.count, elements=args.elements, quick=args.quick)
+        compute(
+            out,
+            count=args.count,
+            elements=args.elements,
+            quick=args.quick,
+            wall_shape=args.wall_shape,
+        )
     if "designs" in parts:
         d = designs(args.preset, args.cells)
         (out / "lattice_designs.json").write_text(_json(d))

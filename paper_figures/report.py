@@ -412,6 +412,8 @@ def _lattice_parts(sources, data):
     parts = []
     if "lattice_sorting" in sources:
         parts += lr.critical_section(sources["lattice_sorting"], data)
+        if "lattice_sorting_beads" in sources:
+            parts += lr.rules_section(sources["lattice_sorting"], sources["lattice_sorting_beads"])
     if "lattice_designs" in sources:
         parts += lr.designs_section(sources["lattice_designs"], data)
     if "lattice_tilt" in sources:
@@ -423,7 +425,7 @@ def build(data: Path, figs: Path | None = None) -> Path:
     parts = ["# Report: the paper's cases, reproduced and extended", ""]
     sources = {}
     names = ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical")
-    names += ("lattice_sorting", "lattice_designs", "lattice_tilt")
+    names += ("lattice_sorting", "lattice_sorting_beads", "lattice_designs", "lattice_tilt")
     for name in names:
         p = data / f"{name}.json"
         if p.exists():

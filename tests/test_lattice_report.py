@@ -123,3 +123,21 @@ def test_the_report_builds_from_lattice_data_alone(tmp_path):
     assert "## Lattices: critical diameter of spheres" in text
     assert "## Lattices: the Fig. 4 designs over 100 rows" in text
     assert "Preset: default" in text
+
+
+def test_the_wall_rule_comparison_follows_its_data():
+    """Dc with the walls seeing the spheroid beside the bead envelope: the printed numbers are
+    the data's, the counts follow the Davis rule, and the explanation follows the direction
+    of the change (synthetic data flip it)."""
+    beads = _data([_point(2.4)])
+    smaller = lr.rules_section(_data([_point(2.1)]), beads)
+    larger = lr.rules_section(_data([_point(2.6)]), beads)
+    row = _row(smaller)
+    assert row[3:6] == ["2.10", "2.40", f"{2.1 / 2.4:.3f}"]
+    text_s, text_l = "\n".join(smaller), "\n".join(larger)
+    assert "1 of 1 points with the spheroid, 0 with the beads" in text_s
+    assert "0 of 1 points with the spheroid, 0 with the beads" in text_l
+    assert "(smaller). Why:" in text_s and "do not show it" not in text_s
+    assert "(larger)." in text_l and "do not show it" in text_l
+    # the envelope's reach is computed: a sphere's 32 beads fall short of its radius
+    assert 0.8 < lr.envelope_reach() < 1.0
