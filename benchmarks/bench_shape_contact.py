@@ -8,9 +8,11 @@ Three measurements, written to ``docs/charts/shape_contact.{json,md}`` with the 
 - ``slit``: rods (beta = 4) and spheres driven by a uniform flow into a slit between two
   circular posts, 5 % narrower and 5 % wider than the cell (2a), 16 cells each in random
   tilts at spins 0, 22.5, 45, 67.5 deg: how many pass, with each wall rule;
-- ``convergence``: the lateral displacement of a rod driven past a circular post (uniform
-  flow, the rod's tip hits the post and it slides round) as the tolerance falls, DOPRI5 and
-  RODAS4, each rule against its own reference at rtol 1e-11.
+- ``convergence``: a rod driven past a circular post (its lateral position; the tip hits
+  the post and the rod slides round) and a rod driven tip first into a 0.8 um slit (its
+  centre's position: how far the tip enters), as the tolerance falls, DOPRI5 and RODAS4,
+  with the bead rule, the spheroid split (projection after each step) and the spheroid with
+  constrained rates, all against the constrained rates at rtol 1e-11.
 
 Usage: ``python benchmarks/bench_shape_contact.py [--only widths,slit,convergence]
 [--out docs/charts]``
@@ -98,7 +100,15 @@ def slit(n=16):
     return rows
 
 
-def _past_post(rtol, rule, integrator):
+MODES = (  # (label, wall_shape, contact_integration)
+    ("beads", "beads", "split"),
+    ("spheroid split", "spheroid", "split"),
+    ("spheroid constrained", "spheroid", "constrained"),
+)
+
+
+def _past_post(rtol, shape, ci, integrator):
+    """A rod driven past a circular post: its lateral position after 0.16 s (m)."""
     cells = Cells([[-8 * UM, 0.6 * UM, 0.0]], [[0.9, 0.3, 0.3]], ROD)
     res = simulate(
         Uniform((1e-4, 0, 0)),
@@ -107,38 +117,59 @@ def _past_post(rtol, rule, integrator):
         rtol=rtol,
         integrator=integrator,
         walls=Walls(CircularPost((0, 0), 3 * UM)),
-        wall_shape=rule,
+        wall_shape=shape,
+        contact_integration=ci,
         save_every=0.16,
     )
-    st = res.stats
-    return (
-        float(res.final_position[0, 1]),
-        int(st["accepted"]),
-        int(st["contact_steps_lying"] + st["contact_steps_standing"]),
+    return float(res.final_position[0, 1]), int(res.stats["accepted"])
+
+
+def _into_aperture(rtol, shape, ci, integrator):
+    """A rod driven tip first, tilted, into a 0.8 um slit: its centre's x after 0.1 s (m),
+    how far the tip entered."""
+    cells = Cells([[-4 * UM, 0.1 * UM, 0.0]], [[0.95, 0.25, 0.2]], ROD)
+    res = simulate(
+        Uniform((1e-4, 0, 0)),
+        cells,
+        0.1,
+        rtol=rtol,
+        integrator=integrator,
+        walls=_slit(0.8 * UM),
+        wall_shape=shape,
+        contact_integration=ci,
+        save_every=0.1,
     )
+    return float(res.final_position[0, 0]), int(res.stats["accepted"])
+
+
+SCENES = {"past post: lateral y": _past_post, "into 0.8 um slit: centre x": _into_aperture}
 
 
 def convergence(rtols=(1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8), ref=1e-11):
+    """Every mode and tolerance against one reference per scene and integrator: the
+    constrained rates at ``ref``."""
     rows = []
-    for integ in ("dopri5", "rodas4"):
-        for rule in ("beads", "spheroid"):
-            y_ref, _, _ = _past_post(ref, rule, integ)
-            for r in rtols:
-                t0 = time.perf_counter()
-                y, steps, contact = _past_post(r, rule, integ)
-                rows.append(
-                    dict(
-                        integrator=integ,
-                        rule=rule,
-                        rtol=r,
-                        error_um=abs(y - y_ref) / UM,
-                        lateral_um=y / UM,
-                        steps=steps,
-                        contact_steps=contact,
-                        wall_s=time.perf_counter() - t0,
+    for scene, run in SCENES.items():
+        for integ in ("dopri5", "rodas4"):
+            y_ref, _ = run(ref, "spheroid", "constrained", integ)
+            for label, shape, ci in MODES:
+                for r in rtols:
+                    t0 = time.perf_counter()
+                    y, steps = run(r, shape, ci, integ)
+                    rows.append(
+                        dict(
+                            scene=scene,
+                            integrator=integ,
+                            mode=label,
+                            rtol=r,
+                            error_um=abs(y - y_ref) / UM,
+                            value_um=y / UM,
+                            reference_um=y_ref / UM,
+                            steps=steps,
+                            wall_s=time.perf_counter() - t0,
+                        )
                     )
-                )
-                print(rows[-1])
+                    print(rows[-1])
     return rows
 
 
@@ -168,19 +199,24 @@ def markdown(data) -> str:
         out.append("")
     if "convergence" in data:
         out += [
-            "Rod past a post: |lateral position - reference at rtol 1e-11| (um)",
+            "Convergence: |value - reference| (um), the reference the constrained rates at "
+            "rtol 1e-11 (steps in brackets)",
             "",
-            "| integrator | rule | " + " | ".join(f"{r:g}" for r in data["rtols"]) + " |",
-            "|---|---|" + "---|" * len(data["rtols"]),
+            "| scene | integrator | mode | " + " | ".join(f"{r:g}" for r in data["rtols"]) + " |",
+            "|---|---|---|" + "---|" * len(data["rtols"]),
         ]
-        for integ in ("dopri5", "rodas4"):
-            for rule in ("beads", "spheroid"):
-                errs = [
-                    r["error_um"]
-                    for r in data["convergence"]
-                    if r["integrator"] == integ and r["rule"] == rule
-                ]
-                out.append(f"| {integ} | {rule} | " + " | ".join(f"{e:.2e}" for e in errs) + " |")
+        keys = []
+        for r in data["convergence"]:
+            k = (r["scene"], r["integrator"], r["mode"])
+            if k not in keys:
+                keys.append(k)
+        for k in keys:
+            cells = [
+                f"{r['error_um']:.1e} ({r['steps']})"
+                for r in data["convergence"]
+                if (r["scene"], r["integrator"], r["mode"]) == k
+            ]
+            out.append(f"| {k[0]} | {k[1]} | {k[2]} | " + " | ".join(cells) + " |")
         out.append("")
     return "\n".join(out)
 

@@ -91,6 +91,11 @@ CASES = [
     ("wall shape name", sim(wall_shape="ellipsoid", walls=FLOOR), "wall_shape"),
     ("paper rule on the spheroid", sim(model="inertial", contact="paper", walls=FLOOR,
                                        wall_shape="spheroid"), "wall_shape"),
+    # contact_integration
+    ("contact integration name", sim(contact_integration="exact", walls=FLOOR),
+     "contact_integration"),
+    ("constrained on beads", sim(contact_integration="constrained", walls=FLOOR,
+                                 wall_shape="beads"), "contact_integration"),
     ("deposition walls", sim(deposition=Deposition(1e-6, 1e-3)), "deposition"),
     ("deposition type", sim(deposition=3.0, walls=FLOOR), "deposition"),
     ("near_wall walls", sim(physics=Physics(near_wall=True)), "physics.near_wall"),

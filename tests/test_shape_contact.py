@@ -294,3 +294,28 @@ def test_the_fixed_step_guard_sees_the_whole_device_and_the_rotation(fem_fields)
         dt=0.99 * fixed_step_cap(ROD, lim, *device_speeds(field)),
         walls="field",
     )
+
+
+def test_constrained_rates_make_the_contact_error_follow_the_tolerance():
+    """A rod driven past a post (its tip hits the post, it slides round): with the
+    constrained rates the lateral position converges as rtol falls (the frozen rows' error
+    estimate holds the step), the split projection keeps the motion rule's step whatever
+    rtol (for comparison; docs/charts/shape_contact.md charts both)."""
+    walls = Walls(CircularPost((0, 0), 3 * UM))
+    cells = Cells([[-8 * UM, 0.6 * UM, 0.0]], [[0.9, 0.3, 0.3]], ROD)
+
+    def y(rtol, ci):
+        res = simulate(
+            Uniform((1e-4, 0, 0)), cells, 0.16, rtol=rtol, walls=walls,
+            contact_integration=ci, save_every=0.16,
+        )  # fmt: skip
+        return res.final_position[0, 1], res.stats["accepted"]
+
+    ref, _ = y(1e-9, "constrained")
+    e4, e6, e8 = (abs(y(r, "constrained")[0] - ref) for r in (1e-4, 1e-6, 1e-8))
+    # the error is O(h), h ~ rtol^(1/2): a factor 10 per two decades, allowing for the
+    # reference's own error (rtol 1e-9: ~ e8 / 3)
+    assert e6 < e4 / 3 and e8 < e6 / 3
+    assert e8 < 1e-3 * UM
+    split = {y(r, "split") for r in (1e-4, 1e-6)}
+    assert len(split) == 1  # the split rule's step is the motion rule's, whatever rtol

@@ -60,6 +60,7 @@ class ContactParams(NamedTuple):
     b: float  # along the axis
     step_motion: float  # largest motion of any point of the cell in one step (step_motion())
     motion_arm: float  # lever of the motion bound: b_half (beads), |b^2 - a^2| / b (spheroid)
+    constrained: bool  # true shape, overdamped: the reachable walls constrain the step's rates
 
 
 class ContactData(NamedTuple):
@@ -129,13 +130,23 @@ def _spring_step(shape, P, beads, k_p):
 
 
 def contact_data(
-    shape, walls, P, tol, deposition=None, paper_rule=False, wall_shape="beads"
+    shape,
+    walls,
+    P,
+    tol,
+    deposition=None,
+    paper_rule=False,
+    wall_shape="beads",
+    constrained=False,
 ) -> ContactData:
     """The :class:`ContactData` of a run. ``walls``: a wall record of
     :mod:`tracker.wall_protocol` (None: no walls, contacts off); ``paper_rule``: eq. 18-22
     (:mod:`tracker.paper_contact`) instead of the projection; ``wall_shape``: what the walls
     see, ``"spheroid"`` (:mod:`tracker.shape_projection`) or ``"beads"``
-    (:mod:`tracker.wall_projection`). Beads always serve the contacts between cells."""
+    (:mod:`tracker.wall_projection`); ``constrained``: with the spheroid, the walls within a
+    step's reach constrain the overdamped rates inside the step
+    (:func:`tracker.dynamics.constrain_rates`). Beads always serve the contacts between
+    cells."""
     from .beads import BeadModel
     from .spheroid_walls import wall_aux
 
@@ -167,6 +178,7 @@ def contact_data(
             if wall_shape == "beads"
             else abs(shape.b**2 - shape.a**2) / shape.b
         ),
+        constrained=bool(constrained and wall_shape == "spheroid"),
     )
     rec = no_walls() if walls is None else walls
     aux = wall_aux(rec) if wall_shape == "spheroid" else np.zeros((1, 3), bool)

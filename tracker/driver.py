@@ -35,8 +35,13 @@ from .methods import prepare_jacobian, take_step
 from .near_wall import update_wall_factors, update_wall_factors_exact
 from .paper_contact import paper_walls
 from .result import S_DEPOSITED, S_DONE, S_MAX_STEPS, S_NONFINITE, S_OUTSIDE, S_UNDERFLOW
-from .shape_projection import resolve_spheroid, shape_motion_bound
-from .state import q_at, x_at
+from .shape_projection import (
+    frozen_row_error,
+    load_constraints,
+    resolve_spheroid,
+    shape_motion_bound,
+)
+from .state import FB_C, FB_CH, FB_CM, q_at, x_at
 from .steppers import exp_map
 from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
 from .walls import NoWalls
@@ -105,20 +110,51 @@ def brownian_kick(model, y, h, D, P, fb):
 
 
 @njit(cache=True, inline="always")
-def _spheroid_step(model, y, P, con, ib, cws, fb, D):
-    """The true-shape rule (:mod:`tracker.shape_projection`), then the near-wall factors
-    from the exact gap of the nearest contact row where there is one."""
+def _spheroid_step(model, y, P, con, ib, cws, fb, D, h, initial):
+    """The true-shape rule (:mod:`tracker.shape_projection`): the projection, the rows that
+    constrain the next step's rates (overdamped, ``ContactParams.constrained``), then the
+    near-wall factors from the exact gap of the nearest contact row where there is one."""
     cp = con.params
-    mode, _, gap, k = resolve_spheroid(
-        model, y, P, con.walls, con.aux, cp.tol, cp.a, cp.b, cp.cdrag, ib, cws
+    constrained = cp.constrained and model != INERTIAL
+    pr = resolve_spheroid(
+        model,
+        y,
+        P,
+        con.walls,
+        con.aux,
+        cp.tol,
+        cp.a,
+        cp.b,
+        cp.cdrag,
+        ib,
+        cws,
+        cp.step_motion if constrained else 0.0,
     )
+    fb[FB_CM] = pr.moved
+    if constrained:  # the walls the next step can reach constrain its rates
+        rows = pr.rows if pr.row >= 0 else 0
+        if not initial:
+            fb[FB_CM] += frozen_row_error(fb, cws.cb, rows, h, max(cp.a, cp.b))
+        load_constraints(P, cws, rows, cp.cdrag, fb)
     if P[SW_WALL] != 0.0:
         cb = cws.cb
-        j = max(k, 0)
+        j = max(pr.row, 0)
         update_wall_factors_exact(
-            model, y, P, con.walls, ib, cws, fb, D, gap, cb[j, 1], cb[j, 2], cb[j, 3], k >= 0
+            model,
+            y,
+            P,
+            con.walls,
+            ib,
+            cws,
+            fb,
+            D,
+            pr.gap_after,
+            cb[j, 1],
+            cb[j, 2],
+            cb[j, 3],
+            pr.row >= 0,
         )
-    return mode
+    return pr.mode
 
 
 @njit(cache=True, inline="always")
@@ -150,12 +186,12 @@ def _bead_step(model, y, P, con, ib, cws, fb, D, initial):
 
 
 @njit(cache=True, inline="always")
-def wall_step(model, y, P, con, ib, cws, fb, D, stats, initial):
+def wall_step(model, y, P, con, ib, cws, fb, D, stats, initial, h=0.0):
     """Wall contacts after an accepted step (``initial``: before the first step, always the
     projection), by the rule of ``con.params.wall_shape``; returns the contact mode (0 none,
     LYING, STANDING)."""
     if con.params.wall_shape == SPHEROID:  # the walls see the true shape
-        mode = _spheroid_step(model, y, P, con, ib, cws, fb, D)
+        mode = _spheroid_step(model, y, P, con, ib, cws, fb, D, h, initial)
     else:
         mode = _bead_step(model, y, P, con, ib, cws, fb, D, initial)
     if not initial:
@@ -230,7 +266,7 @@ def _deposit(model, y, con, dep, t):
 def _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
     """:func:`wall_step`, then (after a step, with deposition on) :func:`deposition_step`;
     returns ``(mode, held)``."""
-    mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, initial)
+    mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, initial, h)
     held = False
     if not initial and con.params.dep_duration > 0.0:
         held = deposition_step(model, y, P, con, dep, window, mode, t, h)
@@ -288,6 +324,18 @@ def _has_walls(walls):
 
 
 @njit(cache=True, inline="always")
+def defect_step(h, moved, tol):
+    """The next step after a step of the constrained rates whose contact treatment had the
+    local error ``moved`` (the projection's correction plus the frozen rows' error,
+    ``fb[FB_CM]``; O(h^2)): held below ``tol = rtol a`` by ``h (tol / moved)^(1/2)``, so the
+    contact error follows the tolerance. (Split, the projection's correction is O(h): the
+    split rule keeps the step of the motion rule, for comparison.)"""
+    if moved <= tol:
+        return np.inf
+    return 0.9 * h * np.sqrt(tol / moved)
+
+
+@njit(cache=True, inline="always")
 def step_motion_bound(y, y1, xo, qo, cp):
     """How far a step from ``y`` to ``y1`` may have moved the cell toward a wall: the bead
     bound (any bead centre) or, for the true shape, the spheroid's (spin-free) bound."""
@@ -299,7 +347,12 @@ def step_motion_bound(y, y1, xo, qo, cp):
 @njit(cache=True, inline="always")
 def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
     """One trial step of the method (Jacobian first if ``jac`` asks for it); returns the
-    stages' status."""
+    stages' status. Contact rows constraining the rates (``fb[FB_C]``) depend on the step:
+    the rates at the start are then evaluated for this ``h``."""
+    if fb[FB_C] > 0.0:
+        fb[FB_CH] = 1.0 / h
+        rhs(model, t, y, f0, P, flow, fb, ib)
+        st[2] += 1
     prepare_jacobian(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st)
     status = take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
     st[2] += meth.rhs_per_step
@@ -453,6 +506,8 @@ def integrate_cell(
                 con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, hh, False
             )
             seg_mode = max(seg_mode, mode)
+            if meth.adaptive and con.params.constrained and model != INERTIAL:
+                h_next = min(h_next, defect_step(hh, fb[FB_CM], ctl.rtol * con.params.a))
             if held:
                 if last and k < ns:
                     out[k, :] = y

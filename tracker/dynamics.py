@@ -29,8 +29,29 @@ import numpy as np
 from numba import njit
 
 from . import flows as _flows  # noqa: F401 - registers the built-in flow records
+from .complementarity import min_norm
 from .flow_protocol import flow_eval
-from .state import FB_G, FB_SIZE, FB_UF, FB_W, INERTIAL, q_at, x_at
+from .state import (
+    FB_C,
+    FB_CB,
+    FB_CE,
+    FB_CG,
+    FB_CGG,
+    FB_CH,
+    FB_CL,
+    FB_CR,
+    FB_CV,
+    FB_G,
+    FB_SIZE,
+    FB_SQ,
+    FB_UF,
+    FB_W,
+    IB_ACT,
+    IB_SIZE,
+    INERTIAL,
+    q_at,
+    x_at,
+)
 from .state import N_STATE as N_STATE  # re-exported: the model constants live in .state
 from .state import OVERDAMPED as OVERDAMPED
 
@@ -46,7 +67,7 @@ def workspace():
     """Scratch of one cell: ``(fb, ib)``: floats (FEM lookup buffers, u_f at ``FB_UF``, grad
     u_f row-major at ``FB_G``) and ints (``ib[0]`` last FEM element, ``ib[1:4]`` lookup
     stats). Two arrays only: every array argument costs reference counting per call."""
-    ib = np.zeros(8, np.int64)
+    ib = np.zeros(IB_SIZE, np.int64)
     ib[0] = -1
     fb = np.zeros(FB_SIZE)
     fb[FB_W], fb[FB_W + 1] = 1.0, 1.0  # no wall correction until one is computed
@@ -94,8 +115,73 @@ def rhs(model, t, y, dy, P, flow, fb, ib):
         for i in range(dy.shape[0]):
             dy[i] = 0.0
         return OUTSIDE
-    rates(model, y, fb, P, dy)
+    o0, o1, o2 = rates(model, y, fb, P, dy)
+    if model != INERTIAL and fb[FB_C] > 0.0:
+        constrain_rates(y, dy, P, fb, ib, o0, o1, o2)
     return OK
+
+
+@njit(cache=True)
+def constrain_rates(y, dy, P, fb, ib, o0, o1, o2):
+    """Overdamped rates held to the contact rows stored in ``fb`` (the true-shape rule's
+    constrained integration, :func:`tracker.shape_projection.load_constraints`): the
+    generalised velocity ``xi = (u, omega)`` (body frame) closest to the free one in the
+    mobility metric with ``J_j xi >= -max(g_j, 0) / h`` for every row ``j`` of gap ``g_j``
+    at the step's start, ``h`` the step (``fb[FB_CH] = 1 / h``): a wall within reach may be
+    approached but not crossed within the step, a touched one not approached, and a row whose
+    contact would pull is released. ``xi_c = xi + M^(1/2) eta``, ``eta`` the least ``|eta|``
+    with ``B_j . eta >= -(J_j xi + max(g_j, 0) / h)``, ``B = J M^(1/2)`` (the velocity
+    counterpart of the projection in :mod:`tracker.shape_projection`)."""
+    m = int(fb[FB_C])
+    e1, e2, e3, et = y[3], y[4], y[5], y[6]
+    R = np.empty((3, 3))
+    rotation4(e1, e2, e3, et, R)
+    sq = fb[FB_SQ : FB_SQ + 6]
+    B = fb[FB_CB : FB_CB + 36].reshape((6, 6))
+    g = fb[FB_CG : FB_CG + 6]
+    eta = fb[FB_CE : FB_CE + 6]
+    G = fb[FB_CGG : FB_CGG + 36].reshape((6, 6))
+    lam = fb[FB_CL : FB_CL + 6]
+    act = ib[IB_ACT : IB_ACT + 6]
+    ub0 = R[0, 0] * dy[0] + R[0, 1] * dy[1] + R[0, 2] * dy[2]
+    ub1 = R[1, 0] * dy[0] + R[1, 1] * dy[1] + R[1, 2] * dy[2]
+    ub2 = R[2, 0] * dy[0] + R[2, 1] * dy[1] + R[2, 2] * dy[2]
+    scale = 0.0
+    for j in range(m):
+        o = FB_CR + 7 * j
+        n0, n1, n2 = fb[o], fb[o + 1], fb[o + 2]
+        r0, r1, r2 = fb[o + 3], fb[o + 4], fb[o + 5]
+        c0, c1, c2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
+        nb0 = R[0, 0] * n0 + R[0, 1] * n1 + R[0, 2] * n2
+        nb1 = R[1, 0] * n0 + R[1, 1] * n1 + R[1, 2] * n2
+        nb2 = R[2, 0] * n0 + R[2, 1] * n1 + R[2, 2] * n2
+        cb0 = R[0, 0] * c0 + R[0, 1] * c1 + R[0, 2] * c2
+        cb1 = R[1, 0] * c0 + R[1, 1] * c1 + R[1, 2] * c2
+        cb2 = R[2, 0] * c0 + R[2, 1] * c1 + R[2, 2] * c2
+        B[j, 0], B[j, 1], B[j, 2] = sq[0] * nb0, sq[1] * nb1, sq[2] * nb2
+        B[j, 3], B[j, 4], B[j, 5] = sq[3] * cb0, sq[4] * cb1, sq[5] * cb2
+        rate = nb0 * ub0 + nb1 * ub1 + nb2 * ub2 + cb0 * o0 + cb1 * o1 + cb2 * o2
+        g[j] = rate + max(fb[o + 6], 0.0) * fb[FB_CH]
+        scale = max(scale, abs(rate))
+    min_norm(B, g, m, eta, act, G, lam, 1e-12 * scale + 1e-300)
+    t0, t1, t2 = sq[0] * eta[0], sq[1] * eta[1], sq[2] * eta[2]
+    w0, w1, w2 = sq[3] * eta[3], sq[4] * eta[4], sq[5] * eta[5]
+    # the correction's speed at the cell's surface (for the error estimate of frozen rows)
+    lever = P[A] * max(1.0, P[BETA])
+    fb[FB_CV] = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2) + lever * np.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    ub0 += t0
+    ub1 += t1
+    ub2 += t2
+    o0 += w0
+    o1 += w1
+    o2 += w2
+    dy[0] = R[0, 0] * ub0 + R[1, 0] * ub1 + R[2, 0] * ub2
+    dy[1] = R[0, 1] * ub0 + R[1, 1] * ub1 + R[2, 1] * ub2
+    dy[2] = R[0, 2] * ub0 + R[1, 2] * ub1 + R[2, 2] * ub2
+    dy[3] = 0.5 * (et * o0 - e3 * o1 + e2 * o2)  # eq. 15
+    dy[4] = 0.5 * (e3 * o0 + et * o1 - e1 * o2)
+    dy[5] = 0.5 * (-e2 * o0 + e1 * o1 + et * o2)
+    dy[6] = 0.5 * (-e1 * o0 - e2 * o1 - e3 * o2)
 
 
 @njit(cache=True, inline="always")

@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from .state import FB_SIZE, FB_UF
+from .state import FB_SIZE, FB_UF, IB_SIZE
 
 _EVALUATE: dict[type, object] = {}
 
@@ -77,7 +77,7 @@ def _flow_eval(rec, fb, ib, x0, x1, x2):
 @njit(cache=True)
 def _record_batch(rec, pts, buf, inside):
     fb = np.zeros(FB_SIZE)
-    ib = np.zeros(8, np.int64)
+    ib = np.zeros(IB_SIZE, np.int64)
     ib[0] = -1
     for n in range(pts.shape[0]):
         inside[n] = flow_eval(rec, fb, ib, pts[n, 0], pts[n, 1], pts[n, 2])

@@ -31,6 +31,7 @@ rings, so that both models classify alike), else ``lying``.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -38,7 +39,7 @@ from numba import njit
 from . import spheroid_walls as _spheroid_walls  # noqa: F401 - registers the spheroid contacts
 from .contacts import LYING, NO_CONTACT, STANDING, body_mobilities
 from .dynamics import INERTIAL, OVERDAMPED, rotation4
-from .state import q_at, x_at
+from .state import FB_C, FB_CR, FB_CV, FB_SQ, N_CROWS, q_at, x_at
 from .steppers import exp_map
 from .wall_projection import (
     ST_ACC,
@@ -51,6 +52,18 @@ from .wall_projection import (
     contact_workspace,
 )
 from .wall_protocol import spheroid_contacts, wall_at
+
+
+class Projection(NamedTuple):
+    """What :func:`resolve_spheroid` did (SI units)."""
+
+    mode: int  # contact mode: NO_CONTACT, LYING or STANDING
+    gap_before: float  # least gap before (a lower bound when the walls were not queried)
+    gap_after: float  # least gap after
+    row: int  # index in ws.cb of the nearest contact row at the final pose; -1: none / clear
+    rows: int  # contact rows within reach at the final pose (0 when not queried)
+    moved: float  # bound on how far the projection moved the cell's surface
+
 
 MAX_PASSES = 12
 REACH = 0.2  # rows within this fraction of min(a, b) enter the projection as constraints
@@ -124,42 +137,44 @@ def spheroid_rows(model, y, walls, aux, a, b, reach, ib, ws):
 
 
 @njit(cache=True, inline="always")
-def spheroid_clear(model, y, ws, a, b, walls, ib):
+def spheroid_clear(model, y, ws, a, b, walls, ib, margin):
     """Account for the motion since the last call; True if the cell is provably clear of the
-    walls by more than nothing (then :func:`resolve_spheroid` has nothing to do)."""
+    walls by more than ``margin`` (then :func:`resolve_spheroid` has nothing to do)."""
     st = ws.st
     bmax = max(a, b)
     _track_shape(model, y, st, abs(b * b - a * a) / b)
-    if st[ST_MIN] - st[ST_ACC] > 0.0:
+    if st[ST_MIN] - st[ST_ACC] > margin:
         return True
     if st[ST_NEAR] != 0.0:  # the last query found walls near: query the rows
         return False
     xo = x_at(model)
     d, _, _, _ = wall_at(walls, ib, ws, y[xo], y[xo + 1], y[xo + 2], 2.0 * bmax)
-    if d - bmax > 0.0:  # the ball about the centre is clear
+    if d - bmax > margin:  # the ball about the centre is clear
         st[ST_MIN] = d - bmax + st[ST_ACC]
         return True
     return False
 
 
 @njit(cache=True)
-def resolve_spheroid(model, y, P, walls, aux, tol, a, b, cdrag, ib, ws):
-    """Project the cell in ``y`` out of the walls; returns ``(mode, min_gap_before,
-    min_gap_after, row)``: ``row`` the index in ``ws.cb`` of the nearest contact row at the
-    final pose, -1 when the walls were not queried (provably clear) or none is within reach
-    (see the module docstring; ``ws`` a :class:`tracker.wall_projection.ContactWorkspace`)."""
+def resolve_spheroid(model, y, P, walls, aux, tol, a, b, cdrag, ib, ws, margin=0.0):
+    """Project the cell in ``y`` out of the walls; returns a :class:`Projection` (see the
+    module docstring; ``ws`` a :class:`tracker.wall_projection.ContactWorkspace`; the walls
+    are not queried when the cell is provably clear by more than ``margin``)."""
     st, B, gs, lam, R, sq, cb = ws.st, ws.B, ws.gs, ws.lam, ws.R, ws.sq, ws.cb
     act, G = ws.act, ws.G
     xo = x_at(model)
     qo = q_at(model)
-    if spheroid_clear(model, y, ws, a, b, walls, ib):
-        return NO_CONTACT, st[ST_MIN] - st[ST_ACC], st[ST_MIN] - st[ST_ACC], -1
+    if spheroid_clear(model, y, ws, a, b, walls, ib, margin):
+        lb = st[ST_MIN] - st[ST_ACC]
+        return Projection(NO_CONTACT, lb, lb, -1, 0, 0.0)
     bmax = max(a, b)
     reach = REACH * min(a, b)
     mode = NO_CONTACT
     first_gap = np.inf
     worst = np.inf
     wk = -1
+    m = 0
+    moved = 0.0
     eta = st[ST_ETA : ST_ETA + 6]
     have_mob = False
     for it in range(MAX_PASSES + 1):
@@ -199,6 +214,9 @@ def resolve_spheroid(model, y, P, walls, aux, tol, a, b, cdrag, ib, ws):
         elif move > cap:
             for i in range(6):
                 eta[i] *= cap / move
+            moved += cap
+        else:
+            moved += move
         t0, t1, t2 = sq[0] * eta[0], sq[1] * eta[1], sq[2] * eta[2]
         y[xo] += R[0, 0] * t0 + R[1, 0] * t1 + R[2, 0] * t2
         y[xo + 1] += R[0, 1] * t0 + R[1, 1] * t1 + R[2, 1] * t2
@@ -220,7 +238,7 @@ def resolve_spheroid(model, y, P, walls, aux, tol, a, b, cdrag, ib, ws):
     # the bound for the next steps: the exact least gap now (no row: at least ``reach``)
     st[ST_MIN] = min(worst, reach) + st[ST_ACC]
     st[ST_NEAR] = 1.0 if np.isfinite(worst) else 0.0
-    return mode, first_gap, worst, wk
+    return Projection(mode, first_gap, worst, wk, m, moved)
 
 
 @njit(cache=True)
@@ -260,3 +278,62 @@ def spheroid_gaps(centers, quaternions, walls, shape, reach=None):
     )  # fmt: skip
     out[ok] = g
     return out.reshape(lead)
+
+
+@njit(cache=True)
+def load_constraints(P, ws, m, cdrag, fb):
+    """Store the contact rows of ``ws.cb`` (``m`` rows within reach, as queried at the
+    current pose: every wall the next step can reach) in ``fb`` for the constrained rates of
+    the next step (:func:`tracker.dynamics.constrain_rates`), at most ``N_CROWS``, the
+    closest first; no row: the next step is free."""
+    cb = ws.cb
+    k = 0
+    if m > 0:
+        used = np.zeros(m, np.bool_)
+        for _ in range(min(m, N_CROWS)):
+            best, j = np.inf, -1
+            for i in range(m):
+                if not used[i] and cb[i, 0] < best:
+                    best, j = cb[i, 0], i
+            used[j] = True
+            o = FB_CR + 7 * k
+            for i in range(6):
+                fb[o + i] = cb[j, 1 + i]
+            fb[o + 6] = cb[j, 0]
+            k += 1
+        body_mobilities(P, cdrag, fb[FB_SQ : FB_SQ + 6])
+        for i in range(6):
+            fb[FB_SQ + i] = np.sqrt(fb[FB_SQ + i])
+    fb[FB_C] = float(k)
+
+
+@njit(cache=True)
+def frozen_row_error(fb, cb, m, h, lever):
+    """Local error estimate (m) of a step of the constrained rates, whose rows were frozen at
+    the step's start (``fb``) while the contact moved (the rows ``cb[:m]`` queried at its
+    end): ``h / 2 |dJ| v_c``, ``|dJ| = |dn| + |d(r x n)| / lever`` of the row that changed
+    most (each old row matched to the new row of the nearest normal), ``v_c = fb[FB_CV]``
+    the speed of the constraint's correction. Frozen rows make the constrained step first
+    order; the estimate is O(h^2), and holding it below ``rtol a`` makes the contact error
+    follow the tolerance."""
+    k = int(fb[FB_C])
+    if k == 0 or m == 0:
+        return 0.0
+    worst = 0.0
+    for j in range(k):
+        o = FB_CR + 7 * j
+        n0, n1, n2 = fb[o], fb[o + 1], fb[o + 2]
+        r0, r1, r2 = fb[o + 3], fb[o + 4], fb[o + 5]
+        c0, c1, c2 = r1 * n2 - r2 * n1, r2 * n0 - r0 * n2, r0 * n1 - r1 * n0
+        best, bi = -2.0, 0
+        for i in range(m):
+            d = n0 * cb[i, 1] + n1 * cb[i, 2] + n2 * cb[i, 3]
+            if d > best:
+                best, bi = d, i
+        m0, m1, m2 = cb[bi, 1], cb[bi, 2], cb[bi, 3]
+        s0, s1, s2 = cb[bi, 4], cb[bi, 5], cb[bi, 6]
+        d0, d1, d2 = s1 * m2 - s2 * m1, s2 * m0 - s0 * m2, s0 * m1 - s1 * m0
+        dn = np.sqrt((m0 - n0) ** 2 + (m1 - n1) ** 2 + (m2 - n2) ** 2)
+        dc = np.sqrt((d0 - c0) ** 2 + (d1 - c1) ** 2 + (d2 - c2) ** 2) / lever
+        worst = max(worst, dn + dc)
+    return 0.5 * h * worst * fb[FB_CV]

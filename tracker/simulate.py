@@ -67,6 +67,7 @@ def simulate(
     deposition=None,
     contact: str = "projection",
     wall_shape: str | None = None,
+    contact_integration: str | None = None,
 ) -> Result:
     """Track ``cells`` through ``flow`` from t = 0 to ``t_end``.
 
@@ -129,6 +130,12 @@ def simulate(
         :mod:`tracker.shape_projection`; the default) or the paper's 32-bead envelope
         (:mod:`tracker.wall_projection`; the default, and the only choice, with
         ``contact="paper"``). Contacts between cells (deposition) always use the beads.
+    contact_integration : {"constrained", "split"}, optional
+        With the true shape and the overdamped model, the walls within a step's reach
+        constrain the rates inside the step (``"constrained"``, the default there:
+        :func:`tracker.dynamics.constrain_rates`), and the projection after the step removes
+        what is left; ``"split"``: the projection alone (the only choice for the inertial
+        model and the beads).
     """
     t0 = time.perf_counter()
     if not isinstance(cells, Cells):
@@ -163,6 +170,7 @@ def simulate(
     wall_shape = _check_contact_options(
         m, physics, walls, deposition, contact, contact_tol, wall_shape
     )
+    constrained = _contact_integration(contact_integration, m, wall_shape)
     settings = dict(
         model=model,
         integrator=integrator,
@@ -171,6 +179,7 @@ def simulate(
         dt=dt,
         brownian=(bt, br),
         wall_shape=None if walls is None else wall_shape,
+        contact_integration=None if walls is None else ("constrained" if constrained else "split"),
     )
     if integrator in SCIPY_METHODS:
         _refuse_for_scipy(integrator, walls)
@@ -194,7 +203,9 @@ def simulate(
         raise ParameterError(
             "wall_shape", wall_shape, f"'beads' for {type(rec).__name__} (no spheroid contacts)"
         )
-    con = contact_data(cells.shape, rec, P, contact_tol, deposition, contact == "paper", wall_shape)
+    con = contact_data(
+        cells.shape, rec, P, contact_tol, deposition, contact == "paper", wall_shape, constrained
+    )
     if walls is not None:
         hmax = _wall_step_cap(
             cells.shape, fluid, physics, con, U, rate, flow, fixed, bt or br, dt, hmax
@@ -365,6 +376,23 @@ def _check_contact_options(m, physics, walls, deposition, contact, contact_tol, 
             "wall_shape", wall_shape, "'beads' with contact='paper' (eq. 18-22 act on beads)"
         )
     return wall_shape
+
+
+def _contact_integration(value, m, wall_shape):
+    """True for constrained rates (see ``simulate``'s ``contact_integration``)."""
+    can = m != dyn.INERTIAL and wall_shape == "spheroid"
+    if value is None:
+        return can
+    if value not in ("constrained", "split"):
+        raise ParameterError("contact_integration", value, "'constrained', 'split' or None")
+    if value == "constrained" and not can:
+        raise ParameterError(
+            "contact_integration",
+            value,
+            "'split' with the inertial model or wall_shape='beads' (constrained rates are "
+            "those of the overdamped model on the true shape)",
+        )
+    return value == "constrained"
 
 
 def _wall_record(walls, flow):

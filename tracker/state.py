@@ -13,7 +13,9 @@ Float scratch ``fb`` of one cell (``FB_SIZE`` floats, :func:`tracker.dynamics.wo
 ``FB_PTS`` (3) a query point, ``FB_UB`` (3) / ``FB_GB`` (9) lookup buffers, ``FB_UF`` (3) the
 fluid velocity at the cell's centre, ``FB_G`` (9) its gradient (row-major), ``FB_W`` (6) the
 near-wall factors (:mod:`tracker.near_wall`: ``1/sqrt(f_par)``, ``1/sqrt(f_perp)``, wall
-normal (3), Ito drift speed).
+normal (3), Ito drift speed), ``FB_C`` onward the active contact rows of the true-shape
+rule's constrained rates and their scratch (see below). Integer scratch ``ib``
+(``IB_SIZE``): the element hint and lookup statistics, then ``IB_ACT``.
 """
 
 from __future__ import annotations
@@ -26,7 +28,24 @@ X_OFFSET = (3, 0)
 Q_OFFSET = (9, 3)
 FB_PTS, FB_UB, FB_GB, FB_UF, FB_G = 0, 3, 6, 16, 19
 FB_W = 28
-FB_SIZE = 40
+# contact constraints of the overdamped rates (tracker.shape_projection.load_constraints):
+# the count of rows, 1 / the step, the rows (n (3), r (3), gap each, global frame), the square
+# roots of the body mobilities, then the scratch of the constrained-velocity problem
+N_CROWS = 6
+FB_C = 40
+FB_CH = FB_C + 1
+FB_CR = FB_C + 2
+FB_SQ = FB_CR + 7 * N_CROWS
+FB_CB = FB_SQ + 6
+FB_CG = FB_CB + 36
+FB_CE = FB_CG + 6
+FB_CGG = FB_CE + 6
+FB_CL = FB_CGG + 36
+FB_CM = FB_CL + 6  # the last true-shape contact treatment's local error estimate (m)
+FB_CV = FB_CM + 1  # speed of the constrained rates' last correction (m/s)
+FB_SIZE = FB_CV + 1
+IB_ACT = 8  # ib[8:14]: the active set of the constrained-velocity problem
+IB_SIZE = 16
 
 
 @njit(cache=True, inline="always")
