@@ -1,11 +1,13 @@
 """Fig. 2: the three contact situations, standing, no contact and lying, from real model runs.
 
-Three cells approach the floor in a uniform flow with the default wall projection
-(:mod:`tracker.wall_projection`): one tip first (it registers ``standing`` and tilts), one
-parallel to the floor but above it (no contact), one side-on (``lying``). The script saves the
-states at which each situation is first recorded in ``res.contact`` (``fig2_contacts.json``:
-centre, quaternion, axis, mode, minimum bead gap) and draws the cells' outlines and beads in
-the x-z plane from that file (``fig2_contacts.png``).
+Three cells approach the floor in a uniform flow with the default wall rule, the walls seeing
+the true spheroid (:mod:`tracker.shape_projection`): one tip first (it registers ``standing``
+and tilts), one parallel to the floor but above it (no contact), one side-on (``lying``). The
+script saves the states at which each situation is first recorded in ``res.contact``
+(``fig2_contacts.json``: centre, quaternion, axis, mode, the spheroid's exact gap and the
+32-bead envelope's least gap) and draws the cells' outlines and beads (the paper's Fig. 1C
+model, which the walls no longer see) in the x-z plane from that file
+(``fig2_contacts.png``).
 
 Usage: ``python -m paper_figures.fig2_contacts [--out outputs/figures]``
 """
@@ -23,6 +25,7 @@ from tracker import Cells, CellShape, Physics, simulate
 from tracker.beads import BeadModel
 from tracker.flows import Uniform
 from tracker.result import CONTACT_NAMES
+from tracker.shape_projection import spheroid_gaps
 from tracker.walls import PlaneWall, Walls
 
 UM = 1e-6
@@ -67,6 +70,7 @@ def compute(beta=4.0):
                 "quaternion": q.tolist(),
                 "axis": res.orientation[0, k].tolist(),
                 "min_bead_gap_um": float(gaps.min() / UM),
+                "gap_um": float(spheroid_gaps(x, q, floor, shape) / UM),
                 "beads_um": (bm.world_positions(x, q) / UM).tolist(),
             }
         )
@@ -104,7 +108,8 @@ def plot(data, path):
         ax.set_ylim(-0.5, 4.0)
         ax.set_xlabel("x (um)")
         ax.set_title(
-            f"{c['name']}: mode {c['mode']!r}\nmin bead gap {c['min_bead_gap_um']:.3f} um",
+            f"{c['name']}: mode {c['mode']!r}\ngap {c['gap_um']:.3f} um "
+            f"(bead envelope {c['min_bead_gap_um']:.3f} um)",
             fontsize=9,
         )
     axes[0].set_ylabel("z, height above the wall (um)")

@@ -26,9 +26,10 @@ def test_fig2_records_standing_none_and_lying(tmp_path):
     modes = [c["mode"] for c in d["cases"]]
     assert modes == ["standing", "moving", "lying"]
     a = d["a_um"]
-    gaps = [c["min_bead_gap_um"] for c in d["cases"]]
-    assert gaps[0] >= -1e-3 * a and gaps[2] >= -1e-3 * a  # touching, not overlapping
-    assert gaps[0] < 0.05 * a and gaps[2] < 0.05 * a and gaps[1] > a
+    gaps = [c["gap_um"] for c in d["cases"]]  # the spheroid's exact gap: what walls see
+    assert gaps[0] >= -1e-4 * a and gaps[2] >= -1e-4 * a  # touching (contact_tol), not in
+    assert gaps[0] <= 1e-4 * a and gaps[2] <= 1e-4 * a and gaps[1] > a
+    assert all(np.isfinite(c["min_bead_gap_um"]) for c in d["cases"])
     standing_axis = np.asarray(d["cases"][0]["axis"])
     assert abs(standing_axis[2]) > 0.5  # a standing cell points into the wall
     assert (tmp_path / "fig2_contacts.png").stat().st_size > 10_000

@@ -311,11 +311,12 @@ def test_constrained_rates_make_the_contact_error_follow_the_tolerance():
         )  # fmt: skip
         return res.final_position[0, 1], res.stats["accepted"]
 
-    ref, _ = y(1e-9, "constrained")
+    ref, _ = y(1e-10, "constrained")
     e4, e6, e8 = (abs(y(r, "constrained")[0] - ref) for r in (1e-4, 1e-6, 1e-8))
-    # the error is O(h), h ~ rtol^(1/2): a factor 10 per two decades, allowing for the
-    # reference's own error (rtol 1e-9: ~ e8 / 3)
-    assert e6 < e4 / 3 and e8 < e6 / 3
-    assert e8 < 1e-3 * UM
+    # once the error estimate holds the step (below rtol ~1e-5 here; above, the motion rule
+    # does) the error is O(h), h ~ rtol^(1/2): a factor 10 per two decades; the reference's
+    # own error (rtol 1e-10) is ~ e8 / 10
+    assert e6 < e4 and e8 < e6 / 3
+    assert e8 < 1e-3 * UM  # issue 15's target at rtol 1e-8
     split = {y(r, "split") for r in (1e-4, 1e-6)}
     assert len(split) == 1  # the split rule's step is the motion rule's, whatever rtol

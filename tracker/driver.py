@@ -40,6 +40,7 @@ from .shape_projection import (
     load_constraints,
     resolve_spheroid,
     shape_motion_bound,
+    touch_mode,
 )
 from .state import FB_C, FB_CH, FB_CM, q_at, x_at
 from .steppers import exp_map
@@ -130,6 +131,9 @@ def _spheroid_step(model, y, P, con, ib, cws, fb, D, h, initial):
         cws,
         cp.step_motion if constrained else 0.0,
     )
+    mode = pr.mode
+    if mode == 0:  # touching without overlap (constrained rates) is contact too
+        mode = touch_mode(model, y, cws, pr.row, cp.tol, cp.b)
     fb[FB_CM] = pr.moved
     if constrained:  # the walls the next step can reach constrain its rates
         rows = pr.rows if pr.row >= 0 else 0
@@ -154,7 +158,7 @@ def _spheroid_step(model, y, P, con, ib, cws, fb, D, h, initial):
             cb[j, 3],
             pr.row >= 0,
         )
-    return pr.mode
+    return mode
 
 
 @njit(cache=True, inline="always")
@@ -327,8 +331,9 @@ def _has_walls(walls):
 def defect_step(h, moved, tol):
     """The next step after a step of the constrained rates whose contact treatment had the
     local error ``moved`` (the projection's correction plus the frozen rows' error,
-    ``fb[FB_CM]``; O(h^2)): held below ``tol = rtol a`` by ``h (tol / moved)^(1/2)``, so the
-    contact error follows the tolerance. (Split, the projection's correction is O(h): the
+    ``fb[FB_CM]``; O(h^2)): held below ``tol`` (the error norm's scale of a position,
+    ``atol a + rtol max |x_i|``) by ``h (tol / moved)^(1/2)``, so the contact error follows
+    the tolerance. (Split, the projection's correction is O(h): the
     split rule keeps the step of the motion rule, for comparison.)"""
     if moved <= tol:
         return np.inf
@@ -507,7 +512,10 @@ def integrate_cell(
             )
             seg_mode = max(seg_mode, mode)
             if meth.adaptive and con.params.constrained and model != INERTIAL:
-                h_next = min(h_next, defect_step(hh, fb[FB_CM], ctl.rtol * con.params.a))
+                # the error norm's scale of a position (tracker.control.error_norm)
+                big = max(abs(y[xo]), abs(y[xo + 1]), abs(y[xo + 2]))
+                tol_c = ctl.atol * con.params.a + ctl.rtol * big
+                h_next = min(h_next, defect_step(hh, fb[FB_CM], tol_c))
             if held:
                 if last and k < ns:
                     out[k, :] = y

@@ -23,7 +23,9 @@ wall distance minus ``b_max``) is kept, and reduced by the motion bound of every
 (:func:`shape_motion_bound`: ``|dx| + |b^2 - a^2| / b |e' - e|``); the walls are queried only
 when it runs out.
 
-Contact modes (Fig. 2): ``standing`` when the deepest contact point lies within the tips,
+Contact modes (Fig. 2): a cell is in contact when it overlaps a wall or touches one (its
+nearest row within ``tol``: :func:`touch_mode`; with constrained rates a touching cell need
+not overlap); ``standing`` when the deepest contact point lies within the tips,
 ``|r . e| >= Z_TIP b`` (``Z_TIP = sin 67.5 deg``, between the 32-bead model's two outermost
 rings, so that both models classify alike), else ``lying``.
 """
@@ -314,7 +316,8 @@ def frozen_row_error(fb, cb, m, h, lever):
     end): ``h / 2 |dJ| v_c``, ``|dJ| = |dn| + |d(r x n)| / lever`` of the row that changed
     most (each old row matched to the new row of the nearest normal), ``v_c = fb[FB_CV]``
     the speed of the constraint's correction. Frozen rows make the constrained step first
-    order; the estimate is O(h^2), and holding it below ``rtol a`` makes the contact error
+    order; the estimate is O(h^2), and holding it below the error norm's scale (``atol a +
+    rtol max |x_i|``, :func:`tracker.driver.defect_step`) makes the contact error
     follow the tolerance."""
     k = int(fb[FB_C])
     if k == 0 or m == 0:
@@ -337,3 +340,17 @@ def frozen_row_error(fb, cb, m, h, lever):
         dc = np.sqrt((d0 - c0) ** 2 + (d1 - c1) ** 2 + (d2 - c2) ** 2) / lever
         worst = max(worst, dn + dc)
     return 0.5 * h * worst * fb[FB_CV]
+
+
+@njit(cache=True)
+def touch_mode(model, y, ws, row, tol, b):
+    """The contact mode of a cell whose nearest contact row ``row`` (of ``ws.cb``, queried at
+    the pose ``y``) is within ``tol`` of touching: STANDING when the contact point lies
+    within the tips (``|r . e| >= Z_TIP b``), else LYING; NO_CONTACT when farther. With
+    constrained rates a touching cell need not overlap, so its mode is read from the gap."""
+    if row < 0 or ws.cb[row, 0] > tol:
+        return NO_CONTACT
+    e0, e1, e2 = _axis_q(y, q_at(model))
+    cb = ws.cb
+    ze = cb[row, 4] * e0 + cb[row, 5] * e1 + cb[row, 6] * e2
+    return STANDING if abs(ze) >= Z_TIP * b else LYING
