@@ -278,6 +278,20 @@ def tilt_section(t, out):
     ]
 
 
+def _wall_words(c) -> str:
+    """What the walls saw in the data ``c`` (its ``wall_shape``; data without it predate the
+    true-shape rule: the 32-bead envelope), with the envelope's reach computed."""
+    from .lattice_report import envelope_reach
+
+    if c.get("wall_shape", "beads") == "spheroid":
+        return "their true spheroid (exact gaps)"
+    r = envelope_reach()
+    return (
+        f"the 32-bead envelope, which reaches only {r:.3f} of a sphere's radius between beads "
+        f"(a nominal Dc up to 1/{r:.3f} = {1 / r:.2f}x larger)"
+    )
+
+
 def critical_section(c, out):
     import matplotlib
 
@@ -315,13 +329,13 @@ def critical_section(c, out):
         "",
         *rows,
         "",
-        "Our cells follow the fluid velocity at their centres and touch posts through the "
-        "32-bead envelope, with no hydrodynamic interaction with the posts: Inglis's steric "
-        "picture. Reasons our Dc can exceed Inglis's: the bead envelope reaches only 0.79 of "
-        "the radius between beads (a nominal Dc up to 1/0.79 = 1.27x larger); the 3D gap "
-        "profile at mid-height is not the parabola of the model; a start high in a period "
-        "needs a row or two to lock on (bump fractions between 0 and 1 near Dc). Ratios, "
-        "simulated over Davis / over Inglis: "
+        "Our cells follow the fluid velocity at their centres and touch posts through "
+        + _wall_words(c)
+        + ", with no hydrodynamic interaction with the posts: Inglis's steric picture. "
+        "Other reasons our Dc can differ from Inglis's: the 3D gap profile at mid-height is "
+        "not the parabola of the model; a start high in a period needs a row or two to lock "
+        "on (bump fractions between 0 and 1 near Dc). Ratios, simulated over Davis / over "
+        "Inglis: "
         + ", ".join(
             f"eps {e}: {r['dc_sim_um'] / r['dc_davis_um']:.2f} / "
             f"{r['dc_sim_um'] / r['dc_inglis_um']:.2f}"

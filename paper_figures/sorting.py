@@ -178,6 +178,7 @@ def critical(preset, diameters_um, eps_values, count):
     out = {"diameters_um": list(diameters_um), "eps": {}}
     for eps in eps_values:
         case = critical_case(preset, eps)
+        out["wall_shape"] = case.spec["track"].get("wall_shape") or "spheroid"
         rows = case.spec["layout"]["n_rows"]
         cf = case.field()
         G = cf.layout.params_of(PostArrayParams).gap

@@ -141,3 +141,15 @@ def test_the_wall_rule_comparison_follows_its_data():
     assert "(larger)." in text_l and "do not show it" in text_l
     # the envelope's reach is computed: a sphere's 32 beads fall short of its radius
     assert 0.8 < lr.envelope_reach() < 1.0
+
+
+def test_the_finite_array_critical_text_names_the_wall_rule_of_its_data(tmp_path):
+    from paper_figures import report
+
+    r = {"rows": 10, "bump_fraction": [0.0, 1.0], "dc_sim_um": 1.5, "dc_davis_um": 1.9,
+         "dc_inglis_um": 1.6}  # fmt: skip
+    base = {"diameters_um": [1.0, 2.0], "eps": {"0.1": r}}
+    spheroid = "\n".join(report.critical_section(base | {"wall_shape": "spheroid"}, tmp_path))
+    beads = "\n".join(report.critical_section(base | {"wall_shape": "beads"}, tmp_path))
+    assert "true spheroid" in spheroid and "32-bead" not in spheroid
+    assert f"reaches only {lr.envelope_reach():.3f}" in beads
