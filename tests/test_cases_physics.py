@@ -55,17 +55,13 @@ def test_sieve_holds_a_cell_at_its_aperture(small_sieve):
     assert np.all(np.abs(xf[:, 0] - ap["x"]) < ap["width"])
     gap = xf[:, 1] - ap["y_mouth"]
     assert np.all((gap > 0) & (gap < shape.b + shape.a)), gap / UM
-    # no bead inside a wall at the end
-    from tracker.beads import BeadModel
-    from tracker.quaternion import rotation_matrix
+    # the cell (what the walls see: its true spheroid) inside no wall at the end
+    from tracker.shape_projection import spheroid_gaps
 
-    bm = BeadModel(shape)
     q = np.array(
         [res.quaternion[i][np.isfinite(res.quaternion[i, :, 0])][-1] for i in np.nonzero(held)[0]]
     )
-    beads = xf[:, None] + np.einsum("kj,nji->nki", bm.body_positions(), rotation_matrix(q))
-    d, _, _ = fld.wall_distance(beads.reshape(-1, 3), signed=True)
-    assert d.min() - bm.bead_radius > -1e-3 * shape.a
+    assert np.nanmin(spheroid_gaps(xf, q, fld, shape)) > -1e-3 * shape.a
 
 
 @pytest.fixture(scope="module")
