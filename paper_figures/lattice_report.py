@@ -333,6 +333,17 @@ def tilt_section(t, out: Path | None = None) -> list[str]:
     ]
 
 
+def _rule_of(d) -> str:
+    """The wall rule a data file was computed with: its settings' ``wall_shape``; files
+    without one predate the true-shape rule (the walls saw the 32-bead envelope)."""
+    shape = (d.get("settings") or {}).get("wall_shape")
+    if shape == "spheroid":
+        return "the true spheroid"
+    if shape == "beads":
+        return "the 32-bead envelope"
+    return "the 32-bead envelope (the data predate the true-shape rule)"
+
+
 def build(data: Path, out: Path) -> Path:
     """The lattice sections alone, from the JSON files in ``data``, into ``out`` (markdown;
     its figure beside it)."""
@@ -348,7 +359,11 @@ def build(data: Path, out: Path) -> Path:
         p = data / f"{name}.json"
         if p.exists():
             d = json.loads(p.read_text())
-            parts += [f"Data: `{p.name}` (commit {d.get('commit', 'not recorded')}).", ""]
+            parts += [
+                f"Data: `{p.name}` (commit {d.get('commit', 'not recorded')}; walls: "
+                f"{_rule_of(d)}).",
+                "",
+            ]
             parts += section(d)
             beads = data / "lattice_sorting_beads.json"
             if name == "lattice_sorting" and beads.exists():
