@@ -71,7 +71,7 @@ def contact_episodes(contact: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def brownian_dt(field, shape, wall_shape="spheroid"):
     """The largest Euler-Maruyama step the wall rule allows anywhere in ``field``
-    (:func:`tracker.step_guard.fixed_step_cap` at the device's largest speed and rotation,
+    (:func:`tracker.step_guard.fixed_step_cap` at the device's largest speed,
     :func:`tracker.contacts.step_motion` of ``wall_shape``), with a 10 % margin."""
     speed, grad = device_speeds(field)
     return 0.9 * fixed_step_cap(shape, step_motion(shape, wall_shape), speed, grad)

@@ -250,9 +250,10 @@ def test_spinning_a_cell_about_its_axis_does_not_change_its_path(integrator):
 def test_the_fixed_step_guard_sees_the_whole_device_and_the_rotation(fem_fields):
     """A linear field ``u = A x`` on the post array's P2 nodes (interpolated exactly):
     the device's largest gradient is ``|A|_F`` at every point, its largest speed that of the
-    farthest node; the cap includes the axis's turning (tracker.step_guard)."""
+    farthest node; a fixed step beyond the cap is refused, and a turning rod's fixed steps
+    are shortened where they would carry it into a wall (tracker.step_guard)."""
     from flowfem.field import FlowField
-    from tracker.step_guard import device_speeds, fixed_step_cap
+    from tracker.step_guard import device_speeds, fixed_step_cap, turning_speed
 
     _, field = fem_fields["posts"]
     arr = field.arrays()
@@ -278,9 +279,10 @@ def test_the_fixed_step_guard_sees_the_whole_device_and_the_rotation(fem_fields)
     lim = step_motion(ROD)
     lam = (ROD.beta**2 - 1) / (ROD.beta**2 + 1)
     lever = (ROD.b**2 - ROD.a**2) / ROD.b
-    assert fixed_step_cap(ROD, lim, U, G) == pytest.approx(lim / (U + lever * (1 + lam) * G))
+    assert turning_speed(ROD, G) == pytest.approx(lever * (1 + lam) * G)
     sphere = CellShape(a=0.5 * UM, beta=1.0)  # a turning sphere moves no surface
-    assert fixed_step_cap(sphere, lim, U, G) == pytest.approx(lim / U)
+    assert turning_speed(sphere, G) == 0.0
+    assert fixed_step_cap(ROD, lim, U, G) == pytest.approx(lim / U)
     # simulate refuses a fixed step beyond it, naming dt, and accepts one below
     cells = Cells([[20 * UM, 12 * UM, 3 * UM]], [[1.0, 0, 0]], ROD)
     h = fixed_step_cap(ROD, lim, U, G)

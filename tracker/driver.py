@@ -477,9 +477,12 @@ def integrate_cell(
                 continue
             return S_NONFINITE, t
         reach = 0.0
-        if meth.adaptive and contacts:
+        # no tunnelling: a step that moved the cell toward a wall by more than ``lim`` is
+        # taken again shorter; with the true shape fixed-step methods too (their step comes
+        # back to h0 after), so a turning rod's tips are covered wherever it is
+        if contacts and (meth.adaptive or con.params.wall_shape == SPHEROID):
             reach = step_motion_bound(y, y1, xo, qo, con.params)
-            if reach > lim:
+            if reach > lim and (meth.adaptive or hh > 1e-6 * h0):
                 h = 0.9 * hh * lim / reach
                 stats[1] += 1
                 continue
@@ -497,7 +500,7 @@ def integrate_cell(
             h_next = min(h_new, hh) if rejected_last else h_new
             rejected_last = False
         else:
-            h_next = h
+            h_next = h0  # a fixed step shortened by the wall rule comes back
         steps += 1  # accept
         stats[0] += 1
         t = target if last else t + hh
@@ -533,6 +536,8 @@ def integrate_cell(
         need_jac = True
         if meth.adaptive:
             h = h_next if not last else max(h, h_next)
+        else:
+            h = h_next
     return S_DONE, t
 
 

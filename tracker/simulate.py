@@ -278,9 +278,10 @@ def _wall_step_cap(sh, fluid, physics, con, U, rate, flow, fixed, brownian, dt, 
     """With walls no step may move a cell toward a wall by more than ``step_motion`` (no
     tunnelling): a fixed ``dt`` beyond the bound is refused; the adaptive methods reject such
     steps themselves (the cap follows the local motion), except with noise (``hmax``). The
-    true-shape rule's bound (:mod:`tracker.step_guard`) takes the device's largest speed and
-    the axis's turning where the flow has them, else the cells'; the bead rule's is a quarter
-    bead radius at the speed at the cells."""
+    true-shape rule's bound (:mod:`tracker.step_guard`) takes the device's largest speed where
+    the flow has one, else the cells', and the driver shortens a fixed step where a turning
+    rod's motion toward a wall exceeds it; the bead rule's is a quarter bead radius at the
+    speed at the cells."""
     v_g = (sh.mass - sh.displaced_fluid_mass(fluid)) * float(np.linalg.norm(physics.g))
     drag = np.pi * sh.a * fluid.viscosity * sh.drag_coefficients.min()
     v_settle = physics.gravity * v_g / drag

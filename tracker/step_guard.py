@@ -7,6 +7,10 @@ speed, the settling speed and the speed of the cell's farthest surface point whe
 
     dt <= step_motion / (U_max + v_settle + L (1 + |lam|) G_max),
 
+(the first two terms are checked before the run, :func:`fixed_step_cap`; the turning term,
+whose ``G_max`` sits at a mesh's sharpest corner, step by step by the driver, which takes a
+fixed step again shorter where the cell's motion toward a wall exceeded ``step_motion``),
+
 ``L = |b^2 - a^2| / b`` the sensitivity of the spheroid's gap to its axis
 (:func:`tracker.shape_projection.shape_motion_bound`; 0 for a sphere, whose turning moves no
 surface) and ``(1 + |lam|) G_max`` a bound on the axis's rate of turn (Jeffery: ``de/dt = W e
@@ -86,7 +90,18 @@ def device_speeds(flow):
 
 
 def fixed_step_cap(shape, step_motion, speed, gradient, v_settle=0.0):
-    """The largest fixed step (s) of the module docstring's bound for the true-shape rule."""
+    """The largest fixed step (s) that the true-shape rule accepts: ``step_motion`` at the
+    device's largest speed plus the settling speed. A rod's turning (the tip term of the
+    module docstring, with ``gradient``) is covered at run time instead: a fixed step that
+    moved the cell toward a wall by more than ``step_motion`` is taken again shorter
+    (:func:`tracker.driver.integrate_cell`), since the largest gradient anywhere (at a
+    mesh's sharpest corner) would cap every step of every cell."""
+    del shape, gradient  # the turning is checked step by step
+    return step_motion / (speed + v_settle)
+
+
+def turning_speed(shape, gradient):
+    """Bound (m/s) on how fast the axis's turning moves the spheroid's surface toward a wall,
+    ``|b^2 - a^2| / b (1 + |lam|) G`` (module docstring)."""
     lam = abs(shape.beta**2 - 1.0) / (shape.beta**2 + 1.0)
-    tilt = abs(shape.b**2 - shape.a**2) / shape.b * (1.0 + lam) * gradient
-    return step_motion / (speed + v_settle + tilt)
+    return abs(shape.b**2 - shape.a**2) / shape.b * (1.0 + lam) * gradient
