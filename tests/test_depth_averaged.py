@@ -187,10 +187,8 @@ def test_compiled_tracker_follows_the_field_as_the_scipy_reference(brinkman):
 
 def test_compiled_tracker_in_the_field_with_walls(brinkman):
     """Walls with a depth-averaged field: heavy rods settle on the floor of the channel and
-    stay out of the floor, ceiling and side walls (bead gaps >= -contact_tol a)."""
+    stay out of the floor, ceiling and side walls (exact gaps >= -contact_tol a)."""
     from tracker import Physics, simulate
-    from tracker.beads import BeadModel
-    from tracker.quaternion import rotation_matrix
     from tracker.walls import PlaneWall, Walls
 
     field = brinkman[SIZES[0]]
@@ -212,10 +210,7 @@ def test_compiled_tracker_in_the_field_with_walls(brinkman):
     )
     assert set(res.status_names) <= {"done", "outside"}
     assert res.stats["contact_steps_lying"] + res.stats["contact_steps_standing"] > 0
-    bm = BeadModel(cells.shape)
-    ok = np.isfinite(res.position[..., 0])
-    beads = res.position[ok][:, None, :] + np.einsum(
-        "kj,nji->nki", bm.body_positions(), rotation_matrix(res.quaternion[ok])
-    )
-    d = walls.signed_distance(beads.reshape(-1, 3))
-    assert d.min() - bm.bead_radius >= -1e-4 * cells.shape.a - 1e-15
+    from tracker.shape_projection import spheroid_gaps
+
+    g = spheroid_gaps(res.position, res.quaternion, walls, cells.shape)
+    assert np.nanmin(g) >= -1e-4 * cells.shape.a - 1e-15  # what the walls see: the spheroid

@@ -13,15 +13,16 @@ from flowfem.lattice_mesh import build_lattice_mesh
 from flowfem.periodic_stokes import solve_lattice
 from flowfem.walls import WallIndex
 from tracker import Cells, CellShape, Physics, simulate
-from tracker.beads import BeadModel
 from tracker.flow_protocol import evaluate_record
-from tracker.quaternion import rotation_matrix
+from tracker.shape_projection import spheroid_gaps
 
 U0 = 200e-6  # mean (superficial) speed, m/s
 # Fixed steps (RK4): no error norm, whose relative part rtol |x| would make the adaptive
 # methods' steps depend on the distance from the origin, so a path moved by a lattice vector
-# is the same path to round-off. dt: within the wall rule (a quarter bead radius per step).
-DT = 8e-5
+# is the same path to round-off. dt: 5e-5 s, within the wall rule for every shape here
+# (tracker.step_guard.fixed_step_cap; the rod's, 6.25e-8 m at the lattice's largest speed, is
+# the least; simulate refuses a dt beyond it).
+DT = 5e-5
 ROWS = 100
 TRACK = ROWS + 4  # the second cell of a group starts 3 rows downstream
 
@@ -137,13 +138,11 @@ def test_bad_input_is_named(lattice):
         LatticeField(lattice.cell_field, tall)
 
 
-def _bead_gaps(res, shape, lattice):
-    bm = BeadModel(shape)
-    ok = np.isfinite(res.position[..., 0])
-    X, Q = res.position[ok], res.quaternion[ok]
-    beads = X[:, None, :] + np.einsum("kj,nji->nki", bm.body_positions(), rotation_matrix(Q))
-    d, _, _ = lattice.wall_distance(beads.reshape(-1, 3), signed=True)
-    return d - bm.bead_radius
+def _gaps(res, shape, lattice):
+    """Exact gaps of the saved states to the lattice's walls (what the walls see: the
+    spheroid), the cell's own post and its neighbours' images."""
+    g = spheroid_gaps(res.position, res.quaternion, lattice, shape)
+    return g[np.isfinite(g)]
 
 
 @pytest.fixture(scope="module")
@@ -196,7 +195,7 @@ def test_cells_cross_100_rows_without_jumps(lattice, tracked):
             du = np.linalg.norm(u[wraps + 1] - u[wraps], axis=1)
             dx = np.linalg.norm(x[wraps + 1] - x[wraps], axis=1)
             assert np.all(du <= 2 * lip * dx)
-        assert _bead_gaps(res, shape, lattice).min() >= -1e-4 * shape.a  # contact_tol
+        assert _gaps(res, shape, lattice).min() >= -1e-4 * shape.a  # contact_tol
     assert tracked["big"][1].stats["contact_steps_lying"] > 0  # the big sphere rides the posts
 
 

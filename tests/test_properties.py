@@ -11,8 +11,9 @@ from flowfem.geometry import UM, post_array
 from flowfem.mesh import MeshSizes, build_mesh
 from flowfem.stokes import solve_stokes
 from tracker import Cells, CellShape, Physics, simulate
-from tracker.beads import BeadModel
+from tracker.contacts import step_motion
 from tracker.flows import PlanePoiseuille, SimpleShear, Uniform
+from tracker.shape_projection import spheroid_gaps
 from tracker.walls import CircularPost, PlaneWall, Walls
 
 SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -104,12 +105,11 @@ def test_contact_never_lets_a_cell_through_a_wall(beta, wall, integrator, seed):
                              rng.uniform(0, 10, n)])  # fmt: skip
         flow = Uniform((U, 0.0, 0.0))
     cells = Cells(x * UM, rng.normal(size=(n, 3)), shape)
-    bm = BeadModel(shape)
     T = 10 * UM / U
     kw = dict(physics=Physics.none(), walls=walls, save_every=T / 100, integrator=integrator)
     if integrator == "euler":  # the largest step the wall rule allows, with a margin
-        kw["dt"] = 0.2 * bm.bead_radius / (1.1 * U)
+        kw["dt"] = 0.8 * step_motion(shape) / (1.1 * U)
     res = simulate(flow, cells, T, **kw)
-    gaps = bm.wall_gaps(res.position, res.quaternion, walls)
-    assert np.all(np.isfinite(gaps))
-    assert gaps.min() >= -1e-3 * shape.a  # the projection's tolerance is 1e-4 a
+    gaps = spheroid_gaps(res.position, res.quaternion, walls, shape)  # what walls see
+    assert np.all(np.isfinite(gaps) | np.isinf(gaps))  # inf: no wall within reach
+    assert np.min(gaps) >= -1e-3 * shape.a  # the projection's tolerance is 1e-4 a
