@@ -27,7 +27,7 @@ from flowfem.field import FemWalls
 from flowfem.lattice_field import LatticeWalls, wrap_point
 from flowfem.walls import wall_candidates
 
-from . import fem_walls as _fem_walls  # noqa: F401 - registers the FEM wall records
+from .fem_walls import _search  # the FEM records' search arguments (and their registration)
 from .spheroid_geometry import (
     FLAT_COS,
     circle_post_gap,
@@ -96,22 +96,7 @@ def fem_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
         or sref[4] < reach
     ):
         s = SKIN * bmax
-        ws.sn[0] = wall_candidates(
-            c0,
-            c1,
-            c2,
-            bmax + reach + 2.0 * s,
-            rec.tp,
-            rec.tn,
-            rec.glo,
-            rec.ginvh,
-            rec.gdims,
-            rec.bstart,
-            rec.belems,
-            rec.stamp,
-            rec.counter,
-            ws.scand,
-        )
+        ws.sn[0] = wall_candidates(c0, c1, c2, bmax + reach + 2.0 * s, *_search(rec), ws.scand)
         sref[0], sref[1], sref[2], sref[3], sref[4] = c0, c1, c2, s, reach
     n = ws.sn[0]
     full = n < 0  # more triangles than the list holds: every triangle is looked at
