@@ -7,6 +7,7 @@ from typing import NamedTuple
 import numpy as np
 import pytest
 from numba import njit
+from numba.core.caching import Cache
 
 from flowfem.errors import ParameterError
 from tracker import Cells, CellShape, simulate, tableaus
@@ -21,7 +22,7 @@ class Heun(NamedTuple):
     order: float
 
 
-@njit(cache=True)
+@njit
 def heun_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     """y1 = y + h/2 (f(y) + f(y + h f(y))), one new RHS evaluation."""
     n = y.shape[0]
@@ -34,7 +35,12 @@ def heun_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
 
 
 @pytest.fixture
-def heun():
+def heun(monkeypatch):
+    """Heun's method in the table, with numba's on-disk cache writes off while it is there:
+    the cache index of a kernel compiled for ``Heun`` would pickle this test module's types,
+    and every later process loading that index (a CLI run, a benchmark) would fail to import
+    ``test_methods``. What compiles meanwhile is compiled again when next needed."""
+    monkeypatch.setattr(Cache, "save_overload", lambda self, sig, data: None)
     m = M.Method("heun", False, 2.0, 1, False, 1, lambda: Heun(2.0), heun_step)
     M.register_method(m)
     yield m
