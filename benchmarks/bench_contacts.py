@@ -19,12 +19,14 @@ Then the paper's eq. 18-22 rule against the default projection (inertial model, 
 approaches to a plane, a circular and an elliptical post): how often a saved state has a
 bead overlapping a wall by more than 1e-3 a, and the deepest overlap.
 
-Usage: ``python benchmarks/bench_contacts.py [--cells 400] [--t-end 0.01] [--json out.json]``
+Usage: ``python benchmarks/bench_contacts.py [--cells 400] [--t-end 0.01] [--json out.json]
+[--md out.md]``; the stored table is ``docs/charts/contact_cost.{json,md}``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import platform
 import time
 
@@ -32,6 +34,7 @@ import numpy as np
 
 from flowfem.geometry import UM, post_array
 from flowfem.mesh import MeshSizes, build_mesh
+from flowfem.provenance import git_hash
 from flowfem.stokes import solve_stokes
 from tracker import Cells, CellShape, Physics, simulate
 from tracker.beads import BeadModel
@@ -101,6 +104,7 @@ def main(argv=None):
     ap.add_argument("--cells", type=int, default=400)
     ap.add_argument("--t-end", type=float, default=0.01, help="s of tracking in the FEM scene")
     ap.add_argument("--json", help="also write the rows and machine information to this file")
+    ap.add_argument("--md", help="also write the rows as a markdown table to this file")
     a = ap.parse_args(argv)
     print(f"# {platform.processor() or platform.machine()}, beta = 4, best of 3 after a warm-up")
     print(
@@ -164,18 +168,43 @@ def main(argv=None):
             base = base or us
     print("target: a step with contacts active <= 2x a contact-free step for a cell near a wall")
     paper_vs_projection(max(a.cells // 4, 20))
+    info = dict(
+        commit=git_hash(),
+        machine=platform.machine(),
+        processor=platform.processor(),
+        python=platform.python_version(),
+        cells=a.cells,
+        t_end=a.t_end,
+    )
     if a.json:
-        import json
-
-        info = dict(
-            machine=platform.machine(),
-            processor=platform.processor(),
-            python=platform.python_version(),
-            cells=a.cells,
-            t_end=a.t_end,
-        )
         with open(a.json, "w") as f:
             json.dump(dict(info=info, rows=ROWS), f, indent=1)
+    if a.md:
+        with open(a.md, "w") as f:
+            f.write(markdown(info, ROWS))
+
+
+def markdown(info, rows):
+    """The rows as a table: cost per accepted cell-step, and its ratio to the same cells'
+    step without walls, measured side by side in one run."""
+    out = [
+        "# Cost of wall contacts per cell-step (benchmarks/bench_contacts.py)",
+        "",
+        f"Commit {info['commit']}, {info['machine']}, Python {info['python']}; "
+        f"beta = 4, best of 3 after a warm-up. `fem`: {info['cells']} cells seeded, those "
+        f"0.8-2.5 um from a wall of a meshed post array kept, {info['t_end']:g} s each. "
+        "`sliding`: every step in contact with analytic walls. `ratio`: against the first "
+        "row of the same scene and method (no walls).",
+        "",
+        "| scene | method | walls | us/step | ratio | steps | in contact |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        out.append(
+            f"| {r['scene']} | {r['method']} | {r['walls']} | {r['us_per_step']:.2f} | "
+            f"{r['ratio']:.2f} | {r['steps']} | {r['contact_fraction']:.1%} |"
+        )
+    return "\n".join(out) + "\n"
 
 
 def overlaps(res, shape, walls):

@@ -169,6 +169,51 @@ def test_no_approach_penetrates_fem_wall_triangles(fem_fields, name):
     assert sampled >= -TOL  # a sample's least clearance is never below the true gap
 
 
+@pytest.mark.parametrize("name", ["posts", "sieve"])
+def test_a_cell_s_triangle_list_finds_the_rows_a_fresh_query_finds(fem_fields, name):
+    """Queries that skip triangles by their wake bound (tracker.spheroid_walls, one
+    workspace along a walk of small random moves and turns near the walls) return exactly
+    the rows of a fresh query at every pose: the same number, gaps and normals."""
+    from tracker.steppers import exp_map
+
+    lay, field = fem_fields[name]
+    rec = field.wall_kernel()
+    aux = wall_aux(rec)
+    rng = np.random.default_rng(7)
+    reach = 0.2 * ROD.a
+    lim = step_motion(ROD)
+    bmax = max(ROD.a, ROD.b)
+    compared = skipped_any = 0
+    for _ in range(12):
+        while True:  # a start near a wall
+            e = rng.normal(size=3)
+            lo, hi = np.array(lay.bbox()[:2] + (0.0,)), np.array(lay.bbox()[2:] + (lay.height,))
+            y = _state(lo + rng.random(3) * (hi - lo), e / np.linalg.norm(e), rng.uniform(0, 7))
+            if 0.0 <= _gap(rec, aux, y) <= 2 * reach:
+                break
+        _, ib = workspace()
+        ws = contact_workspace(32)
+        for _ in range(150):
+            d = rng.normal(size=3)
+            f = rng.random()
+            y[:3] += f * 0.3 * lim * d / np.linalg.norm(d)
+            th = rng.normal(size=3)
+            exp_map(y, (1 - f) * 0.3 * lim / bmax * th / np.linalg.norm(th), 3)
+            y[3:] /= np.linalg.norm(y[3:])
+            m, _, _ = spheroid_rows(OVERDAMPED, y, rec, aux, ROD.a, ROD.b, reach, ib, ws)
+            rows = ws.cb[:m].copy()
+            _, ib2 = workspace()
+            fresh = contact_workspace(32)
+            m2, _, _ = spheroid_rows(OVERDAMPED, y, rec, aux, ROD.a, ROD.b, reach, ib2, fresh)
+            assert m == m2
+            a_, b_ = rows[np.argsort(rows[:, 0])], fresh.cb[:m2][np.argsort(fresh.cb[:m2, 0])]
+            np.testing.assert_array_equal(a_[:, :4], b_[:, :4])
+            compared += m
+            n = max(ws.sn[0], 0)  # the next query will skip some listed triangles
+            skipped_any += bool((ws.swake[:n] - ws.st[0] > reach).any())
+    assert compared >= 300 and skipped_any > 0
+
+
 def _slit(gap, R=4 * UM):
     """Two circular posts ``gap`` apart across y, and two planes through their centres
     that leave the slit as the only way downstream (x > 0)."""

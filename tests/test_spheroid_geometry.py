@@ -19,13 +19,14 @@ from tracker.spheroid_geometry import (
     ellipse_post_gap,
     plane_gap,
     point_distance,
-    triangle_gap,
 )
+from tracker.spheroid_triangles import face_factor, normal_chord, triangle_gap
 from tracker.spheroid_walls import flat_edges
 from tracker.walls import EllipticalPost
 
 UM = 1e-6
 A, B = 0.5 * UM, 2.0 * UM
+TRI = (normal_chord(A, B), face_factor(A, B))  # the triangle gap's wake constants
 # Nelder-Mead stops at 1e-13 rad in the angles: the surface moves by < b 1e-13 = 2e-19 m,
 # the gap by far less; 1e-14 m leaves room for the round-off of distances of ~1e-6 m
 REF_TOL = 1e-14
@@ -125,7 +126,7 @@ def test_triangle_gap_is_the_distance_from_the_surface_to_the_triangle():
         n /= np.linalg.norm(n)
         if (c - V[0]) @ n < 0:
             n = -n
-        g = triangle_gap(V[None], n[None], np.zeros((1, 3), bool), 0, *c, *e, A, B, 1.0)[0]
+        g = triangle_gap(V[None], n[None], np.zeros((1, 3), bool), 0, *c, *e, A, B, 1.0, *TRI)[0]
         # disjoint poses only (the surface-to-triangle distance is unsigned)
         uu = rng.random((400, 2))
         uu[uu.sum(1) > 1] = 1 - uu[uu.sum(1) > 1]
@@ -158,7 +159,7 @@ def test_overlap_within_one_step_is_always_detected():
         ctr = p0 + off[0] * u + off[1] * w
         ang = rng.uniform(0, 2 * np.pi) + np.array([0, 2.1, 4.2])
         V = ctr + 1.2 * UM * (np.cos(ang)[:, None] * u + np.sin(ang)[:, None] * w)
-        g = triangle_gap(V[None], n[None], np.zeros((1, 3), bool), 0, *c, *e, A, B, 1.0)[0]
+        g = triangle_gap(V[None], n[None], np.zeros((1, 3), bool), 0, *c, *e, A, B, 1.0, *TRI)[0]
         s = np.linspace(0, 1, 60)
         S, T = np.meshgrid(s, s)
         keep = S + T <= 1
@@ -206,3 +207,70 @@ def test_flat_edges_flag_only_coplanar_neighbours():
     tn = np.array([[0, 0, 1.0], [0, 0, 1.0], [0.8, 0, -0.6]])
     flat = flat_edges(tp * UM, tn)
     assert flat.tolist() == [[False, False, True], [True, False, False], [False] * 3]
+
+
+def _rotate_towards(e, rng, angle):
+    """``e`` turned by ``angle`` about a random axis normal to it."""
+    u = np.cross(e, rng.normal(size=3))
+    u /= np.linalg.norm(u)
+    return np.cos(angle) * e + np.sin(angle) * u
+
+
+def test_a_triangle_yields_no_row_before_the_cell_has_moved_past_its_wake_bound():
+    """The wake bound of spheroid_triangles: after any motion of bound ``delta < w - reach``
+    (``|dx| + lever |e' - e|``, as in shape_projection.shape_motion_bound) the triangle's gap
+    is still above ``reach``. Triangles of all sizes and tilts around the cell, motions just
+    below the bound split at random between translation and turning."""
+    reach = 0.2 * A
+    lever = (B * B - A * A) / B
+    rng = np.random.default_rng(11)
+    moved = far = 0
+    for _ in range(400):
+        c = np.zeros(3)
+        e = rng.normal(size=3)
+        e /= np.linalg.norm(e)
+        V = rng.normal(size=(3, 3)) * rng.uniform(0.5, 4.0) * UM + rng.normal(size=3) * 2 * UM
+        n = np.cross(V[1] - V[0], V[2] - V[0])
+        n /= np.linalg.norm(n)
+        if rng.random() < 0.5:
+            n = -n
+        flat = rng.random((1, 3)) < 0.3
+        g, *_, w = triangle_gap(V[None], n[None], flat, 0, *c, *e, A, B, reach, *TRI)
+        if w - reach <= 1e-3 * UM:
+            continue
+        far += 1
+        for _ in range(20):
+            delta = (w - reach) * (1.0 - 1e-9) * rng.uniform(0.5, 1.0) ** 0.2
+            split = rng.random()
+            dx = rng.normal(size=3)
+            dx *= split * delta / np.linalg.norm(dx)
+            chord = min((1 - split) * delta / lever, 2.0)  # |e' - e|
+            e2 = _rotate_towards(e, rng, 2.0 * np.arcsin(chord / 2.0))
+            g2 = triangle_gap(V[None], n[None], flat, 0, *(c + dx), *e2, A, B, reach, *TRI)[0]
+            assert g2 > reach
+            moved += 1
+    assert far >= 150 and moved >= 3000
+
+
+def test_the_wake_bound_is_not_vacuous():
+    """A triangle in front of the cell sleeps for at least its plane's gap, whether the
+    contact point falls inside it (face case: exactly the gap) or beside it (edges)."""
+    rng = np.random.default_rng(12)
+    for k in range(60):
+        e = rng.normal(size=3)
+        e /= np.linalg.norm(e)
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        h = math.sqrt(A * A + (B * B - A * A) * (n @ e) ** 2)
+        foot = -(A * A * n + (B * B - A * A) * (n @ e) * e) / h  # the lowest point along -n
+        dist = rng.uniform(0.0, 2.0) * UM
+        u, v = _frame(n)
+        shift = 0.0 if k % 2 == 0 else rng.uniform(4.0, 8.0) * UM  # beside the contact point
+        ctr = foot - dist * n + shift * u
+        V = ctr + 3 * UM * np.array([u, -0.5 * u + 0.9 * v, -0.5 * u - 0.9 * v])
+        g, *_, w = triangle_gap(V[None], n[None], np.zeros((1, 3), bool), 0, *np.zeros(3),
+                                *e, A, B, 0.2 * A, *TRI)  # fmt: skip
+        assert w >= dist - 1e-12 * UM
+        if shift == 0.0:  # face case, or the plane bound beyond reach: w is the gap
+            assert w == pytest.approx(dist, abs=1e-12 * UM)
+            assert g == (w if dist <= 0.2 * A else np.inf)

@@ -42,6 +42,7 @@ from .state import (
     FB_CR,
     FB_CV,
     FB_G,
+    FB_MX,
     FB_SIZE,
     FB_SQ,
     FB_UF,
@@ -71,6 +72,7 @@ def workspace():
     ib[0] = -1
     fb = np.zeros(FB_SIZE)
     fb[FB_W], fb[FB_W + 1] = 1.0, 1.0  # no wall correction until one is computed
+    fb[FB_MX] = np.nan  # no flow evaluated yet
     return fb, ib
 
 
@@ -111,10 +113,14 @@ def rhs(model, t, y, dy, P, flow, fb, ib):
     record ``flow`` (:mod:`tracker.flow_protocol`); returns ``OUTSIDE`` (and zero rates) when
     the cell's centre leaves the flow domain."""
     xo = x_at(model)
-    if not flow_eval(flow, fb, ib, y[xo], y[xo + 1], y[xo + 2]):
-        for i in range(dy.shape[0]):
-            dy[i] = 0.0
-        return OUTSIDE
+    x0, x1, x2 = y[xo], y[xo + 1], y[xo + 2]
+    if not (x0 == fb[FB_MX] and x1 == fb[FB_MX + 1] and x2 == fb[FB_MX + 2]):
+        if not flow_eval(flow, fb, ib, x0, x1, x2):
+            fb[FB_MX] = np.nan
+            for i in range(dy.shape[0]):
+                dy[i] = 0.0
+            return OUTSIDE
+        fb[FB_MX], fb[FB_MX + 1], fb[FB_MX + 2] = x0, x1, x2
     o0, o1, o2 = rates(model, y, fb, P, dy)
     if model != INERTIAL and fb[FB_C] > 0.0:
         constrain_rates(y, dy, P, fb, ib, o0, o1, o2)
@@ -299,6 +305,7 @@ def angular_velocity(model, y, P, flow, fb, ib, out):
         out[0], out[1], out[2] = y[6], y[7], y[8]
         return True
     dy = np.empty(y.shape[0])
+    fb[FB_MX] = np.nan  # FB_UF / FB_G are overwritten here
     if not flow_eval(flow, fb, ib, y[0], y[1], y[2]):
         out[:] = np.nan
         return False

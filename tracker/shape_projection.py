@@ -41,18 +41,23 @@ from numba import njit
 from . import spheroid_walls as _spheroid_walls  # noqa: F401 - registers the spheroid contacts
 from .contacts import LYING, NO_CONTACT, STANDING, body_mobilities
 from .dynamics import INERTIAL, OVERDAMPED, rotation4
-from .state import FB_C, FB_CR, FB_CV, FB_SQ, N_CROWS, q_at, x_at
-from .steppers import exp_map
-from .wall_projection import (
+from .state import (
+    FB_C,
+    FB_CR,
+    FB_CV,
+    FB_SQ,
+    N_CROWS,
     ST_ACC,
     ST_ETA,
     ST_MIN,
     ST_NEAR,
     ST_Q,
     ST_X,
-    _min_norm,
-    contact_workspace,
+    q_at,
+    x_at,
 )
+from .steppers import exp_map
+from .wall_projection import _min_norm, contact_workspace
 from .wall_protocol import spheroid_contacts, wall_at
 
 
@@ -122,9 +127,12 @@ def _axis(R):
 
 @njit(cache=True)
 def spheroid_rows(model, y, walls, aux, a, b, reach, ib, ws):
-    """Query the contact rows of the cell in ``y`` into ``ws.cb``; ``(m, worst, its row)``."""
+    """Query the contact rows of the cell in ``y`` into ``ws.cb``; ``(m, worst, its row)``.
+    The motion bound ``ws.st[ST_ACC]`` is brought up to the pose first: the triangle lists of
+    the wall records skip triangles by it (:mod:`tracker.spheroid_walls`)."""
     xo = x_at(model)
     qo = q_at(model)
+    _track_shape(model, y, ws.st, abs(b * b - a * a) / b)
     R = ws.R
     rotation4(y[qo], y[qo + 1], y[qo + 2], y[qo + 3], R)
     e0, e1, e2 = _axis(R)

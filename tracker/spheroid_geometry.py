@@ -26,20 +26,9 @@ spin about ``e``.
   post's boundary, sampled at ``N_SAMPLE`` angles and refined by golden-section search in the
   best sample's bracket (the minimum over a convex cross-section lies on its boundary when the
   two are disjoint; far-side local minima are farther by the post's thickness).
-- **Triangles** (FEM walls): ``g = min over the triangle of phi``, ``phi`` the signed distance
-  from a point to ``S`` (exact: the point-ellipse distance in the meridian plane of ``e``,
-  semi-axes ``a``, ``b``). ``phi`` is convex (the signed distance to a convex body is), so the
-  minimum over the triangle is the face case (the plane's contact point ``c - r(n) - g n``
-  projects inside the triangle, ``g`` as for a plane) or lies on an edge: a 1D convex problem,
-  solved by bisection on the monotone derivative ``phi'(s) = grad phi . (P1 - P0)`` to
-  ``EDGE_TOL`` of the edge (an error ``ds`` in the location changes ``g`` by
-  ``O(ds^2 / rho)``, ``rho >= a^2 / b`` the spheroid's least radius of curvature).
-  Edges whose neighbour across is coplanar (``flat``) are skipped: on a flat region the
-  minimum is its face case or on its non-flat boundary. In overlap the face case is the
-  depth of the cell's lowest point below the face (the one-sided plane gap), which for a
-  closed wall surface is the penetration wherever the overlap is thinner than the wall;
-  the two measures agree to ``O(g^2 / rho)`` for small overlaps, and the face case does not
-  lose a deep overlap (a cell seeded through a ceiling) as the edges of a flat face would.
+- **Triangles** (FEM walls): :mod:`tracker.spheroid_triangles`, from :func:`point_distance`,
+  the signed distance from a point to ``S`` (exact: the point-ellipse distance in the
+  meridian plane of ``e``, semi-axes ``a``, ``b``).
 
 References: D. Eberly, "Distance from a point to an ellipse, an ellipsoid, or a
 hyperellipsoid" (2013); C. Ericson, *Real-Time Collision Detection* (2005), 5.1.
@@ -56,8 +45,6 @@ from .walls import ellipse_distance_2d
 
 N_SAMPLE = 32  # boundary samples of an elliptical post before the golden-section refinement
 GOLDEN_ITERS = 48  # golden-section steps: the bracket 2 pi / N_SAMPLE shrinks to ~1e-10 rad
-EDGE_ITERS = 40  # bisection steps on an edge: 2^-40 of its length
-FLAT_COS = 1.0 - 1e-10  # neighbouring triangles with normals this close are coplanar
 
 
 @njit(cache=True, inline="always")
@@ -184,90 +171,3 @@ def point_distance(x, y, z, c0, c1, c2, e0, e1, e2, a, b):
     d, nr, nz = ellipse_distance_2d(rho, ax, a, b)
     n0, n1, n2 = nr * w0 + nz * e0, nr * w1 + nz * e1, nr * w2 + nz * e2
     return d, n0, n1, n2, v0 - d * n0, v1 - d * n1, v2 - d * n2
-
-
-@njit(cache=True, inline="always")
-def _edge_slope(px, py, pz, lx, ly, lz, s, c0, c1, c2, e0, e1, e2, a, b):
-    """``phi'(s)`` along the edge ``p + s l``."""
-    _, n0, n1, n2, _, _, _ = point_distance(
-        px + s * lx, py + s * ly, pz + s * lz, c0, c1, c2, e0, e1, e2, a, b
-    )
-    return n0 * lx + n1 * ly + n2 * lz
-
-
-@njit(cache=True)
-def edge_gap(px, py, pz, qx, qy, qz, c0, c1, c2, e0, e1, e2, a, b):
-    """Least signed distance from the segment ``p q`` to the spheroid, as a contact row
-    (the push normal is minus the spheroid's outward normal at the closest point)."""
-    lx, ly, lz = qx - px, qy - py, qz - pz
-    if _edge_slope(px, py, pz, lx, ly, lz, 0.0, c0, c1, c2, e0, e1, e2, a, b) >= 0.0:
-        s = 0.0
-    elif _edge_slope(px, py, pz, lx, ly, lz, 1.0, c0, c1, c2, e0, e1, e2, a, b) <= 0.0:
-        s = 1.0
-    else:
-        lo, hi = 0.0, 1.0
-        for _ in range(EDGE_ITERS):
-            mid = 0.5 * (lo + hi)
-            if _edge_slope(px, py, pz, lx, ly, lz, mid, c0, c1, c2, e0, e1, e2, a, b) < 0.0:
-                lo = mid
-            else:
-                hi = mid
-        s = 0.5 * (lo + hi)
-    d, n0, n1, n2, r0, r1, r2 = point_distance(
-        px + s * lx, py + s * ly, pz + s * lz, c0, c1, c2, e0, e1, e2, a, b
-    )
-    return d, -n0, -n1, -n2, r0, r1, r2
-
-
-@njit(cache=True)
-def triangle_gap(tp, tn, flat, t, c0, c1, c2, e0, e1, e2, a, b, reach):
-    """Gap to wall triangle ``t`` (vertices ``tp[t]``, normal ``tn[t]`` into the fluid,
-    ``flat[t, j]`` True where edge ``j`` (vertices ``j, j+1``) has a coplanar neighbour):
-    ``(g, n0, n1, n2, r0, r1, r2)``, or ``g = inf`` when the triangle is provably farther than
-    ``reach`` or faces away from the cell (the cell wholly behind its plane)."""
-    n0, n1, n2 = tn[t, 0], tn[t, 1], tn[t, 2]
-    ox, oy, oz = tp[t, 0, 0], tp[t, 0, 1], tp[t, 0, 2]
-    g, _, _, _, r0, r1, r2 = plane_gap(c0, c1, c2, e0, e1, e2, a, b, ox, oy, oz, n0, n1, n2)
-    if g > reach:  # the plane bound
-        return np.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    s = n0 * (c0 - ox) + n1 * (c1 - oy) + n2 * (c2 - oz)
-    if s < g - s:  # s < -h(n): the cell is wholly behind the plane (a face turned away)
-        return np.inf, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    # face case: the plane's contact point c + r - g n inside the triangle (the signs of the
-    # three edge cross products agree, whichever the vertex order)
-    fx, fy, fz = c0 + r0 - g * n0, c1 + r1 - g * n1, c2 + r2 - g * n2
-    pos = neg = False
-    for j in range(3):
-        k = (j + 1) % 3
-        ex, ey, ez = tp[t, k, 0] - tp[t, j, 0], tp[t, k, 1] - tp[t, j, 1], tp[t, k, 2] - tp[t, j, 2]
-        vx, vy, vz = fx - tp[t, j, 0], fy - tp[t, j, 1], fz - tp[t, j, 2]
-        cr = (ey * vz - ez * vy) * n0 + (ez * vx - ex * vz) * n1 + (ex * vy - ey * vx) * n2
-        pos = pos or cr > 0.0
-        neg = neg or cr < 0.0
-    if not (pos and neg):
-        return g, n0, n1, n2, r0, r1, r2
-    best = np.inf
-    bn0 = bn1 = bn2 = br0 = br1 = br2 = 0.0
-    for j in range(3):
-        if flat[t, j]:
-            continue
-        k = (j + 1) % 3
-        d, m0, m1, m2, s0, s1, s2 = edge_gap(
-            tp[t, j, 0],
-            tp[t, j, 1],
-            tp[t, j, 2],
-            tp[t, k, 0],
-            tp[t, k, 1],
-            tp[t, k, 2],
-            c0,
-            c1,
-            c2,
-            e0,
-            e1,
-            e2,
-            a,
-            b,
-        )
-        if d < best:
-            best, bn0, bn1, bn2, br0, br1, br2 = d, m0, m1, m2, s0, s1, s2
-    return best, bn0, bn1, bn2, br0, br1, br2

@@ -4,11 +4,14 @@
   the closed forms of :mod:`tracker.spheroid_geometry` (an elliptical post is culled first by
   its bounding circle).
 - :class:`flowfem.field.FemWalls`: one row per wall triangle within ``reach``
-  (:func:`tracker.spheroid_geometry.triangle_gap`), the triangles taken from a per-cell
+  (:func:`tracker.spheroid_triangles.triangle_gap`), the triangles taken from a per-cell
   neighbour list. A list built at ``p0`` holds every triangle within ``b_max + reach + 2 s``
   of it (``s = SKIN x b_max``); while the centre stays within ``s`` of ``p0`` every triangle
   within ``b_max + reach`` of the centre is listed, and no other can come within ``reach`` of
-  the cell (it lies inside the ball of radius ``b_max`` about its centre). Nothing is
+  the cell (it lies inside the ball of radius ``b_max`` about its centre). Each listed
+  triangle keeps its wake bound plus the cell's motion bound at its visit (``ws.swake``,
+  ``ws.st[ST_ACC]`` the motion bound now, kept by the caller): it is not visited again
+  before the cell has moved far enough for it to come within ``reach``. Nothing is
   approximated. The auxiliary array (:func:`wall_aux`) flags the triangles' edges with a
   coplanar neighbour, which the gap need not visit.
 - :class:`flowfem.lattice_field.LatticeWalls`: the centre wrapped into the unit cell, then as
@@ -28,13 +31,9 @@ from flowfem.lattice_field import LatticeWalls, wrap_point
 from flowfem.walls import wall_candidates
 
 from .fem_walls import _search  # the FEM records' search arguments (and their registration)
-from .spheroid_geometry import (
-    FLAT_COS,
-    circle_post_gap,
-    ellipse_post_gap,
-    plane_gap,
-    triangle_gap,
-)
+from .spheroid_geometry import circle_post_gap, ellipse_post_gap, plane_gap
+from .spheroid_triangles import FLAT_COS, face_factor, normal_chord, triangle_gap
+from .state import ST_ACC
 from .wall_protocol import register_spheroid
 from .walls import KIND_CIRCLE, KIND_PLANE, AnalyticWalls
 
@@ -90,6 +89,7 @@ def fem_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
     """Rows of the wall triangles of :class:`flowfem.field.FemWalls` near the cell."""
     bmax = max(a, b)
     sref = ws.sref
+    wake = ws.swake
     if (
         ws.sn[0] == -1
         or (c0 - sref[0]) ** 2 + (c1 - sref[1]) ** 2 + (c2 - sref[2]) ** 2 >= (sref[3] * sref[3])
@@ -98,16 +98,24 @@ def fem_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
         s = SKIN * bmax
         ws.sn[0] = wall_candidates(c0, c1, c2, bmax + reach + 2.0 * s, *_search(rec), ws.scand)
         sref[0], sref[1], sref[2], sref[3], sref[4] = c0, c1, c2, s, reach
+        for j in range(max(ws.sn[0], 0)):
+            wake[j] = -np.inf
     n = ws.sn[0]
     full = n < 0  # more triangles than the list holds: every triangle is looked at
     if full:
         n = rec.tp.shape[0]
+    acc = ws.st[ST_ACC]  # the cell's motion bound now
+    ch, kf = normal_chord(a, b), face_factor(a, b)
     m = 0
     for j in range(n):
+        if not full and wake[j] - acc > reach:  # cannot have come within reach yet
+            continue
         t = j if full else ws.scand[j]
-        g, n0, n1, n2, r0, r1, r2 = triangle_gap(
-            rec.tp, rec.tn, aux, t, c0, c1, c2, e0, e1, e2, a, b, reach
+        g, n0, n1, n2, r0, r1, r2, w = triangle_gap(
+            rec.tp, rec.tn, aux, t, c0, c1, c2, e0, e1, e2, a, b, reach, ch, kf
         )
+        if not full:
+            wake[j] = w + acc
         if g < reach:
             m = _keep(cb, m, g, n0, n1, n2, r0, r1, r2)
     return m

@@ -14,8 +14,17 @@ Float scratch ``fb`` of one cell (``FB_SIZE`` floats, :func:`tracker.dynamics.wo
 fluid velocity at the cell's centre, ``FB_G`` (9) its gradient (row-major), ``FB_W`` (6) the
 near-wall factors (:mod:`tracker.near_wall`: ``1/sqrt(f_par)``, ``1/sqrt(f_perp)``, wall
 normal (3), Ito drift speed), ``FB_C`` onward the active contact rows of the true-shape
-rule's constrained rates and their scratch (see below). Integer scratch ``ib``
+rule's constrained rates and their scratch (see below), ``FB_MX`` (3) the point at which
+``FB_UF`` and ``FB_G`` were evaluated (:func:`tracker.dynamics.rhs` evaluates the flow again
+only at a new point). Integer scratch ``ib``
 (``IB_SIZE``): the element hint and lookup statistics, then ``IB_ACT``.
+
+The pose array ``st`` of a cell's contact workspace (:mod:`tracker.wall_projection`):
+``ST_ACC`` the motion bound accumulated since the start (m), ``ST_X`` / ``ST_Q`` the pose it
+was last brought up to, ``ST_MIN`` the gap lower bound plus ``ST_ACC`` at its query,
+``ST_ETA`` (6) a projection's motion, ``ST_NEAR`` 1 if the last query found walls within
+reach. The wall records' spheroid queries read ``st[ST_ACC]`` as the cell's current motion
+bound (:mod:`tracker.spheroid_walls`).
 """
 
 from __future__ import annotations
@@ -43,9 +52,11 @@ FB_CGG = FB_CE + 6
 FB_CL = FB_CGG + 36
 FB_CM = FB_CL + 6  # the last true-shape contact treatment's local error estimate (m)
 FB_CV = FB_CM + 1  # speed of the constrained rates' last correction (m/s)
-FB_SIZE = FB_CV + 1
+FB_MX = FB_CV + 1  # (3) the point whose flow FB_UF / FB_G hold (NaN: none; flows are steady)
+FB_SIZE = FB_MX + 3
 IB_ACT = 8  # ib[8:14]: the active set of the constrained-velocity problem
 IB_SIZE = 16
+ST_ACC, ST_X, ST_Q, ST_MIN, ST_ETA, ST_NEAR = 0, 1, 4, 8, 9, 15
 
 
 @njit(cache=True, inline="always")

@@ -35,12 +35,10 @@ from .complementarity import min_norm as _min_norm
 from .contacts import LYING, NO_CONTACT, STANDING, body_mobilities
 from .dynamics import INERTIAL, rotation4
 from .spheroid_walls import N_ROWS, NS_CAND
-from .state import q_at, x_at
+from .state import ST_ACC, ST_ETA, ST_MIN, ST_Q, ST_X, q_at, x_at
 from .steppers import exp_map
 from .wall_protocol import bead_wall, quick_gap
 
-# layout of the pose array of a contact workspace
-ST_ACC, ST_X, ST_Q, ST_MIN, ST_ETA, ST_NEAR = 0, 1, 4, 8, 9, 15
 N_CAND = 160  # capacity of a bead's list of nearby FEM wall triangles
 
 
@@ -74,6 +72,7 @@ class ContactWorkspace(NamedTuple):
     scand: np.ndarray  # (NS_CAND,) int64 the cell's list of nearby FEM wall triangles
     sn: np.ndarray  # (1,) int64 its count (-1: no list)
     sref: np.ndarray  # (5,) its reference point, validity radius and reach
+    swake: np.ndarray  # (NS_CAND,) per listed triangle: its wake bound plus st[ST_ACC] then
 
 
 @njit(cache=True)
@@ -115,6 +114,7 @@ def contact_workspace(nb):
         np.empty(NS_CAND, np.int64),
         np.full(1, -1, np.int64),
         np.zeros(5),
+        np.full(NS_CAND, -np.inf),
     )
 
 
