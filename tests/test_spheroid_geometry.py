@@ -274,3 +274,27 @@ def test_the_wake_bound_is_not_vacuous():
         if shift == 0.0:  # face case, or the plane bound beyond reach: w is the gap
             assert w == pytest.approx(dist, abs=1e-12 * UM)
             assert g == (w if dist <= 0.2 * A else np.inf)
+
+
+def test_the_edge_bound_never_exceeds_the_edge_gap():
+    """spheroid_triangles.edge_bound (capsule and the spheroid's norm) is a lower bound on
+    the least signed distance over the segment, and within reach of it near the cell."""
+    from tracker.spheroid_triangles import edge_bound, edge_gap
+
+    rng = np.random.default_rng(13)
+    near = 0
+    for shape in ((A, B), (B, A), (A, A * 1.001)):  # prolate, oblate, near-sphere
+        a, b = shape
+        for _ in range(2000):
+            e = rng.normal(size=3)
+            e /= np.linalg.norm(e)
+            p = rng.normal(size=3) * 2 * UM
+            q = p + rng.normal(size=3) * rng.uniform(0.1, 3.0) * UM
+            half = max(b - a, 0.0)
+            g = edge_gap(*p, *q, 0.0, 0.0, 0.0, *e, a, b)[0]
+            lb = edge_bound(*p, *q, 0.0, 0.0, 0.0, *e, a, b, *(-half * e), *(half * e))
+            assert lb <= g + 1e-15 * UM
+            if 0.0 < g < 0.3 * UM:
+                near += 1
+                assert lb >= 0.2 * g  # not vacuous: rho - 1 >= g / b_max near the surface
+    assert near >= 100

@@ -40,6 +40,7 @@ from .state import (
     FB_CH,
     FB_CL,
     FB_CR,
+    FB_CRM,
     FB_CV,
     FB_G,
     FB_MX,
@@ -140,7 +141,7 @@ def constrain_rates(y, dy, P, fb, ib, o0, o1, o2):
     counterpart of the projection in :mod:`tracker.shape_projection`)."""
     m = int(fb[FB_C])
     e1, e2, e3, et = y[3], y[4], y[5], y[6]
-    R = np.empty((3, 3))
+    R = fb[FB_CRM : FB_CRM + 9].reshape((3, 3))
     rotation4(e1, e2, e3, et, R)
     sq = fb[FB_SQ : FB_SQ + 6]
     B = fb[FB_CB : FB_CB + 36].reshape((6, 6))

@@ -125,7 +125,7 @@ def _axis(R):
     return R[1, 0], R[1, 1], R[1, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def spheroid_rows(model, y, walls, aux, a, b, reach, ib, ws):
     """Query the contact rows of the cell in ``y`` into ``ws.cb``; ``(m, worst, its row)``.
     The motion bound ``ws.st[ST_ACC]`` is brought up to the pose first: the triangle lists of
@@ -165,7 +165,7 @@ def spheroid_clear(model, y, ws, a, b, walls, ib, margin):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def resolve_spheroid(model, y, P, walls, aux, tol, a, b, cdrag, ib, ws, margin=0.0):
     """Project the cell in ``y`` out of the walls; returns a :class:`Projection` (see the
     module docstring; ``ws`` a :class:`tracker.wall_projection.ContactWorkspace`; the walls

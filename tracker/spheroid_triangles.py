@@ -17,12 +17,13 @@ largest of the affine functions ``n . x - h(n)``), so the minimum is:
   ``phi'(s) = grad phi . (P1 - P0)``, found by regula falsi (Illinois) in its sign bracket to
   ``EDGE_TOL`` (an error ``dx`` in the location changes ``g`` by ``O(dx^2 / rho)``,
   ``rho >= a^2 / b`` the spheroid's least radius of curvature). An edge is visited only if
-  it comes within ``a + reach`` of the axis segment ``c +- max(b - a, 0) e``: the capsule of
-  radius ``a`` about it holds the spheroid (a point at axial height ``z`` beyond the
-  segment's end is within ``a`` of it: the squared distance is convex in ``b - |z|`` and
-  ``<= a^2`` at both ends), so the segment-segment distance minus ``a`` bounds the edge's
-  gap from below. Edges whose neighbour across is coplanar (``flat``) are skipped: on a
-  flat region the minimum is its face case or on its non-flat boundary.
+  a lower bound on its gap is below ``reach`` (:func:`edge_bound`): the capsule of radius
+  ``a`` about the axis segment ``c +- max(b - a, 0) e`` holds the spheroid (a point at axial
+  height ``z`` beyond the segment's end is within ``a`` of it: the squared distance is convex
+  in ``b - |z|`` and ``<= a^2`` at both ends), so the segment-segment distance minus ``a``
+  is one; the spheroid's norm gives the other. Edges whose neighbour across is coplanar
+  (``flat``) are skipped: on a flat region the minimum is its face case or on its non-flat
+  boundary.
 
 **Wake bound.** :func:`triangle_gap` also returns ``w``: the triangle yields no row (gap
 below ``reach``) until the cell has moved by a motion bound ``delta > w - reach``
@@ -97,6 +98,31 @@ def segment_distance(px, py, pz, qx, qy, qz, ux, uy, uz, vx, vy, vz):
     dy = ry + s * d1y - t * d2y
     dz = rz + s * d1z - t * d2z
     return math.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@njit(cache=True, inline="always")
+def edge_bound(px, py, pz, qx, qy, qz, c0, c1, c2, e0, e1, e2, a, b, ux, uy, uz, vx, vy, vz):
+    """A lower bound on ``phi`` over the segment ``p q``, the larger of two:
+
+    - the capsule about the axis segment ``u v`` (radius ``a``): segment distance minus ``a``;
+    - the spheroid's own norm ``rho(x) = |A^-1 (x - c)|`` (``rho S`` passes through ``x``): at
+      a point of ``rho S`` the supporting plane of outward normal ``n`` lies ``(rho - 1)
+      h(n)`` beyond ``S``'s, so ``phi >= (rho - 1) min(a, b)`` for ``rho >= 1`` (``(rho - 1)
+      max(a, b)`` inside), and ``rho^2`` is a quadratic along the segment, least in closed
+      form. It is tight along the cell's flanks, the capsule at its tips."""
+    cap = segment_distance(px, py, pz, qx, qy, qz, ux, uy, uz, vx, vy, vz) - a
+    k = 1.0 / (b * b) - 1.0 / (a * a)
+    w0, w1, w2 = px - c0, py - c1, pz - c2
+    l0, l1, l2 = qx - px, qy - py, qz - pz
+    we = w0 * e0 + w1 * e1 + w2 * e2
+    le = l0 * e0 + l1 * e1 + l2 * e2
+    qa = (l0 * l0 + l1 * l1 + l2 * l2) / (a * a) + k * le * le
+    qb = (w0 * l0 + w1 * l1 + w2 * l2) / (a * a) + k * we * le
+    qc = (w0 * w0 + w1 * w1 + w2 * w2) / (a * a) + k * we * we
+    s = min(max(-qb / qa, 0.0), 1.0) if qa > 0.0 else 0.0
+    rho = math.sqrt(max(qc + s * (2.0 * qb + s * qa), 0.0))
+    ell = (rho - 1.0) * (min(a, b) if rho >= 1.0 else max(a, b))
+    return max(cap, ell)
 
 
 @njit(cache=True, inline="always")
@@ -183,7 +209,7 @@ def face_factor(a, b):
     return max(1.0, c / (k / b))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def triangle_gap(tp, tn, flat, t, c0, c1, c2, e0, e1, e2, a, b, reach, ch, kf):
     """Gap to wall triangle ``t`` (vertices ``tp[t]``, normal ``tn[t]`` into the fluid,
     ``flat[t, j]`` True where edge ``j`` (vertices ``j, j+1``) has a coplanar neighbour):
@@ -215,17 +241,17 @@ def triangle_gap(tp, tn, flat, t, c0, c1, c2, e0, e1, e2, a, b, reach, ch, kf):
     best = np.inf
     low = np.inf  # L: a lower bound on phi over the three edges
     bn0 = bn1 = bn2 = br0 = br1 = br2 = 0.0
-    # the capsule about the axis segment c +- half e, radius a, holds the spheroid: an edge
-    # farther from the segment than a + min(reach, best) cannot matter
+    # an edge whose lower bound (the capsule about the axis segment c +- half e, radius a,
+    # or the spheroid's norm) exceeds min(reach, best) cannot matter
     half = max(b - a, 0.0)
     ux, uy, uz = c0 - half * e0, c1 - half * e1, c2 - half * e2
     vx, vy, vz = c0 + half * e0, c1 + half * e1, c2 + half * e2
     for j in range(3):
         k = (j + 1) % 3
-        lb = segment_distance(
+        lb = edge_bound(
             tp[t, j, 0], tp[t, j, 1], tp[t, j, 2], tp[t, k, 0], tp[t, k, 1], tp[t, k, 2],
-            ux, uy, uz, vx, vy, vz,
-        ) - a  # fmt: skip
+            c0, c1, c2, e0, e1, e2, a, b, ux, uy, uz, vx, vy, vz,
+        )  # fmt: skip
         if flat[t, j] or lb > min(reach, best):
             low = min(low, lb)
             continue

@@ -60,7 +60,7 @@ def _keep(cb, m, g, n0, n1, n2, r0, r1, r2):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def analytic_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
     """Rows of the planes and posts of :class:`tracker.walls.AnalyticWalls`."""
     m = 0
@@ -84,7 +84,7 @@ def analytic_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb)
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def fem_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
     """Rows of the wall triangles of :class:`flowfem.field.FemWalls` near the cell."""
     bmax = max(a, b)
@@ -121,7 +121,7 @@ def fem_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lattice_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
     """Rows of a lattice's walls: the centre wrapped into the unit cell."""
     xw, yw = wrap_point(rec.a1x, rec.a1y, rec.a2y, c0, c1)
