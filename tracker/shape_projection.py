@@ -237,7 +237,7 @@ def resolve_spheroid(model, y, P, walls, aux, tol, a, b, cdrag, ib, ws, margin=0
         qn = np.sqrt(y[qo] ** 2 + y[qo + 1] ** 2 + y[qo + 2] ** 2 + y[qo + 3] ** 2)
         for i in range(4):
             y[qo + i] /= qn
-        _track_shape(model, y, st, abs(b * b - a * a) / b)
+        # (the next pass's spheroid_rows accounts for this correction in st[ST_ACC])
         if model == INERTIAL:  # eq. 18, 20: no velocity into a wall the cell touched
             for j in range(m):
                 if cb[j, 0] < -tol:
