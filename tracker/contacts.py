@@ -63,14 +63,35 @@ class ContactParams(NamedTuple):
     constrained: bool  # true shape, overdamped: the reachable walls constrain the step's rates
 
 
+class ShapeRule(NamedTuple):
+    """Wall rule: the walls see the true spheroid (:mod:`tracker.shape_projection`)."""
+
+    code: int = SPHEROID
+
+
+class BeadRule(NamedTuple):
+    """Wall rule: the walls see the 32 beads, projected out (:mod:`tracker.wall_projection`)."""
+
+    code: int = BEADS
+
+
+class PaperRule(NamedTuple):
+    """Wall rule: the paper's eq. 18-22 on the beads after a step of the inertial model
+    (:mod:`tracker.paper_contact`), the bead projection otherwise."""
+
+    code: int = BEADS
+
+
 class ContactData(NamedTuple):
-    """What the driver needs for contacts: the bead model and the walls."""
+    """What the driver needs for contacts: the bead model, the walls and the wall rule (its
+    record class picks the compiled rule, so a run compiles its own rule only)."""
 
     beads: np.ndarray  # (nb, 3) body-frame bead centres
     params: ContactParams
     tips: np.ndarray  # (nb,) 1.0 for the beads of the two outermost rings
     walls: tuple  # a wall record (tracker.wall_protocol); no walls: tracker.walls.NoWalls
     aux: np.ndarray  # the wall record's auxiliary array (tracker.spheroid_walls.wall_aux)
+    rule: tuple  # ShapeRule, BeadRule or PaperRule
 
 
 @dataclass(frozen=True)
@@ -182,7 +203,11 @@ def contact_data(
     )
     rec = no_walls() if walls is None else walls
     aux = wall_aux(rec) if wall_shape == "spheroid" else np.zeros((1, 3), bool)
-    return ContactData(beads, cp, tips, rec, aux)
+    if paper_rule:
+        rule = PaperRule()
+    else:
+        rule = ShapeRule() if wall_shape == "spheroid" else BeadRule()
+    return ContactData(beads, cp, tips, rec, aux, rule)
 
 
 @njit(cache=True, inline="always")

@@ -14,6 +14,16 @@ Brownian motion (eq. 8-9): after every accepted step, body-frame displacements w
 ``2 D_i dt`` and a body-frame rotation vector with variance ``2 D_r,i dt`` applied with the
 exact exponential map.
 
+Compilation units: numba compiles a function once per argument types and re-optimises every
+callee's code again inside each caller, so the large pieces are separate functions and are
+not inlined into the driver: the trial step (the method's stepper with its RHS inlined, one
+per method and flow), :func:`rhs_call` (the driver's own RHS evaluations, one per flow) and
+the wall rule (:func:`wall_rule`, one per wall record and rule: the record class of
+``ContactData.rule`` picks it at compile time, so a run compiles its own rule only). The wall
+rules are called once per accepted step and the trial step once per trial, so the calls cost
+nothing measurable (``benchmarks/bench_hot_ratio.py``), while every method and flow of a
+wall record shares one compiled rule (``benchmarks/bench_cold_start.py``).
+
 Records passed between the pieces: :class:`StepControl`, :class:`tracker.methods.MethodProps`,
 the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
 :class:`tracker.contacts.ContactData` (with its wall record, :mod:`tracker.wall_protocol`) and
@@ -28,7 +38,16 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
-from .contacts import LYING, SPHEROID, STANDING, bead_world, push_by_deposited
+from .contacts import (
+    LYING,
+    SPHEROID,
+    STANDING,
+    BeadRule,
+    PaperRule,
+    ShapeRule,
+    bead_world,
+    push_by_deposited,
+)
 from .control import error_norm, propose_step
 from .dynamics import FB_W, INERTIAL, OUTSIDE, SW_WALL, rhs, rotation, wall_c, workspace
 from .methods import prepare_jacobian, take_step
@@ -46,6 +65,9 @@ from .state import FB_C, FB_CH, FB_CM, q_at, x_at
 from .steppers import exp_map
 from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
 from .walls import NoWalls
+
+# the step length that tells the wall rules they run before the first step
+INITIAL = -1.0
 
 
 class StepControl(NamedTuple):
@@ -110,11 +132,13 @@ def brownian_kick(model, y, h, D, P, fb):
         exp_map(y, th, qo)
 
 
-@njit(cache=True, inline="always")
-def _spheroid_step(model, y, P, con, ib, cws, fb, D, h, initial):
-    """The true-shape rule (:mod:`tracker.shape_projection`): the projection, the rows that
-    constrain the next step's rates (overdamped, ``ContactParams.constrained``), then the
-    near-wall factors from the exact gap of the nearest contact row where there is one."""
+@njit(cache=True)
+def _spheroid_step(model, y, P, con, ib, cws, fb, D, h):
+    """The true-shape rule (:mod:`tracker.shape_projection`) after a step of length ``h``
+    (``INITIAL``: before the first step): the projection, the rows that constrain the next
+    step's rates (overdamped, ``ContactParams.constrained``), then the near-wall factors from
+    the exact gap of the nearest contact row where there is one."""
+    initial = h < 0.0
     cp = con.params
     constrained = cp.constrained and model != INERTIAL
     pr = resolve_spheroid(
@@ -161,15 +185,28 @@ def _spheroid_step(model, y, P, con, ib, cws, fb, D, h, initial):
     return mode
 
 
-@njit(cache=True, inline="always")
-def _bead_step(model, y, P, con, ib, cws, fb, D, initial):
-    """The 32-bead rules: the projection of :mod:`tracker.wall_projection` or the paper's
-    eq. 18-22, then the near-wall factors."""
+@njit(cache=True)
+def _paper_step(model, y, P, con, ib, cws, fb, D, h):
+    """The paper's eq. 18-22 on the beads after a step of length ``h`` of the inertial model,
+    the bead projection otherwise (before the first step, ``INITIAL``; the overdamped model),
+    then the near-wall factors."""
+    if model == INERTIAL and h >= 0.0:
+        cp = con.params
+        mode, _ = paper_walls(y, P, con.beads, cp.r_b, con.tips, con.walls, cp.b_half, ib, cws)
+        if P[SW_WALL] != 0.0:
+            update_wall_factors(model, y, P, con.walls, ib, cws, fb, D)
+        return mode
+    return _bead_step(model, y, P, con, ib, cws, fb, D, h)
+
+
+@njit(cache=True)
+def _bead_step(model, y, P, con, ib, cws, fb, D, h):
+    """The 32-bead projection of :mod:`tracker.wall_projection` after a step of length ``h``
+    (``INITIAL``: before the first step), then the near-wall factors."""
+    initial = h < 0.0
     cp = con.params
     mode = 0
-    if model == INERTIAL and cp.paper_rule and not initial:  # the paper's eq. 18-22
-        mode, _ = paper_walls(y, P, con.beads, cp.r_b, con.tips, con.walls, cp.b_half, ib, cws)
-    elif initial or not walls_clear(model, y, cws, cp.b_half, con.beads, cp.r_b, con.walls):
+    if initial or not walls_clear(model, y, cws, cp.b_half, con.beads, cp.r_b, con.walls):
         mode, _ = resolve_walls(
             model,
             y,
@@ -189,16 +226,33 @@ def _bead_step(model, y, P, con, ib, cws, fb, D, initial):
     return mode
 
 
+_RULES = {ShapeRule: _spheroid_step, BeadRule: _bead_step, PaperRule: _paper_step}
+
+
+def wall_rule(rule, model, y, P, con, ib, cws, fb, D, h):  # pragma: no cover - compiled only
+    """The wall rule of ``rule``'s record class, resolved at compile time."""
+    raise NotImplementedError
+
+
+@overload(wall_rule, jit_options={"cache": True})
+def _wall_rule(rule, model, y, P, con, ib, cws, fb, D, h):
+    step = _RULES.get(getattr(rule, "instance_class", None))
+    if step is None:
+        return None
+    return lambda rule, model, y, P, con, ib, cws, fb, D, h: step(
+        model, y, P, con, ib, cws, fb, D, h
+    )
+
+
 @njit(cache=True, inline="always")
-def wall_step(model, y, P, con, ib, cws, fb, D, stats, initial, h=0.0):
-    """Wall contacts after an accepted step (``initial``: before the first step, always the
-    projection), by the rule of ``con.params.wall_shape``; returns the contact mode (0 none,
-    LYING, STANDING)."""
-    if con.params.wall_shape == SPHEROID:  # the walls see the true shape
-        mode = _spheroid_step(model, y, P, con, ib, cws, fb, D, h, initial)
-    else:
-        mode = _bead_step(model, y, P, con, ib, cws, fb, D, initial)
-    if not initial:
+def wall_step(model, y, P, con, ib, cws, fb, D, stats, h):
+    """Wall contacts after an accepted step of length ``h`` (``INITIAL``: before the first
+    step, always the projection), by the rule of ``con.params.wall_shape``; returns the
+    contact mode (0 none, LYING, STANDING). The two rules are compiled once each, apart from
+    the driver (and ``h``, a float, is never a literal type): every method and flow of a wall
+    record shares them."""
+    mode = wall_rule(con.rule, model, y, P, con, ib, cws, fb, D, h)
+    if h >= 0.0:
         if mode == LYING:
             stats[4] += 1
         elif mode == STANDING:
@@ -267,38 +321,38 @@ def _deposit(model, y, con, dep, t):
 
 
 @njit(cache=True, inline="always")
-def _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
-    """:func:`wall_step`, then (after a step, with deposition on) :func:`deposition_step`;
-    returns ``(mode, held)``."""
-    mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, initial, h)
+def _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
+    """:func:`wall_step` after a step of length ``h``, then (with deposition on)
+    :func:`deposition_step`; returns ``(mode, held)``."""
+    mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, h)
     held = False
-    if not initial and con.params.dep_duration > 0.0:
+    if con.params.dep_duration > 0.0:
         held = deposition_step(model, y, P, con, dep, window, mode, t, h)
     return mode, held
 
 
-def contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
+def contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
     """The contact behaviours of a run with ``walls``; none (mode 0, not held) without walls,
     resolved at compile time so that a run without walls compiles no contact code."""
     raise NotImplementedError  # pragma: no cover - compiled code only
 
 
 @overload(contact_step, jit_options={"cache": True}, inline="always")
-def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial):
+def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
     if getattr(walls, "instance_class", None) is NoWalls:
-        return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial: (
+        return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h: (
             0,
             False,
         )
-    return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial: (
-        _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h, initial)
+    return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h: _contacts(
+        model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h
     )
 
 
 @njit(cache=True)
 def _initial_contacts(model, y, P, con, ib, cws, fb, D, stats):
     """A cell seeded overlapping a wall is moved out before the first step."""
-    wall_step(model, y, P, con, ib, cws, fb, D, stats, True)
+    wall_step(model, y, P, con, ib, cws, fb, D, stats, INITIAL)
 
 
 def initial_contacts(walls, model, y, P, con, ib, cws, fb, D, stats):
@@ -327,6 +381,14 @@ def _has_walls(walls):
     return lambda walls: True
 
 
+@njit(cache=True)
+def rhs_call(model, t, y, dy, P, flow, fb, ib):
+    """:func:`tracker.dynamics.rhs` as a function of its own: the driver's evaluations (at the
+    start, for constrained rates, after a step) share one compiled copy instead of inlining
+    the flow's evaluation at each."""
+    return rhs(model, t, y, dy, P, flow, fb, ib)
+
+
 @njit(cache=True, inline="always")
 def defect_step(h, moved, tol):
     """The next step after a step of the constrained rates whose contact treatment had the
@@ -349,14 +411,14 @@ def step_motion_bound(y, y1, xo, qo, cp):
     return motion_bound(y, xo, qo, y1, xo, qo, cp.motion_arm)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
     """One trial step of the method (Jacobian first if ``jac`` asks for it); returns the
     stages' status. Contact rows constraining the rates (``fb[FB_C]``) depend on the step:
     the rates at the start are then evaluated for this ``h``."""
     if fb[FB_C] > 0.0:
         fb[FB_CH] = 1.0 / h
-        rhs(model, t, y, f0, P, flow, fb, ib)
+        rhs_call(model, t, y, f0, P, flow, fb, ib)
         st[2] += 1
     prepare_jacobian(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st)
     status = take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
@@ -416,7 +478,7 @@ def integrate_cell(
     f0, y1, err, yi = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     J = np.empty((n, n))
     K = np.empty((meth.stages, n))
-    if rhs(model, t, y, f0, P, flow, fb, ib) == OUTSIDE:
+    if rhs_call(model, t, y, f0, P, flow, fb, ib) == OUTSIDE:
         return S_OUTSIDE, t
     stats[2] += 1
     h = h0
@@ -511,7 +573,7 @@ def integrate_cell(
             brownian_kick(model, y, hh, D, P, fb)
         if contacts:
             mode, held = contact_step(
-                con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, hh, False
+                con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, hh
             )
             seg_mode = max(seg_mode, mode)
             if meth.adaptive and con.params.constrained and model != INERTIAL:
@@ -530,7 +592,7 @@ def integrate_cell(
             cmode[k] = seg_mode
             seg_mode = 0
             k += 1
-        if rhs(model, t, y, f0, P, flow, fb, ib) == OUTSIDE:
+        if rhs_call(model, t, y, f0, P, flow, fb, ib) == OUTSIDE:
             return S_OUTSIDE, t
         stats[2] += 1
         need_jac = True

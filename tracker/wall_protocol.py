@@ -72,7 +72,7 @@ def spheroid_contacts(
     raise NotImplementedError
 
 
-@overload(spheroid_contacts, jit_options={"cache": True}, inline="always")
+@overload(spheroid_contacts, jit_options={"cache": True})
 def _spheroid_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
     f = _SPHEROID.get(getattr(rec, "instance_class", None))
     if f is None:
