@@ -337,7 +337,9 @@ def contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t,
     raise NotImplementedError  # pragma: no cover - compiled code only
 
 
-@overload(contact_step, jit_options={"cache": True}, inline="always")
+# (the overloads below are not inlined: each lambda is the one compiled unit of its contacts,
+# instead of a throwaway compile for typing plus a copy inlined into the driver)
+@overload(contact_step, jit_options={"cache": True})
 def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
     if getattr(walls, "instance_class", None) is NoWalls:
         return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h: (
@@ -349,23 +351,18 @@ def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t
     )
 
 
-@njit(cache=True)
-def _initial_contacts(model, y, P, con, ib, cws, fb, D, stats):
-    """A cell seeded overlapping a wall is moved out before the first step."""
-    wall_step(model, y, P, con, ib, cws, fb, D, stats, INITIAL)
-
-
 def initial_contacts(walls, model, y, P, con, ib, cws, fb, D, stats):
-    """:func:`_initial_contacts` with walls, nothing without (resolved at compile time)."""
+    """A cell seeded overlapping a wall is moved out before the first step (the wall rule
+    with ``INITIAL``); nothing without walls (resolved at compile time)."""
     raise NotImplementedError  # pragma: no cover - compiled code only
 
 
-@overload(initial_contacts, jit_options={"cache": True}, inline="always")
+@overload(initial_contacts, jit_options={"cache": True})
 def _initial_contacts_ov(walls, model, y, P, con, ib, cws, fb, D, stats):
     if getattr(walls, "instance_class", None) is NoWalls:
         return lambda walls, model, y, P, con, ib, cws, fb, D, stats: None
-    return lambda walls, model, y, P, con, ib, cws, fb, D, stats: _initial_contacts(
-        model, y, P, con, ib, cws, fb, D, stats
+    return lambda walls, model, y, P, con, ib, cws, fb, D, stats: wall_step(
+        model, y, P, con, ib, cws, fb, D, stats, INITIAL
     )
 
 
