@@ -162,7 +162,7 @@ def take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):  # p
     raise NotImplementedError("take_step is called from compiled code only")
 
 
-@overload(take_step, jit_options={"cache": True})
+@overload(take_step, jit_options={"cache": True}, inline="always")
 def _take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     step = _STEPPERS.get(getattr(tab, "instance_class", None))
     if step is None:
