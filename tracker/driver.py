@@ -20,9 +20,11 @@ not inlined into the driver: the trial step (the method's stepper with its RHS i
 per method and flow), :func:`rhs_call` (the driver's own RHS evaluations, one per flow) and
 the wall rule (:func:`wall_rule`, one per wall record and rule: the record class of
 ``ContactData.rule`` picks it at compile time, so a run compiles its own rule only). The wall
-rules are called once per accepted step and the trial step once per trial, so the calls cost
-nothing measurable (``benchmarks/bench_hot_ratio.py``), while every method and flow of a
-wall record shares one compiled rule (``benchmarks/bench_cold_start.py``).
+rules are called once per accepted step and the trial step once per trial; the stepper stays
+inlined into the trial step, whose call would otherwise pass the flow record once more per
+trial (``benchmarks/bench_hot_ratio.py`` measures the hot throughput side by side). Every
+method and flow of a wall record shares one compiled rule
+(``benchmarks/bench_cold_start.py``).
 
 Records passed between the pieces: :class:`StepControl`, :class:`tracker.methods.MethodProps`,
 the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
