@@ -249,10 +249,10 @@ def _wall_rule(rule, model, y, P, con, ib, cws, fb, D, h):
 @njit(cache=True, inline="always")
 def wall_step(model, y, P, con, ib, cws, fb, D, stats, h):
     """Wall contacts after an accepted step of length ``h`` (``INITIAL``: before the first
-    step, always the projection), by the rule of ``con.params.wall_shape``; returns the
-    contact mode (0 none, LYING, STANDING). The two rules are compiled once each, apart from
-    the driver (and ``h``, a float, is never a literal type): every method and flow of a wall
-    record shares them."""
+    step, always the projection), by the rule of ``con.rule``'s record class; returns the
+    contact mode (0 none, LYING, STANDING). Each rule is compiled once per wall record, apart
+    from the driver (``h``, a float, is never a literal type, so the initial call and the
+    steps share it): every method and flow of a wall record shares it."""
     mode = wall_rule(con.rule, model, y, P, con, ib, cws, fb, D, h)
     if h >= 0.0:
         if mode == LYING:
