@@ -52,7 +52,6 @@ class ContactParams(NamedTuple):
     dep_speed: float  # Deposition.speed (0: no deposition)
     dep_duration: float  # Deposition.duration (0: no deposition)
     stiffness: float  # k_p of the eq. 7 springs
-    paper_rule: bool  # eq. 18-22 instead of the projection
     box: np.ndarray  # (6,) Deposition region: lower then upper corner
     h_stable: float  # largest stable explicit step of one eq. 7 spring
     wall_shape: int  # what the walls see: BEADS (32-bead envelope) or SPHEROID (true shape)
@@ -185,7 +184,6 @@ def contact_data(
         dep_speed=0.0 if deposition is None else float(deposition.speed),
         dep_duration=0.0 if deposition is None else float(deposition.duration),
         stiffness=float(k_p),
-        paper_rule=bool(paper_rule),
         box=np.ascontiguousarray(
             Deposition().box() if deposition is None else deposition.box(), dtype=np.float64
         ),
