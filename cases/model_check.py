@@ -73,9 +73,16 @@ def _kwargs(base: dict, choice: ModelChoice) -> tuple[dict, dict]:
     sel = base | dict(
         model=choice.model,
         integrator="rodas4" if choice.model == "inertial" else "dopri5",
-        physics=Physics(gravity=choice.physics_gravity),
+        physics=_physics(choice),
     )
     return full, sel
+
+
+def _physics(choice: ModelChoice) -> Physics:
+    """The chosen model's physics (the overdamped model in its consistent form)."""
+    return Physics(
+        gravity=choice.physics_gravity, pressure_gradient=choice.physics_pressure_gradient
+    )
 
 
 def _timed(fld, cells, T, kw) -> float:
@@ -100,6 +107,7 @@ def _estimate(fld, sel, before, shape, choice) -> tuple[float, float]:
                 shape,
                 gravity=None if choice.physics_gravity else Physics().g,
                 inertia=choice.model != "inertial",
+                physics=_physics(choice),
             )
             est_um, est_deg = max(est_um, pu.max()), max(est_deg, pd.max())
     return est_um, est_deg
@@ -129,7 +137,9 @@ def _compare(case, fld, group, choice, base, T, fine, own_save, safety) -> dict:
         "gravity": choice.physics_gravity,
         "brownian": choice.brownian,
         "stokes": choice.numbers["stokes"],
-        "bound_2tauU_um": choice.errors["inertia_um"],
+        "pressure_gradient": choice.physics_pressure_gradient,
+        "bound_um": choice.errors["inertia_um"]
+        + (0.0 if choice.physics_pressure_gradient else choice.errors["fluid_acceleration_um"]),
         "predicted_um": est_um,
         "predicted_deg": est_deg,
         "estimate_um": safety * est_um,

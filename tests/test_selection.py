@@ -34,7 +34,11 @@ def test_brownian_estimate_is_stokes_einstein_for_a_sphere():
         CellShape(a=a, beta=1.0), speed=1e-6, length=1e-6, height=10e-6, transit_time=T
     )
     D = fluid.thermal_energy / (6 * math.pi * fluid.viscosity * a)
-    assert c.errors["brownian_t_um"] == pytest.approx(math.sqrt(2 * D * T) / 1e-6, rel=1e-6)
+    # the 3D RMS displacement, a norm like the other estimates: sqrt(3 x 2 D T)
+    assert c.errors["brownian_t_um"] == pytest.approx(math.sqrt(6 * D * T) / 1e-6, rel=1e-6)
+    # the axis' two rotational degrees of freedom: sqrt(2 x 2 D_r T) rad
+    Dr = fluid.thermal_energy / (8 * math.pi * fluid.viscosity * a**3)
+    assert c.errors["brownian_r_deg"] == pytest.approx(math.degrees(math.sqrt(4 * Dr * T)), 1e-6)
     # Stokes settling v = (rho_p - rho_f) g (4/3 pi a^3) / (6 pi mu a): 0.05 um in 2 s
     v = (1040.0 - fluid.density) * 9.80665 * (4 / 3 * math.pi * a**3) / (6 * math.pi * 8.88e-4 * a)
     assert c.errors["settling_um"] == pytest.approx(v * T / 1e-6, rel=1e-6)
@@ -59,8 +63,9 @@ def test_selected_model_stays_within_its_estimate_in_a_post_array():
     assert within(row), row
     # the prediction is first-order theory, not a loose cap: within 2x of the measurement
     assert 0.5 <= row["diff_um_before_contact"] / row["predicted_um"] <= 2.0, row
-    # the dimensionless 2 tau U ignores the strain near posts: here it underestimates
-    assert row["bound_2tauU_um"] < row["diff_um_before_contact"]
+    # the dimensionless 2 tau_d U ignores the strain near posts: here it underestimates
+    assert not row["pressure_gradient"]
+    assert row["bound_um"] < row["diff_um_before_contact"]
 
 
 def test_relaxation_times_follow_the_given_fluid():
@@ -98,3 +103,53 @@ def test_the_inertia_estimate_uses_the_given_fluid_for_rotation():
     ]
     assert runs[0].max() > 0
     assert runs[1].max() / runs[0].max() == pytest.approx(1 / 1.1, rel=1e-6)
+
+
+def test_fluid_acceleration_term_is_switched_on_when_its_lag_exceeds_the_tolerance():
+    """The overdamped model without its fluid-acceleration term trails the inertial cell by
+    up to ``2 tau_d U`` (``tau_d = tau (1 - m_f / m_p)``); with it (the consistent form) by
+    the second order ``2 tau tau_d U gamma`` only."""
+    shape, fluid = CellShape(beta=4.0), Fluid()
+    tau = shape.translational_relaxation_times(fluid).max()
+    tau_d = tau * (1 - shape.displaced_fluid_mass(fluid) / shape.mass)
+    kw = dict(length=4e-6, height=10e-6, path_length=280e-6)
+    slow = select_model(shape, speed=5e-3, **kw)
+    assert slow.errors["fluid_acceleration_um"] == pytest.approx(2 * tau_d * 5e-3 / 1e-6, 1e-12)
+    assert not slow.physics_pressure_gradient
+    assert slow.errors["inertia_um"] == pytest.approx(
+        slow.errors["fluid_acceleration_um"] * tau * slow.numbers["shear_rate_1_s"], rel=1e-12
+    )
+    fast = select_model(shape, speed=2.0, **kw)  # 2 tau_d U = 0.027 um at 2 m/s
+    tol = 0.5 * fast.errors["fluid_acceleration_um"]
+    assert select_model(shape, speed=2.0, tol_um=tol, **kw).physics_pressure_gradient
+
+
+def test_axis_estimate_includes_the_spin_terms():
+    """A beta = 4 rod in a tilted Jeffery orbit of a 1000 1/s shear, 0.1 s (about 4 orbits):
+    the inertial model's axis parts from the overdamped one's mostly through the spin terms
+    of :mod:`tracker.inertia_estimate` (eq. 10's gyroscopic torque and the turning spin
+    axis). With them the first-order estimate is within 15 % of the measured difference
+    (the rest: the estimate's explicit update, dt gamma = 0.025, and the inertial start at
+    omega = 0); without them it is 1.45x too large."""
+    import numpy as np
+
+    from tracker import Cells, Physics, simulate
+    from tracker.flows import SimpleShear
+    from tracker.inertia_estimate import inertia_shift
+
+    shape, fluid, flow = CellShape(beta=4.0), Fluid(), SimpleShear(1000.0)
+    p0 = np.array([[1.0, 0.2, 0.5]]) / np.linalg.norm([1.0, 0.2, 0.5])
+    cells = Cells(np.zeros((1, 3)), p0, shape)
+    T, phys = 0.1, Physics.none()
+    kw = dict(rtol=1e-11, save_every=T / 4000, physics=phys)
+    od = simulate(flow, cells, T, **kw)
+    full = simulate(flow, cells, T, model="inertial", integrator="rodas4", **kw)
+    p, q = od.orientation[0], full.orientation[0]
+    measured = np.degrees(
+        np.arctan2(np.linalg.norm(np.cross(p, q), axis=1), np.abs((p * q).sum(1)))
+    )
+    _, pred = inertia_shift(flow, od.t, od.position[0], p, shape, fluid, physics=phys)
+    assert pred.max() / measured.max() == pytest.approx(1.0, abs=0.15)
+    # the drift accumulates: the lag alone is bounded by 2 tau_r gamma, exceeded here
+    tau_r = shape.rotational_relaxation_times(fluid).max()
+    assert measured.max() > math.degrees(2 * tau_r * 1000.0)

@@ -325,3 +325,22 @@ def test_scipy_integrator_refuses_walls_and_contact_options_by_name():
     ):
         with pytest.raises(ParameterError, match=f"^{name} = .*scipy's methods do not see"):
             simulate(SimpleShear(1.0), cells, 0.1, integrator="radau", **kw)
+
+
+def test_explicit_noise_step_on_the_inertial_model_is_refused_beyond_its_stability_limit():
+    """Euler-Maruyama (the default with Brownian motion) on the inertial model is stable only
+    for dt <= 2 tau_min (tau_min the spin relaxation, eq. 10-12): above it the step is refused
+    with the limit; just below it the run is finite and done."""
+    from tracker.stability import fastest_relaxation
+
+    tau = fastest_relaxation(SHAPE)
+    run = lambda dt, **kw: simulate(  # noqa: E731
+        SHEAR, ONE, 200 * dt, dt=dt, model="inertial", brownian=True, seed=1, **kw
+    )
+    err = expect_parameter_error("dt", lambda: run(2.05 * tau), "euler_maruyama", "rodas4")
+    assert f"{2 * tau:.3g}" in str(err)
+    expect_parameter_error("dt", lambda: run(2.9 * tau, integrator="rk4"), "rk4")
+    ok = run(1.9 * tau)
+    assert ok.status_names == ["done"] and np.all(np.isfinite(ok.position))
+    # the implicit method takes the noise at any step (dt is its largest step)
+    assert run(10 * tau, integrator="rodas4").status_names == ["done"]

@@ -12,8 +12,11 @@ State vectors (SI units):
   - eq. 10: ``I domega/dt = (I omega) x omega + T_H`` with the Jeffery torques of eq. 12
     from the body-frame deformation and spin rates of eq. 13 (``G^ = R G R^T``).
   - eq. 15: quaternion kinematics.
-- overdamped model, 7 unknowns (default): ``y = [x_p (3), q (4)]``: the force balance gives
-  ``u_p = u_f + K~^-1 (F_PG + (m_p - m_f) g) / (pi a mu)`` and the torque balance of eq. 12
+- overdamped model, 7 unknowns (default): ``y = [x_p (3), q (4)]``: the force balance of
+  eq. 1 to first order in the relaxation time (``du_p/dt = Du_f/Dt``) gives
+  ``u_p = u_f + K~^-1 (m_p - m_f)(g - Du_f/Dt) / (pi a mu)`` (``P[OD_PG] = -(m_p - m_f)``,
+  the default; ``Physics(overdamped_inertia='paper')`` sets ``P[OD_PG] = m_f``, the paper's
+  ``u_p = u_f + K~^-1 (F_PG + (m_p - m_f) g) / (pi a mu)``), and the torque balance of eq. 12
   (``T_H = 0``) Jeffery's angular velocity ``omega_1 = w_1 + lam d_1``, ``omega_2 = w_2``,
   ``omega_3 = w_3 - lam d_3`` with ``lam = (beta^2 - 1)/(beta^2 + 1)``.
 
@@ -59,8 +62,8 @@ from .state import OVERDAMPED as OVERDAMPED
 
 # indices into the model parameter vector P
 A, BETA, MU, MP, MF, I11, I22, K11, K22, P1, P2, P3, GX, GY, GZ = range(15)
-SW_DRAG, SW_PG, SW_GRAV, LAM, SW_WALL = 15, 16, 17, 18, 19
-N_PARAMS = 20
+SW_DRAG, SW_PG, SW_GRAV, LAM, SW_WALL, OD_PG = 15, 16, 17, 18, 19, 20
+N_PARAMS = 21
 OK, OUTSIDE = 0, 1
 
 
@@ -241,8 +244,9 @@ def rates(model, y, fb, P, dy):
         vx, vy, vz = y[0], y[1], y[2]
     else:
         vx, vy, vz = u0, u1, u2
-    # external force: buoyant gravity + eq. 6 fluid inertia m_f (grad u_f) v
-    pg = P[SW_PG] * P[MF]
+    # external force: buoyant gravity + the fluid acceleration's term c (grad u_f) v, with
+    # c = m_f (eq. 6) in the inertial model and P[OD_PG] in the overdamped one
+    pg = P[SW_PG] * (P[MF] if model == INERTIAL else P[OD_PG])
     F0 = grav * P[GX] + pg * (g00 * vx + g01 * vy + g02 * vz)
     F1 = grav * P[GY] + pg * (g10 * vx + g11 * vy + g12 * vz)
     F2 = grav * P[GZ] + pg * (g20 * vx + g21 * vy + g22 * vz)

@@ -19,6 +19,8 @@ Analytic flows (``kind``):
 3. :class:`PlanePoiseuille` - u_x = 4 U_max z (h - z) / h^2 between plates z = 0 and z = h.
 4. :class:`DuctFlow` - the rectangular-duct series of :mod:`flowfem.analytic`, flow along x,
    y in [0, W], z in [0, H].
+5. :class:`LinearFlow` - u = A x for a constant traceless A (extension, solid-body rotation,
+   any mix): the analytic flow whose fluid acceleration ``Du/Dt = A A x`` is not zero.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ N_DUCT_TERMS = 60
 
 
 class AnalyticKernel(NamedTuple):
-    """Flow record of an analytic flow: its ``kind`` (0-4, see above) and parameters."""
+    """Flow record of an analytic flow: its ``kind`` (0-5, see above) and parameters."""
 
     kind: int
     prm: np.ndarray
@@ -90,6 +92,12 @@ def analytic_point(kind, prm, x0, x1, x2, out, o):
         out[o] = pre * s
         out[o + 4] = pre * sy
         out[o + 5] = pre * sz
+        return True
+    if kind == 5:
+        for i in range(3):
+            out[o + i] = prm[3 * i] * x0 + prm[3 * i + 1] * x1 + prm[3 * i + 2] * x2
+        for i in range(9):
+            out[o + 3 + i] = prm[i]
         return True
     return False
 
@@ -283,6 +291,47 @@ class DuctFlow(AnalyticFlow):
 
     def shear_rate(self):
         return 6 * abs(self.Q) / (self.W * self.H**2)
+
+
+class LinearFlow(AnalyticFlow):
+    """Linear flow ``u = A x`` with a constant gradient ``A[i, j] = du_i/dx_j`` (1/s).
+
+    A Stokes flow for any traceless ``A`` (the pressure is constant). Unlike the
+    unidirectional flows its fluid acceleration ``Du/Dt = (grad u) u = A A x`` is not zero,
+    so it tests the fluid-inertia terms: :meth:`solid_body_rotation` (``Du/Dt`` centripetal,
+    heavy cells spiral outward) and :meth:`extension`.
+    """
+
+    kind = 5
+
+    def __init__(self, A):
+        A = np.asarray(A, dtype=float)
+        if A.shape != (3, 3) or not np.all(np.isfinite(A)):
+            raise ParameterError("A", A.tolist(), "a finite 3x3 velocity gradient in 1/s")
+        scale = float(np.abs(A).max())
+        if scale == 0.0 or abs(np.trace(A)) > 1e-12 * scale:
+            raise ParameterError(
+                "A", A.tolist(), "non-zero and traceless (|trace| <= 1e-12 max|A|: incompressible)"
+            )
+        self.A = A
+
+    @classmethod
+    def solid_body_rotation(cls, omega):
+        """Rotation about z at ``omega`` rad/s: ``u = omega (-y, x, 0)``."""
+        w = float(omega)
+        return cls([[0.0, -w, 0.0], [w, 0.0, 0.0], [0.0, 0.0, 0.0]])
+
+    @classmethod
+    def extension(cls, rate):
+        """Planar extension ``u = rate (x, -y, 0)``."""
+        e = float(rate)
+        return cls([[e, 0.0, 0.0], [0.0, -e, 0.0], [0.0, 0.0, 0.0]])
+
+    def params(self):
+        return self.A.ravel().copy()
+
+    def shear_rate(self):
+        return float(np.linalg.norm(self.A, 2))
 
 
 def kernel_of(flow):

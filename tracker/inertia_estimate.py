@@ -6,14 +6,24 @@ shifted by 0.007 um ends 0.03 um away, and the shift changes the shear the cell 
 This module integrates the linearised difference between the inertial model (eq. 1-16) and
 the overdamped one along an overdamped trajectory, to first order in the relaxation times:
 
-* position: the inertial cell lags by ``T a`` (``T = m_p K^-1 / (pi a mu)``, the
-  orientation-dependent relaxation tensor, ``a = (grad u) u`` the fluid acceleration along
-  the path; Maxey & Riley 1983), and the flow carries the difference,
-  ``d(dx)/dt = (grad u) dx - T a``;
-* axis: the angular velocity lags by ``tau_r d(omega)/dt`` (``tau_r`` the transverse
-  rotational relaxation time, eq. 10-12), and the axis also turns at the rate of the shifted
-  position, ``d(dp)/dt = f(p + dp, G(x + dx)) - f(p, G(x)) - tau_r (d omega/dt) x p`` with
-  ``f`` Jeffery's equation.
+* position: the inertial cell slips by ``M (m_p - m_f)(g - a)`` (``M = K~^-1 / (pi a mu)``,
+  ``a = (grad u) u`` the fluid acceleration along the path; Maxey & Riley 1983), the
+  overdamped one by what its :class:`tracker.Physics` keeps of that: nothing of ``a`` with
+  the fluid-acceleration term off, all of it in the consistent form, ``+M m_f a`` in the
+  paper's. The difference is ``-f T a`` (``T = m_p M``, the orientation-dependent
+  relaxation tensor) with ``f = (m_p - m_f) / m_p``, ``0`` or ``1``, and the flow carries it,
+  ``d(dx)/dt = (grad u) dx - f T a``; in the consistent form only higher orders are left;
+* axis: the inertial angular velocity trails Jeffery's ``omega`` by ``-tau_r d(omega)/dt``
+  plus the gyroscopic torque of eq. 10, ``tau_r (I_22 / I_11 - 1) omega_s (p x omega_perp)``
+  (``tau_r`` the transverse rotational relaxation time, eq. 10-12; spin ``omega_s = Omega . p``
+  with ``Omega`` half the vorticity; ``omega_perp = p x dp/dt``). ``omega`` includes the spin,
+  whose turning ``d(omega_s p)/dt`` has the transverse part ``omega_s dp/dt = -omega_s
+  (p x omega_perp)``, so the two spin terms add to ``tau_r (I_22 / I_11) omega_s (p x
+  omega_perp)``: the axis lag is ``dOmega = tau_r (I_22 / I_11) omega_s (p x omega_perp) -
+  tau_r d(omega_perp)/dt``. Left out, the spin terms make the estimate 1.5x too large for a
+  beta = 4 rod in a tilted Jeffery orbit (``tests/test_selection.py``). The axis also turns at
+  the rate of the shifted position, ``d(dp)/dt = f(p + dp, G(x + dx)) - f(p, G(x)) +
+  dOmega x p`` with ``f`` Jeffery's equation.
 
 It is a prediction of the difference, not a bound: second-order terms and contacts are left
 out. :func:`inertia_shift` returns both histories; callers state ``safety`` times the largest
@@ -26,7 +36,16 @@ import numpy as np
 
 from flowfem.errors import ParameterError
 
+from .params import Physics
 from .shape import CellShape, Fluid
+
+
+def acceleration_factor(shape: CellShape, fluid: Fluid, physics: Physics) -> float:
+    """``f`` of the module docstring: the part of the inertial slip ``-T a`` that an
+    overdamped model with ``physics`` leaves out, to first order."""
+    if not physics.pressure_gradient:
+        return (shape.mass - shape.displaced_fluid_mass(fluid)) / shape.mass
+    return 1.0 if physics.overdamped_inertia == "paper" else 0.0
 
 
 def _jeffery(p, G, lam):
@@ -40,7 +59,16 @@ def _jeffery(p, G, lam):
 
 
 def inertia_shift(
-    flow, t, x, p, shape: CellShape, fluid: Fluid | None = None, *, gravity=None, inertia=True
+    flow,
+    t,
+    x,
+    p,
+    shape: CellShape,
+    fluid: Fluid | None = None,
+    *,
+    gravity=None,
+    inertia=True,
+    physics: Physics | None = None,
 ):
     """First-order inertial shift along one overdamped path (see the module docstring).
 
@@ -59,6 +87,10 @@ def inertia_shift(
         ``gamma`` the lag grows like ``gamma v_s t^2 / 2``, not ``v_s t``).
     inertia : bool
         Predict the effect of leaving out inertia (default).
+    physics : Physics, optional
+        The overdamped model's physics (default ``Physics()``): its ``pressure_gradient`` and
+        ``overdamped_inertia`` set how much of the fluid-acceleration slip it keeps (``f``
+        above). The reference is the inertial model with every term on.
 
     Returns
     -------
@@ -84,7 +116,8 @@ def inertia_shift(
     lam = (shape.beta**2 - 1) / (shape.beta**2 + 1)
     acc = np.einsum("nij,nj->ni", G, u)
     pa = np.einsum("ni,ni->n", p, acc)
-    lag = tau_perp * acc + (tau_ax - tau_perp) * pa[:, None] * p  # T a
+    f = acceleration_factor(shape, fluid, physics or Physics())
+    lag = f * (tau_perp * acc + (tau_ax - tau_perp) * pa[:, None] * p)  # f T a
     if not inertia:
         lag[:] = 0.0
         tau_r = 0.0
@@ -108,12 +141,16 @@ def inertia_shift(
     pdot = _jeffery(p, G, lam)
     omega = np.cross(p, pdot)  # the axis' angular velocity (transverse part)
     domega = np.gradient(omega, t, axis=0)
+    vort = np.stack([G[:, 2, 1] - G[:, 1, 2], G[:, 0, 2] - G[:, 2, 0], G[:, 1, 0] - G[:, 0, 1]], 1)
+    spin = 0.5 * np.einsum("ni,ni->n", vort, p)  # Jeffery's spin about the axis
+    # the spin terms of dOmega: gyroscopic (I_22/I_11 - 1) and the spin's turning (+1)
+    dom_spin = tau_r * (shape.inertia[1] / shape.inertia[0]) * spin[:, None] * np.cross(p, omega)
     dp = np.zeros((n, 3))
     for k in range(n - 1):
         q = p[k] + dp[k]
         q = q / np.linalg.norm(q)
         rate = _jeffery(q[None], G2[k][None], lam)[0] - pdot[k]
-        rate -= tau_r * np.cross(domega[k], p[k])
+        rate += np.cross(dom_spin[k] - tau_r * domega[k], p[k])
         dp[k + 1] = dp[k] + dt[k] * rate
     q = p + dp
     q /= np.linalg.norm(q, axis=1, keepdims=True)

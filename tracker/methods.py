@@ -23,6 +23,7 @@ table's keys).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -45,7 +46,13 @@ class MethodProps(NamedTuple):
 
 @dataclass(frozen=True)
 class Method:
-    """One integrator of the table (see the module docstring)."""
+    """One integrator of the table (see the module docstring).
+
+    ``real_stability`` is the largest ``dt / tau`` for which the step is stable on
+    ``y' = -y / tau`` (where the stability polynomial reaches modulus 1 on the negative real
+    axis; ``inf`` for the L-stable Rosenbrock methods). :func:`tracker.simulate` refuses a
+    fixed step above it times the fastest relaxation time on the inertial model with
+    Brownian motion, where the noise hides a blow-up."""
 
     name: str
     adaptive: bool
@@ -55,6 +62,7 @@ class Method:
     stages: int
     tableau: Callable[[], tuple]
     step: Callable
+    real_stability: float = math.inf
 
     def props(self) -> MethodProps:
         return MethodProps(self.adaptive, self.order, self.rhs_per_step, self.stages)
@@ -78,11 +86,25 @@ def _new_f(tab) -> int:
     return int(tab["new_f"][1:].sum())
 
 
-_EULER = Method("euler", False, 1.0, 0, False, 1, lambda: tableaus.Euler(1.0), steppers.euler_step)
+_EULER = Method(
+    "euler", False, 1.0, 0, False, 1, lambda: tableaus.Euler(1.0), steppers.euler_step, 2.0
+)
+# 1 - z + z^2/2 - z^3/6 + z^4/24 = 1 at z = 2.785293563405282 (the real root, numpy.roots)
+RK4_REAL_STABILITY = 2.785293563405282
 METHODS = {
     "euler": _EULER,
     "euler_maruyama": _EULER,
-    "rk4": Method("rk4", False, 4.0, 3, False, 4, lambda: tableaus.RK4(4.0), steppers.rk4_step),
+    "rk4": Method(
+        "rk4",
+        False,
+        4.0,
+        3,
+        False,
+        4,
+        lambda: tableaus.RK4(4.0),
+        steppers.rk4_step,
+        RK4_REAL_STABILITY,
+    ),
     "dopri5": Method(
         "dopri5",
         True,

@@ -4,19 +4,29 @@ For a cell of a given shape in a device with speed scale ``U`` (m/s), feature le
 (gap, post, aperture; m), height ``H`` (m) and transit time ``T`` (s; default ``L_path / U``):
 
 * Stokes number ``St = tau_p U / L`` (``tau_p`` the longest translational relaxation time).
-  To first order in ``tau_p`` an inertial cell trails the massless one by
-  ``dx = -tau_p (u(x(t)) - u(x(0)))`` (Maxey & Riley 1983; the overdamped model keeps the
-  fluid-inertia force F_PG, so only the cell's own mass lags), hence ``|dx| <= 2 tau_p U``
-  with ``U`` the largest speed on the path; likewise the axis trails by at most
-  ``2 tau_r gamma`` rad (``tau_r`` the longest rotational relaxation time, ``gamma`` the
-  largest velocity gradient). The inertial model is chosen when ``St >= st_max`` (1e-2) or
-  when either bound exceeds its tolerance. Contacts can amplify the difference (a cell that
-  arrives 1e-3 um later may be held where the other slides off): the bound is for paths
-  between contacts.
+  To first order in ``tau_p`` the inertial cell (eq. 1) slips by ``M (m_p - m_f)(g - Du/Dt)``
+  (Maxey & Riley 1983), which the overdamped model keeps in its consistent form
+  (:class:`tracker.Physics`, ``overdamped_inertia='consistent'``): with the fluid
+  acceleration term off (``pressure_gradient=False``) the cell trails by
+  ``dx = -tau_d (u(x(t)) - u(x(0)))``, ``tau_d = tau_p (1 - m_f / m_p)``, hence
+  ``|dx| <= 2 tau_d U`` (``fluid_acceleration_um``; the term is switched on when it exceeds
+  the tolerance); with it on, the next order is left, ``tau_p tau_d D^2u/Dt^2``, so
+  ``|dx| <= 2 tau_p tau_d U gamma`` (``inertia_um``). The axis trails by the rotational
+  relaxation, at most ``2 tau_r gamma`` rad, and the spin terms (eq. 10's gyroscopic torque
+  and the turning of the spin axis, :mod:`tracker.inertia_estimate`) turn it at
+  ``tau_r (I_22 / I_11) omega_s omega_perp`` with the spin ``|omega_s| <= gamma / 2`` and the
+  tumbling rate ``|omega_perp| <= gamma``: a drift that accumulates over the transit
+  (inertia's drift of Jeffery orbits), ``tau_r (I_22 / I_11) gamma^2 T / 2`` rad;
+  ``inertia_deg`` is their sum. The inertial model is chosen
+  when ``St >= st_max`` (1e-2) or when ``inertia_um`` or ``inertia_deg`` exceeds its
+  tolerance. Contacts can amplify the difference (a cell that arrives 1e-3 um later may be
+  held where the other slides off): the bounds are for paths between contacts.
 * Translational Peclet number ``Pe_t = U L / D_t``; Brownian translation moves a cell by
-  ``sqrt(2 D_t T)`` over the transit: on when that exceeds the position tolerance.
+  ``sqrt(2 (D_1 + D_2 + D_3) T)`` over the transit (the 3D RMS displacement, like the other
+  estimates a norm): on when that exceeds the position tolerance.
 * Rotational Peclet number ``Pe_r = gamma / D_r`` (``gamma = U / L``); Brownian rotation turns
-  the axis by ``sqrt(2 D_r T)`` rad: on when that exceeds the angle tolerance.
+  the axis by ``sqrt(2 (D_r1 + D_r3) T)`` rad (the axis' two rotational degrees of
+  freedom): on when that exceeds the angle tolerance.
 * Settling: ``v_s T`` against ``H`` (reported) and, with the lag it causes, against the
   tolerance: a cell that settles by ``v_s t`` through the height's shear ``gamma_H = 4 U / H``
   falls behind the unsettled one by ``gamma_H v_s t^2 / 2`` (the sieve case: 0.04 um of
@@ -46,14 +56,17 @@ G_EARTH = 9.80665
 
 @dataclass(frozen=True)
 class ModelChoice:
-    """The terms a scene needs. ``model``/``brownian``/``physics_gravity`` are the
-    :func:`tracker.simulate` settings; ``numbers`` the dimensionless numbers; ``errors`` the
-    estimated effect of each term left out (``*_um`` in um, ``*_deg`` in degrees)."""
+    """The terms a scene needs. ``model``/``brownian`` are the :func:`tracker.simulate`
+    settings, ``physics_gravity``/``physics_pressure_gradient`` the :class:`tracker.Physics`
+    switches (the overdamped model in its consistent form); ``numbers`` the dimensionless
+    numbers; ``errors`` the estimated effect of each term left out (``*_um`` in um, ``*_deg``
+    in degrees)."""
 
     model: str
     brownian: bool | str
     physics_gravity: bool
     sphere_ok: bool
+    physics_pressure_gradient: bool = False
     numbers: dict = field(default_factory=dict)
     errors: dict = field(default_factory=dict)
     warnings: tuple = ()
@@ -64,7 +77,9 @@ class ModelChoice:
             f"model={self.model!r} brownian={self.brownian!r} gravity={self.physics_gravity} "
             f"sphere_ok={self.sphere_ok}",
             f"  St = {n['stokes']:.2g}: inertia shifts a path by <= {e['inertia_um']:.2g} um "
-            f"and turns the axis by <= {e['inertia_deg']:.2g} deg (between contacts)",
+            f"and turns the axis by <= {e['inertia_deg']:.2g} deg (between contacts); the "
+            f"fluid acceleration term, when off, by <= {e['fluid_acceleration_um']:.2g} um "
+            f"(pressure_gradient={self.physics_pressure_gradient})",
             f"  Pe_t = {n['peclet_t']:.2g}: Brownian translation ~{e['brownian_t_um']:.2g} um",
             f"  Pe_r = {n['peclet_r']:.2g}: Brownian rotation ~{e['brownian_r_deg']:.2g} deg",
             f"  settling ~{e['settling_um']:.2g} um over the transit "
@@ -125,11 +140,15 @@ def select_model(
     gamma = 4 * U / L if shear_rate is None else check_positive("shear_rate", shear_rate)
     tau = float(shape.translational_relaxation_times(fluid).max())
     tau_r = float(shape.rotational_relaxation_times(fluid).max())
+    dm = shape.mass - shape.displaced_fluid_mass(fluid)
+    tau_d = tau * abs(dm) / shape.mass
+    i11, i22 = (float(v) for v in shape.inertia[:2])
     Dt = float(np.mean(shape.diffusivities(fluid)))
+    Dt_sum = float(np.sum(shape.diffusivities(fluid)))
     Dr = float(np.max(shape.rotational_diffusivities(fluid)[[0, 2]]))
+    Dr_sum = float(np.sum(shape.rotational_diffusivities(fluid)[[0, 2]]))
     K = shape.drag_coefficients
     drag = math.pi * shape.a * fluid.viscosity * float(np.min(K))
-    dm = shape.mass - shape.displaced_fluid_mass(fluid)
     v_s = abs(dm) * G_EARTH / drag
     numbers = {
         "stokes": tau * U / L,
@@ -142,10 +161,11 @@ def select_model(
         "relaxation_time_s": tau,
     }
     errors = {
-        "inertia_um": 2 * tau * U / 1e-6,
-        "inertia_deg": math.degrees(2 * tau_r * gamma),
-        "brownian_t_um": math.sqrt(2 * Dt * T) / 1e-6,
-        "brownian_r_deg": math.degrees(math.sqrt(2 * Dr * T)),
+        "inertia_um": 2 * tau * tau_d * U * gamma / 1e-6,
+        "fluid_acceleration_um": 2 * tau_d * U / 1e-6,
+        "inertia_deg": math.degrees(2 * tau_r * gamma + tau_r * (i22 / i11) * gamma**2 * T / 2),
+        "brownian_t_um": math.sqrt(2 * Dt_sum * T) / 1e-6,
+        "brownian_r_deg": math.degrees(math.sqrt(2 * Dr_sum * T)),
         "settling_um": v_s * T / 1e-6,
         "settling_lag_um": v_s * (4 * U / H) * T**2 / 2 / 1e-6,
         "sphere_anisotropy": abs(K[0] / K[1] - 1),
@@ -167,6 +187,7 @@ def select_model(
         model="inertial" if inertial else "overdamped",
         brownian=brownian,
         physics_gravity=errors["settling_um"] + errors["settling_lag_um"] > tol_um,
+        physics_pressure_gradient=errors["fluid_acceleration_um"] > tol_um,
         sphere_ok=errors["sphere_anisotropy"] < sphere_tol,
         numbers=numbers,
         errors=errors,

@@ -152,11 +152,20 @@ def simulate(
         raise ParameterError("max_steps", max_steps, "an integer >= 1")
     fluid = _typed("fluid", fluid, Fluid)
     physics = _typed("physics", physics, Physics)
+    if m == dyn.INERTIAL and physics.overdamped_inertia != "consistent":
+        raise ParameterError(
+            "physics.overdamped_inertia",
+            physics.overdamped_inertia,
+            "'consistent' with model='inertial' (the inertial model solves eq. 1 itself; the "
+            "option chooses the overdamped model's reduction)",
+        )
     _check_flow(flow)
     P = model_vector(cells.shape, fluid, physics)
     meth = METHODS.get(integrator)
     fixed = meth is not None and not meth.adaptive
     dt, hmax = _steps(integrator, fixed, bt or br, dt, max_step)
+    if m == dyn.INERTIAL and fixed and (bt or br):
+        _check_noise_step(meth, dt, cells.shape, fluid)
     t_save = _save_times(t_end, dt, save_every)
     Y0 = cells.initial_state(m, flow)
     D = _diffusivities(cells.shape, fluid, bt, br)
@@ -250,6 +259,29 @@ def _steps(integrator, fixed, brownian, dt, max_step):
     if brownian and not fixed:
         hmax = min(hmax, dt)
     return dt, hmax
+
+
+def _check_noise_step(meth, dt, shape, fluid):
+    """A fixed explicit step on the inertial model is stable only up to the method's
+    ``real_stability`` times the fastest relaxation time (the spin about the axis, ~2.7e-8 s
+    for E. coli). Beyond it a deterministic run ends ``nonfinite``; with Brownian kicks the
+    growing mode is driven by the noise, so it is refused up front."""
+    tau = float(
+        min(
+            shape.translational_relaxation_times(fluid).min(),
+            shape.rotational_relaxation_times(fluid).min(),
+        )
+    )
+    limit = meth.real_stability * tau
+    if dt > limit:
+        raise ParameterError(
+            "dt",
+            dt,
+            f"<= {limit:.3g} s for {meth.name!r} on the inertial model with Brownian motion "
+            f"({meth.real_stability:.4g} x the fastest relaxation time {tau:.3g} s; beyond it "
+            "the explicit step is unstable): a smaller dt, integrator='rodas4' (dt is then "
+            "the largest step) or model='overdamped'",
+        )
 
 
 def _save_times(t_end, dt, save_every):

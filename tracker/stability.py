@@ -21,11 +21,12 @@ from flowfem.errors import ParameterError
 
 from .cells import Cells
 from .flows import SimpleShear
+from .methods import METHODS
 from .params import Physics
 from .shape import CellShape
 from .simulate import simulate
 
-THEORY = {"euler": 2.0, "rk4": 2.785293563405282}
+THEORY = {m: METHODS[m].real_stability for m in ("euler", "rk4")}
 
 
 def fastest_relaxation(shape: CellShape) -> float:

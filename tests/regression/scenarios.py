@@ -83,6 +83,9 @@ def scenarios():
         EllipticalPost((30 * UM, 9 * UM), 4 * UM, 2 * UM, angle=0.6),
     )
     field = _field()
+    # the FEM flow's fluid acceleration is not zero: the overdamped scenarios in it keep the
+    # form frozen with them (the paper's F_PG, before the consistent default of issue 17)
+    PAPER = dict(overdamped_inertia="paper")
     sc = {}
     for model in ("overdamped", "inertial"):
         for integ in ("euler", "rk4", "dopri5", "rodas4", "ros_nr"):
@@ -210,7 +213,7 @@ def scenarios():
     # the FEM field and its own walls
     fem_x, fem_s = (5 * UM, 6 * UM, 3 * UM), (2 * UM, 3 * UM, 1.5 * UM)
     sc["overdamped-dopri5-fem"] = lambda: simulate(
-        field, _cells(4, fem_x, fem_s, rod, 15), 0.03, rtol=1e-6
+        field, _cells(4, fem_x, fem_s, rod, 15), 0.03, rtol=1e-6, physics=Physics(**PAPER)
     )
     sc["inertial-rodas4-fem"] = lambda: simulate(
         field, _cells(3, fem_x, fem_s, rod, 16), 0.02, model="inertial", rtol=1e-6
@@ -222,7 +225,7 @@ def scenarios():
         rtol=1e-5,
         walls="field",
         wall_shape="beads",
-        physics=Physics(g=(0, 0, -200.0)),
+        physics=Physics(g=(0, 0, -200.0), **PAPER),
     )
     sc["inertial-rodas4-fem-walls"] = lambda: simulate(
         field,
@@ -243,7 +246,7 @@ def scenarios():
         seed=20,
         walls="field",
         wall_shape="beads",
-        physics=Physics(g=(0, 0, -2000.0)),
+        physics=Physics(g=(0, 0, -2000.0), **PAPER),
         deposition=Deposition(speed=3e-5, duration=1e-3),
     )
     sc["overdamped-dopri5-fem-walls-near_wall"] = lambda: simulate(
@@ -253,7 +256,7 @@ def scenarios():
         rtol=1e-5,
         walls="field",
         wall_shape="beads",
-        physics=Physics(g=(0, 0, -500.0), near_wall=True),
+        physics=Physics(g=(0, 0, -500.0), near_wall=True, **PAPER),
     )
     return sc
 
