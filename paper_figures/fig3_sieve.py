@@ -112,6 +112,12 @@ def collect(layout, field, runs, *, every=3, aimed=(), meta=None):
         "lapse_dt_s": float(arrays["lapse_dt"]),
         "aperture_speed_mm_s": float(np.linalg.norm(u_ap) / MM_S),
         "max_fluid_speed_mm_s": float(np.nanmax(whole["speed"])),
+        # the slit: centre x, the bar's upstream face y (its mouth), width (um)
+        "aperture_um": {
+            "x": float(ap[0] / UM),
+            "y_mouth": float((sieve.sieve_center[1] + sieve.wall_thickness / 2) / UM),
+            "width": float(sieve.aperture_width / UM),
+        },
         "wall_s": {g.label + (" (aimed)" if a else ""): g.wall_s for g, a in groups},
     }
     return arrays, summary

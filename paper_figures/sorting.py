@@ -111,6 +111,11 @@ def summarize(res, layout):
     }
 
 
+def shape_record(shape):
+    """The cell's size for the report: semi-minor axis (um) and aspect ratio."""
+    return {"a_um": shape.a / UM, "beta": shape.beta}
+
+
 def designs(preset, count, seed=1):
     out = {}
     for name in DESIGNS:
@@ -120,7 +125,7 @@ def designs(preset, count, seed=1):
         for gi, (label, shape) in enumerate(case.shapes()):
             x = period_starts(cf.layout, count)
             res = track(case, cf.field, cf.layout, shape, x, brownian=True, seed=[seed, gi])
-            out[name][label] = summarize(res, cf.layout)
+            out[name][label] = summarize(res, cf.layout) | shape_record(shape)
             log.info("%s %s: %s um/row", name, label, out[name][label]["disp_per_row_um"])
     return out
 
@@ -164,6 +169,9 @@ def tilt_sweep(preset, angles, count):
     out = {"angles_deg": list(angles), "runs": {}}
     for ang in angles:
         case = tilt_case(preset, ang)
+        # the array (the tilt aside) and the mesh, for the report's description
+        out.setdefault("layout", case.spec["layout"])
+        out.setdefault("mesh", case.spec["mesh"])
         cf = case.field()
         row = {"field": cf.info | {"cached": cf.from_cache}}
         for label, shape in case.shapes():

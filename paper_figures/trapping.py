@@ -30,9 +30,23 @@ from cases.build import UL_MIN
 from cases.sieve import aperture, aperture_flux_fraction, capture_seeds
 from flowfem.geometry import UM, SieveTrapParams
 from paper_figures.sorting import brownian_dt
-from tracker import Cells, Deposition, simulate
+from tracker import Cells, Deposition, Fluid, simulate
 
 log = logging.getLogger("paper_figures.trapping")
+APPROACH_UM = 5.0  # the approach: both cells more than this above the aperture's mouth (um)
+
+
+def cell_record(shape, fluid=None):
+    """The cell and the fluid the runs used, for the report's derived numbers (diffusivity,
+    relaxation time): ``({"a_um", "beta", "density_kg_m3"}, {"viscosity_pa_s",
+    "density_kg_m3", "temperature_k"})``; ``fluid`` None is the tracker's default."""
+    fluid = fluid or Fluid()
+    cell = {"a_um": shape.a / UM, "beta": shape.beta, "density_kg_m3": shape.density}
+    return cell, {
+        "viscosity_pa_s": fluid.viscosity,
+        "density_kg_m3": fluid.density,
+        "temperature_k": fluid.temperature,
+    }
 
 
 def held_summary(res, t_end):
@@ -81,6 +95,7 @@ def compute(preset=None, n_capture=12, n_inertial=3, seed=2):
     lay, fld = cf.layout, cf.field
     shape = case.shapes()[0][1]
     out = {"field": cf.info | {"cached": cf.from_cache}, "case": case.spec["layout"]}
+    out["cell"], out["fluid"] = cell_record(shape)  # simulate() below is given no fluid
     t0 = time.perf_counter()
     feed = case.run()["E. coli"].result
     out["feed"] = held_summary(feed, case.spec["track"]["t_end_s"])
@@ -157,12 +172,14 @@ def compute(preset=None, n_capture=12, n_inertial=3, seed=2):
     dx = np.linalg.norm(od.position - inn.position, axis=2)
     # the approach: both cells more than 5 um above the aperture's mouth (contacts at the
     # sieve amplify any difference, so the approach is where inertia would show)
-    far = both & (np.minimum(od.position[..., 1], inn.position[..., 1]) > ap["y_mouth"] + 5 * UM)
+    y_far = ap["y_mouth"] + APPROACH_UM * UM
+    far = both & (np.minimum(od.position[..., 1], inn.position[..., 1]) > y_far)
     out["inertia"] = {
         "overdamped": held_summary(od, T) | approach_speed(od, ap),
         "inertial": held_summary(inn, T) | approach_speed(inn, ap),
         "max_position_difference_um": float(np.max(np.where(both, dx, 0)) / UM),
         "max_approach_difference_um": float(np.max(np.where(far, dx, 0)) / UM),
+        "approach_above_um": APPROACH_UM,
         # tau_p U / L with the flow's speed scale U and the sieve wall thickness L
         "relaxation_time_s": float(shape.translational_relaxation_times().max()),
         "stokes_number": float(
