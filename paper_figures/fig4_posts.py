@@ -73,6 +73,7 @@ def collect(layout, field, runs, meta=None):
             for i, g in enumerate(gs)
         },
         "lateral_period_um": posts.lateral_period / UM,
+        "post_angle_deg": float(np.degrees(posts.post_angle)),
         "row_shift": posts.row_shift,
     }
     return arrays, summary

@@ -48,13 +48,21 @@ from scipy import stats
 BETAS = ("beta = 1", "beta = 2", "beta = 4")
 DESIGN_NAMES = {
     "posts_circular": "A, circular posts",
-    "posts_oval_tilted": "B, ovals tilted 45 deg",
-    "posts_oval_rotated": "C, ovals rotated to 67.5 deg",
+    "posts_oval_tilted": "B, ovals tilted",
+    "posts_oval_rotated": "C, ovals rotated",
 }
 REL_TOL = 0.01  # inertia: the models' speeds agree within this fraction in every band
 PATH_TOL_UM = 0.1  # inertia: and their approach paths within this distance (um)
 PARALLEL_DEG = 20.0  # Fig. 3: "nearly parallel" to the bar below this angle
 BUMP_HALF = 0.5  # Fig. 4: a stream displaced more than half the bump displacement
+
+
+def design_title(name: str, angle_deg: float | None = None) -> str:
+    """The design's name in the text, with its ovals' recorded angle (deg) when given."""
+    title = DESIGN_NAMES[name]
+    if angle_deg is None or name == "posts_circular":
+        return title
+    return f"{title} to {angle_deg:g} deg"
 
 
 def _need(d, keys, where):
@@ -345,11 +353,14 @@ def sorting_section(d):
         "collisions per cell |",
         "|---|---|---|---|---|",
     ]
-    for name, title in DESIGN_NAMES.items():
+    for name in DESIGN_NAMES:
         if name not in d:
             continue
+        title = design_title(name, d[name].get("layout", {}).get("post_angle_deg"))
         for b in BETAS:
+            _need(d[name], (b,), f"sorting_designs.json {name!r}")
             r = d[name][b]
+            _need(r, ("n", "disp_per_row_um", "bump_fraction", "lying_episodes"), name + b)
             ly, st = np.mean(r["lying_episodes"]), np.mean(r["standing_episodes"])
             lines.append(
                 f"| {title}, {b} | {r['n']} | {_ci(r['disp_per_row_um'])} | "
@@ -700,11 +711,14 @@ def _fig3_verdicts(d, z):
                     f"{ap['y_mouth']:g} um, within {ap['width'] / 2:g} um of the slit's axis)"
                 )
                 (matches if tip == held else differs).append(txt)
-    held_aimed = sum(s == "deposited" for s in d["aimed_status"])
-    if d["aimed_status"]:
-        txt = f"{held_aimed} of the {len(d['aimed_status'])} cells on the aperture's "
-        txt += "streamlines are held (deposited)"
-        (matches if held_aimed else differs).append(txt)
+    aimed = d["aimed_status"]
+    held_aimed = sum(s == "deposited" for s in aimed)
+    if aimed:
+        txt = (
+            f"{held_aimed} of the {len(aimed)} cells on the aperture's streamlines are held "
+            "(deposited; rule: as the paper when every one is)"
+        )
+        (matches if held_aimed == len(aimed) else differs).append(txt)
     k, n = d["status_counts"].get("deposited", 0), sum(d["status_counts"].values())
     txt = (
         f"{k} of the feed's {n} cells are trapped (rule: the paper's trapping motions are "
@@ -763,7 +777,7 @@ def fig4_motion(z: dict) -> dict:
     }
 
 
-def _fig4_motion_lines(figs: Path, names) -> list[str]:
+def _fig4_motion_lines(figs: Path, names, angles) -> list[str]:
     out = []
     for name in names:
         z = _load_npz(figs / f"fig4_{name}.npz")
@@ -771,8 +785,9 @@ def _fig4_motion_lines(figs: Path, names) -> list[str]:
             continue
         m = fig4_motion(z)
         stay = "stay in the mid-plane" if m["in_plane"] else "leave the mid-plane"
+        title = design_title(name, angles.get(name))
         out.append(
-            f"- {DESIGN_NAMES[name]}: the cells {stay} (centres at most {m['dz_max']:.2g} um "
+            f"- {title}: the cells {stay} (centres at most {m['dz_max']:.2g} um "
             f"from it; rule: they stay when no centre leaves it by more than the cell's a, "
             f"{m['a_min']:g} um here); the rods' axes make {m['angle_p5']:.0f}-"
             f"{m['angle_p95']:.0f} deg with the flow (5th-95th percentile)."
@@ -781,13 +796,14 @@ def _fig4_motion_lines(figs: Path, names) -> list[str]:
 
 
 def _fig4_lines(figs: Path):
-    groups = {}
+    groups, angles = {}, {}
     for name in DESIGN_NAMES:
         p = figs / f"fig4_{name}.json"
         if p.exists():
             d = json.loads(p.read_text())
             _need(d, ("groups",), str(p))
             groups[name] = d["groups"]
+            angles[name] = d.get("post_angle_deg")
     if not groups:
         return []
     lines = ["Fig. 4 (`fig4_posts.png`), bump fraction of the motion streams drawn:", ""]
@@ -799,8 +815,10 @@ def _fig4_lines(figs: Path):
     }
     for name in groups:
         txt = ", ".join(f"{b}: {mean[(name, b)]:.2f}" for b in BETAS if (name, b) in mean)
-        lines.append(f"- {DESIGN_NAMES[name]}: {txt}")
-    bumped = sorted(f"{DESIGN_NAMES[n]} {b}" for (n, b), v in mean.items() if v > BUMP_HALF)
+        lines.append(f"- {design_title(name, angles[name])}: {txt}")
+    bumped = sorted(
+        f"{design_title(n, angles[n])} {b}" for (n, b), v in mean.items() if v > BUMP_HALF
+    )
     c4 = mean.get(("posts_oval_rotated", "beta = 4"), math.nan)
     c_others = [mean.get(("posts_oval_rotated", b), math.nan) for b in BETAS[:2]]
     if not (_fin(c4) and all(_fin(x) for x in c_others)):
@@ -815,7 +833,7 @@ def _fig4_lines(figs: Path):
         )
     return lines + [
         "",
-        *_fig4_motion_lines(figs, groups),
+        *_fig4_motion_lines(figs, groups, angles),
         f"- Streams displaced more than {BUMP_HALF:g} of the bump displacement: "
         + (", ".join(bumped) if bumped else "none")
         + ". The paper: none in A, some after standing collisions in B, beta = 4 most in C.",

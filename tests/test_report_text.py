@@ -240,7 +240,8 @@ def test_tilt_description_is_read_from_its_layout(tmp_path):
 # ------------------------------------------------------------------------- figures
 
 
-def _fig3(tmp_path, deposited=0, fast_outside=True, tip_down=True, feed_axis=(1.0, 0, 0)):
+def _fig3(tmp_path, deposited=0, fast_outside=True, tip_down=True, feed_axis=(1.0, 0, 0),
+          mouth=1.5):  # fmt: skip
     counts = {"exited": 24 - deposited} | ({"deposited": deposited} if deposited else {})
     j = {
         "cells": 26,
@@ -248,7 +249,7 @@ def _fig3(tmp_path, deposited=0, fast_outside=True, tip_down=True, feed_axis=(1.
         "aimed_status": ["deposited", "done"],
         "max_fluid_speed_mm_s": 20.0,
         "aperture_speed_mm_s": 0.02,
-        "aperture_um": {"x": 0.0, "y_mouth": 1.5, "width": 0.8},
+        "aperture_um": {"x": 0.0, "y_mouth": mouth, "width": 0.8},
     }
     (tmp_path / "fig3_sieve.json").write_text(json.dumps(j))
     dep = report._status_code("deposited")
@@ -289,7 +290,13 @@ def test_fig3_matches_and_differs_follow_the_counts(tmp_path):
     _fig3(tmp_path, deposited=2)
     some = _text(report.figures_section(tmp_path))
     assert "2 of the feed's 24 cells are trapped" in _line(some, "- Matches: ")
-    assert "- Differs: " not in some
+    assert "feed's" not in _line(some, "- Differs: ")
+    j = json.loads((tmp_path / "fig3_sieve.json").read_text())
+    j["aimed_status"] = ["deposited", "deposited"]  # every aimed cell held: nothing differs
+    (tmp_path / "fig3_sieve.json").write_text(json.dumps(j))
+    every = _text(report.figures_section(tmp_path))
+    assert "2 of the 2 cells on the aperture's streamlines are held" in _line(every, "- Matches")
+    assert "- Differs: " not in every
     assert "(1e+03 times slower at the aperture)" in some
 
 
@@ -300,7 +307,7 @@ def test_fig3_outline_orientation_and_tip_verdicts_flip(tmp_path):
     assert "median 6 um between outlines away from the sieve and 0.06 um in the zoom" in m
     assert "make a median 0 deg with the bar" in m
     assert "1 of the 1 held cells on the aperture's streamlines have a tip in the slit" in m
-    assert "1 of the 2 cells on the aperture's streamlines are held" in m
+    assert "1 of the 2 cells on the aperture's streamlines are held" in _line(text, "- Differs: ")
     _fig3(tmp_path, deposited=1, fast_outside=False, tip_down=False, feed_axis=(0, 1.0, 0))
     d = _line(_text(report.figures_section(tmp_path)), "- Differs: ")
     assert "the axes of 1 cells make a median 90 deg with the bar" in d
@@ -314,7 +321,8 @@ def _fig4(tmp_path, dz=0.2):
         b: {"status": ["exited"] * 2, "bump_fraction": [f, f]}
         for b, f in zip(report.BETAS, (0.1, 0.2, 0.9), strict=True)
     }
-    (tmp_path / "fig4_posts_oval_rotated.json").write_text(json.dumps({"groups": g}))
+    j = {"groups": g, "post_angle_deg": 67.5}
+    (tmp_path / "fig4_posts_oval_rotated.json").write_text(json.dumps(j))
     t = np.linspace(0, 1, 5)
     pos = np.zeros((3, 5, 3))
     pos[..., 2] = 5.0 + dz * t
@@ -350,3 +358,50 @@ def test_every_verdict_states_its_rule(tmp_path):
     for ln in lines:
         if any(w in ln for w in judged):
             assert "rule" in ln, ln
+
+
+def _critical(gap=4.0):
+    r = {"rows": 20, "gap_um": gap, "bump_fraction": [0.0, 1.0], "dc_sim_um": 1.5,
+         "dc_davis_um": 1.9, "dc_inglis_um": 1.6}  # fmt: skip
+    return {"diameters_um": [1.0, 2.0], "eps": {"0.1": r}, "wall_shape": "spheroid"}
+
+
+def test_the_whole_report_keeps_its_order_and_quotes_no_fixed_number(tmp_path):
+    """build() from synthetic files of every part, with inputs unlike the paper's case (a
+    4 um bar, a 6 um gap, 12 rows, another mesh): the sections come in their order and none
+    of the numbers the text used to print whatever the data appears."""
+    data, figs = tmp_path / "data", tmp_path / "figs"
+    data.mkdir()
+    figs.mkdir()
+    t = trapping(held=[(0.0, 3.0, 10.0)])
+    t["case"]["wall_thickness_um"] = 4.0
+    t["cell"]["a_um"] = 0.6  # D, b and the width differ from the E. coli numbers
+    d = designs(gap=6.0)
+    for name in report.DESIGN_NAMES:
+        d[name].setdefault("layout", {})["post_angle_deg"] = 30.0
+    tilt = _tilt(12)
+    tilt["mesh"] = {"h_max_um": 3.0, "h_obstacle_um": 1.5}
+    tilt["layout"]["gap_um"] = 6.0
+    parts = {"trapping": t, "sorting_designs": d, "sorting_tilt": tilt,
+             "sorting_critical": _critical(gap=6.0)}  # fmt: skip
+    for name, v in parts.items():
+        (data / f"{name}.json").write_text(json.dumps(v | {"wall_s": 1.0, "preset": "default"}))
+    _fig3(figs, deposited=0, mouth=2.0)
+    _fig4(figs)
+    text = report.build(data, figs).read_text()
+    heads = [ln for ln in text.splitlines() if ln.startswith("## ")]
+    assert heads == [
+        "## Trapping in the U-sieve (Fig. 3)",
+        "## Sorting in the post arrays (Fig. 4)",
+        "## Beyond the paper: the oval tilt sweep",
+        "## Beyond the paper: critical diameter of spheres",
+        "## The figures against the paper's descriptions",
+    ]
+    for old in ("y = 1.5 um", "D ~", "a few um/s", "St ~", "1e-7 s", "Inglis 1.6, Davis 1.9",
+                "1 um width", "4 um long", "10 rows", "h 3.3 / 2.0", "gap 4 um",
+                "tilted 45 deg", "Seen in every panel", "three orders",
+                "is what it predicts"):  # fmt: skip
+        assert old not in text, old
+    assert "upstream face at y = 2.00 um" in text and "12 rows, mesh h 3 / 1.5 um" in text
+    assert "gap 6 um" in text and "B, ovals tilted to 30 deg, beta = 4" in text
+    assert "width 2a = 1 um" in text  # the designs' own cells (a = 0.5 um), not the sieve's
