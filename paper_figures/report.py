@@ -813,12 +813,31 @@ def _fig4_lines(figs: Path):
         for b in BETAS
         if b in g and np.isfinite(np.asarray(g[b]["bump_fraction"], float)).any()
     }
-    for name in groups:
-        txt = ", ".join(f"{b}: {mean[(name, b)]:.2f}" for b in BETAS if (name, b) in mean)
+    for name, g in groups.items():
+        txt = ", ".join(
+            f"{b}: {mean[(name, b)]:.2f}" if (name, b) in mean else f"{b}: n/a"
+            for b in BETAS
+            if b in g
+        )
         lines.append(f"- {design_title(name, angles[name])}: {txt}")
     bumped = sorted(
         f"{design_title(n, angles[n])} {b}" for (n, b), v in mean.items() if v > BUMP_HALF
     )
+    return lines + [
+        "",
+        *_fig4_motion_lines(figs, groups, angles),
+        f"- Streams displaced more than {BUMP_HALF:g} of the bump displacement: "
+        + (", ".join(bumped) if bumped else "none")
+        + ". The paper: none in A, some after standing collisions in B, beta = 4 most in C.",
+        *_fig4_c_line(mean, "posts_oval_rotated" in groups),
+        "",
+    ]
+
+
+def _fig4_c_line(mean, shown) -> list[str]:
+    """Design C's streams: beta = 4 against beta = 1 and 2 (their mean bump fractions)."""
+    if not shown:
+        return []
     c4 = mean.get(("posts_oval_rotated", "beta = 4"), math.nan)
     c_others = [mean.get(("posts_oval_rotated", b), math.nan) for b in BETAS[:2]]
     if not (_fin(c4) and all(_fin(x) for x in c_others)):
@@ -831,15 +850,7 @@ def _fig4_lines(figs: Path):
             "reproduced at this gap and row shift (see the sorting section and the critical "
             "diameter)."
         )
-    return lines + [
-        "",
-        *_fig4_motion_lines(figs, groups, angles),
-        f"- Streams displaced more than {BUMP_HALF:g} of the bump displacement: "
-        + (", ".join(bumped) if bumped else "none")
-        + ". The paper: none in A, some after standing collisions in B, beta = 4 most in C.",
-        "- C (rule: beta = 4's mean bump fraction above both others'): beta = 4 " + c_txt,
-        "",
-    ]
+    return ["- C (rule: beta = 4's mean bump fraction above both others'): beta = 4 " + c_txt]
 
 
 def figures_section(figs: Path):

@@ -405,3 +405,31 @@ def test_the_whole_report_keeps_its_order_and_quotes_no_fixed_number(tmp_path):
     assert "upstream face at y = 2.00 um" in text and "12 rows, mesh h 3 / 1.5 um" in text
     assert "gap 6 um" in text and "B, ovals tilted to 30 deg, beta = 4" in text
     assert "width 2a = 1 um" in text  # the designs' own cells (a = 0.5 um), not the sieve's
+
+
+def test_the_figure_text_reads_what_the_figure_scripts_write(tmp_path):
+    """fig3_sieve.collect and fig4_posts.collect on synthetic runs (no solve, no tracking):
+    the report reads their files as written, and its counts are theirs."""
+    from flowfem.geometry import post_array, sieve_trap
+    from paper_figures import drawing, fig3_sieve, fig4_posts
+    from tests.test_figures_fig34 import UM, FakeField, fake_run
+
+    lay = sieve_trap()
+    runs = {"E. coli": fake_run("E. coli", [[-30, 110, 10], [30, 110, 10]],
+                                [[-30, -110, 10], [2, 1, 10]], [7, 6])}  # fmt: skip
+    aimed = [fake_run("E. coli", [[0, 110, 10]], [[0, 20, 10]], [1])]
+    arrays, summary = fig3_sieve.collect(lay, FakeField(lay, [0, -1, 0]), runs, aimed=aimed)
+    drawing.save_data(str(tmp_path / "fig3_sieve"), arrays, summary)
+    assert summary["aperture_um"] == {"x": 0.0, "y_mouth": 1.5, "width": 0.8}
+    posts = post_array(n_rows=3, n_posts=2, inlet_length=10 * UM, outlet_length=10 * UM)
+    L = posts.bbox()[2] / UM
+    runs4 = {f"beta = {b}": fake_run(f"beta = {b}", [[1, 6, 5]], [[L, 6 + b, 5]], [7], beta=b)
+             for b in (1, 2, 4)}  # fmt: skip
+    a4, s4 = fig4_posts.collect(posts, FakeField(posts, [1, 0, 0]), runs4)
+    drawing.save_data(str(tmp_path / "fig4_posts_circular"), a4, s4)
+    text = _text(report.figures_section(tmp_path))
+    assert "1 of the feed's 2 cells are trapped" in _line(text, "- Matches: ")
+    assert "0 of the 1 cells on the aperture's streamlines are held" in _line(text, "- Differs")
+    assert "A, circular posts: the cells stay in the mid-plane (centres at most 0 um" in text
+    assert "- A, circular posts: beta = 1: n/a" in text  # 3 rows: too short for a fraction
+    assert "- C (rule" not in text  # no design C drawn, no verdict on it
