@@ -321,6 +321,25 @@ def _inertia_lines(t):
 
 
 def trapping_section(t):
+    """The trapping section's markdown lines.
+
+    Parameters
+    ----------
+    t : dict
+        ``trapping.json`` (:func:`paper_figures.trapping.compute`); its ``cell`` and
+        ``fluid`` records (newer files) give the diffusivity and the half-length.
+
+    Returns
+    -------
+    list of str
+        The lines; every number read from ``t`` or computed from it, every verdict with
+        its rule.
+
+    Raises
+    ------
+    ValueError
+        When ``t`` lacks a part the section needs, or its layout is not a sieve.
+    """
     _need(t, ("field", "feed", "aperture", "capture", "inertia", "case"), "trapping.json")
     ap = sieve_aperture(t["case"])
     sc = cell_scales(t["cell"], t["fluid"]) if "cell" in t and "fluid" in t else None
@@ -340,6 +359,8 @@ def trapping_section(t):
 
 
 def sorting_section(d):
+    """The sorting section's lines from ``sorting_designs.json`` ``d``: the table and the
+    paper's claims (:func:`claims`); a ValueError names a missing group or key."""
     lines = [
         "## Sorting in the post arrays (Fig. 4)",
         "",
@@ -497,6 +518,8 @@ def _tilt_geometry(layout: dict, template: str) -> str:
 
 
 def tilt_section(t, out):
+    """The tilt sweep's lines from ``sorting_tilt.json`` ``t`` (its recorded ``layout`` and
+    ``mesh`` describe the array), with its chart written into the folder ``out``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -562,6 +585,9 @@ def _wall_words(c) -> str:
 
 
 def critical_section(c, out):
+    """The critical-diameter lines from ``sorting_critical.json`` ``c`` (Davis's and
+    Inglis's values as recorded from each array's gap and row shift), with its chart written
+    into the folder ``out``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -877,6 +903,8 @@ def _lattice_parts(sources, data):
 
 
 def build(data: Path, figs: Path | None = None) -> Path:
+    """Write ``data/report.md`` from the JSON files in ``data`` (and the figure scripts'
+    data in ``figs``); return its path. FileNotFoundError when ``data`` holds none."""
     parts = ["# Report: the paper's cases, reproduced and extended", ""]
     sources = {}
     names = ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical")

@@ -433,3 +433,15 @@ def test_the_figure_text_reads_what_the_figure_scripts_write(tmp_path):
     assert "A, circular posts: the cells stay in the mid-plane (centres at most 0 um" in text
     assert "- A, circular posts: beta = 1: n/a" in text  # 3 rows: too short for a fraction
     assert "- C (rule" not in text  # no design C drawn, no verdict on it
+
+
+def test_the_recorded_cell_gives_the_tracker_s_own_scales():
+    """paper_figures.trapping.cell_record -> report.cell_scales: the tracker's D, b, tau_p."""
+    from paper_figures.trapping import cell_record
+    from tracker import CellShape, Fluid
+
+    shape, fluid = CellShape(a=0.6e-6, beta=3.0), Fluid(viscosity=1e-3)
+    sc = report.cell_scales(*cell_record(shape, fluid))
+    assert sc["D_um2_s"] == pytest.approx(np.mean(shape.diffusivities(fluid)) / 1e-12)
+    assert sc["b_um"] == pytest.approx(1.8)
+    assert sc["tau_s"] == pytest.approx(shape.translational_relaxation_times(fluid).max())
