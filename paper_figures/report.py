@@ -26,10 +26,14 @@ verdict follows a rule stated next to it in the text:
 * Fig. 3: outlines are **spaced more widely away from the sieve** when the cells' median
   step between outlines outside the zoom exceeds that inside; cells **lie nearly parallel
   to the bar** when the median angle of their axes to it at their closest approach to the
-  aperture is below ``PARALLEL_DEG``; the feed **traps cells** when any is deposited;
+  aperture is below ``PARALLEL_DEG``; the feed **traps cells** when any is deposited; the
+  cells on the aperture's streamlines are **held as in the paper** when every one is, with
+  **a tip in the slit** when its lower tip is below the bar's face within half the
+  aperture width of the slit's axis;
 * Fig. 4: the cells **stay in the mid-plane** when no centre leaves it by more than the
   cell's semi-minor axis ``a``; a stream is **displaced** when its mean bump fraction
-  exceeds ``BUMP_HALF``;
+  exceeds ``BUMP_HALF``; C's beta = 4 is **displaced further** when its mean bump fraction
+  exceeds both others';
 * sorting: the verdicts of :func:`claims` (95 % intervals; a correlation's t test).
 
 Usage: ``python -m paper_figures.report [--data outputs/report]``
@@ -289,7 +293,11 @@ def _inertia_lines(t):
     diff = inn["max_position_difference_um"]
     diff_far = inn.get("max_approach_difference_um", diff)
     above = inn.get("approach_above_um")
-    where = f"more than {above:g} um above the aperture" if above is not None else "as recorded"
+    where = (
+        f"more than {above:g} um above the aperture"
+        if above is not None
+        else "as paper_figures.trapping defines it; the threshold is not in this data"
+    )
     rows, speeds = _speed_rows(od, ii)
     verdict = inertia_verdict(speeds, diff_far, inn["stokes_number"], inn["relaxation_time_s"])
     return [
