@@ -278,6 +278,53 @@ def test_paper_rule_eq18_22_on_a_flat_wall():
     assert np.all(res.final_position[:, 2] < shape.b + 0.1 * UM)
 
 
+@pytest.mark.parametrize("deg", [30.0, 45.0])
+def test_paper_rule_eq22_adds_rotational_energy(deg):
+    """Eq. 22 spins the cell up by the impulse ``m_p U_b n_w`` that eq. 20 spends on removing
+    the normal velocity, acting at the contact point ``r_c``: the rotational energy it adds,
+    ``m_p^2 U_b^2 L . I^-1 L / 2`` (``L`` the body-frame ``r_c x n_w``), is not paid for by the
+    ``m_p U_b^2 / 2`` it removes. A beta = 4 rod falling tip-first at 30 / 45 deg onto a plane
+    (no drag, no flow: its orientation is fixed until the contact) gains energy: the ratio
+    is the impulse's, read from the bead geometry, to the one-step rotational decay after
+    the contact (dt / tau_r = 0.002; 1 % allowed)."""
+    from tracker.beads import rotation_matrix
+
+    shape = CellShape(beta=4.0)
+    th = math.radians(deg)
+    p = np.array([math.cos(th), 0.0, -math.sin(th)])
+    zc = math.hypot(shape.b * math.sin(th), shape.a * math.cos(th)) + 0.15 * UM
+    V, dt = 0.1, 1e-10
+    cells = Cells(np.array([[0.0, 0.0, zc]]), p[None], shape, velocities=np.array([[0, 0, -V]]))
+    res = simulate(
+        Quiescent(),
+        cells,
+        40000 * dt,
+        model="inertial",
+        integrator="rk4",
+        dt=dt,
+        save_every=dt,
+        physics=Physics(drag=False, pressure_gradient=False, gravity=False),
+        walls=Walls(PlaneWall((0, 0, 0), (0, 0, 1))),
+        contact="paper",
+    )
+    w, I = res.angular_velocity[0], shape.inertia
+    e_rot = 0.5 * (I[0] * w[:, 0] ** 2 + I[1] * w[:, 1] ** 2 + I[0] * w[:, 2] ** 2)
+    k = int(np.argmax(e_rot > 0))
+    assert k > 0 and res.velocity[0, k, 2] == 0.0  # eq. 20 removed the normal velocity
+    measured = e_rot[k] / (0.5 * shape.mass * V**2)
+    # the impulse's ratio m_p L . I^-1 L from the bead that touches first (lowest)
+    bm = BeadModel(shape)
+    q = cells.quaternions()[0]
+    world = bm.world_positions((0.0, 0.0, zc), q)
+    j = int(np.argmin(world[:, 2]))
+    n = np.array([0.0, 0.0, 1.0])
+    rc = world[j] - np.array([0.0, 0.0, zc]) - bm.bead_radius * n
+    L = rotation_matrix(q) @ np.cross(rc, n)  # world = body @ R: body = R world
+    theory = shape.mass * (L[0] ** 2 / I[0] + L[1] ** 2 / I[1] + L[2] ** 2 / I[0])
+    assert measured == pytest.approx(theory, rel=0.01)
+    assert measured > 1.0  # more energy added than removed
+
+
 def test_paper_rule_needs_the_inertial_model():
     from flowfem.errors import ParameterError
 

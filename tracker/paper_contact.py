@@ -16,6 +16,14 @@ into the wall; with ``n_w`` into the fluid, eq. 21 is right and eq. 20 doubles t
 velocity. We take ``n_w`` into the fluid and the signs that remove the inward motion in all
 three, which is what the text says the corrections are for.
 
+Energy. Eq. 20 spends the impulse ``m_p U_b`` on stopping the centre's normal motion, and
+eq. 22 applies the same impulse once more as a torque: the rotation it starts carries
+``m_p (L . I^-1 L)`` times the normal kinetic energy removed (``L`` the body-frame
+``r_c x n_w``), more than 1 for a tip contact (about 1.6 for a beta = 4 rod at 45 deg, 2.4 at
+30 deg; ``tests/test_contacts.py::test_paper_rule_eq22_adds_rotational_energy``). A rigid
+impulse that conserves momentum and does not add energy would use the effective mass
+``1 / (1/m_p + L . I^-1 L)``; the rule is kept as printed, to compare with the paper.
+
 One bead and one correction per step: unlike the default projection
 (:mod:`tracker.wall_projection`) the rule does not guarantee that no bead overlaps a wall
 after the step (a second contact, or a turn, can leave an overlap until later steps): it is

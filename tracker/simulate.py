@@ -124,7 +124,9 @@ def simulate(
     contact : {"projection", "paper"}
         Wall rule: the mobility-weighted projection (default, both models, no overlap beyond
         ``contact_tol``) or the paper's eq. 18-22 (inertial model only, for comparison; see
-        :mod:`tracker.paper_contact`).
+        :mod:`tracker.paper_contact`). Eq. 22 does not conserve energy: a tip contact gains
+        rotational energy beyond the normal kinetic energy eq. 20 removes (about 1.6x for a
+        beta = 4 rod at 45 deg, 2.4x at 30 deg; ``tests/test_contacts.py``).
     wall_shape : {"spheroid", "beads"}, optional
         What the walls see: the cell's true spheroid (exact gaps, independent of the spin;
         :mod:`tracker.shape_projection`; the default) or the paper's 32-bead envelope
@@ -165,7 +167,7 @@ def simulate(
     fixed = meth is not None and not meth.adaptive
     dt, hmax = _steps(integrator, fixed, bt or br, dt, max_step)
     if m == dyn.INERTIAL and fixed and (bt or br):
-        _check_noise_step(meth, dt, cells.shape, fluid)
+        _check_noise_step(integrator, meth, dt, cells.shape, fluid)
     t_save = _save_times(t_end, dt, save_every)
     Y0 = cells.initial_state(m, flow)
     D = _diffusivities(cells.shape, fluid, bt, br)
@@ -261,7 +263,7 @@ def _steps(integrator, fixed, brownian, dt, max_step):
     return dt, hmax
 
 
-def _check_noise_step(meth, dt, shape, fluid):
+def _check_noise_step(name, meth, dt, shape, fluid):
     """A fixed explicit step on the inertial model is stable only up to the method's
     ``real_stability`` times the fastest relaxation time (the spin about the axis, ~2.7e-8 s
     for E. coli). Beyond it a deterministic run ends ``nonfinite``; with Brownian kicks the
@@ -277,7 +279,7 @@ def _check_noise_step(meth, dt, shape, fluid):
         raise ParameterError(
             "dt",
             dt,
-            f"<= {limit:.3g} s for {meth.name!r} on the inertial model with Brownian motion "
+            f"<= {limit:.3g} s for {name!r} on the inertial model with Brownian motion "
             f"({meth.real_stability:.4g} x the fastest relaxation time {tau:.3g} s; beyond it "
             "the explicit step is unstable): a smaller dt, integrator='rodas4' (dt is then "
             "the largest step) or model='overdamped'",
