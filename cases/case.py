@@ -119,6 +119,7 @@ class Case:
             pressure_gradient=p.get("pressure_gradient", True),
             gravity=p.get("gravity", True),
             near_wall=p.get("near_wall", False),
+            overdamped_inertia=p.get("overdamped_inertia", "consistent"),
         )
 
     def deposition(self, layout) -> Deposition | None:

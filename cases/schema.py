@@ -23,7 +23,7 @@ dimensional key names its unit too (``flow_rate_ul_min``, ``t_end_s``):
                   line ranges, ``concentration_cfu_ml``, ``seed``
 ``[track]``       ``model``, ``integrator``, ``rtol``, ``dt_s``, ``t_end_s``, ``save_every_s``,
                   ``brownian``, ``walls``, ``contact``, ``max_steps``
-``[physics]``     ``pressure_gradient``, ``gravity``, ``near_wall``
+``[physics]``     ``pressure_gradient``, ``gravity``, ``near_wall``, ``overdamped_inertia``
 ``[deposition]``  ``speed_um_s``, ``duration_s``, ``region`` (``aperture`` or none),
                   ``region_half_um``
 ``[preset.<name>]`` tables of the same shape, merged over the case when that preset is chosen
@@ -40,6 +40,7 @@ import tomllib
 from pathlib import Path
 
 from flowfem.errors import ParameterError
+from tracker.params import OVERDAMPED_INERTIA
 
 NUM = (int, float)
 # key -> (types, (lo, hi) or None, required)
@@ -97,6 +98,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "pressure_gradient": (bool, None, False),
         "gravity": (bool, None, False),
         "near_wall": (bool, None, False),
+        "overdamped_inertia": (str, None, False),
     },
     "deposition": {
         "speed_um_s": (NUM, (1e-6, 1e6), False),
@@ -113,6 +115,7 @@ CHOICES = {
     ("track", "contact"): ("projection", "paper"),
     ("track", "wall_shape"): ("spheroid", "beads"),
     ("deposition", "region"): ("aperture", "none"),
+    ("physics", "overdamped_inertia"): OVERDAMPED_INERTIA,
 }
 REQUIRED_TABLES = ("case", "layout", "flow", "cells", "seeding", "track")
 LATTICE_FLOW = ("mean_velocity_um_s", "direction_deg")

@@ -101,6 +101,11 @@ BAD = [
     ("[track].t_end_s", lambda s: s.replace("t_end_s = 1.0", 't_end_s = "1 s"'), "int/float"),
     ("[layout].builder", lambda s: s.replace('"straight_channel"', '"channel"'), "post_array"),
     ("[seeding].count", lambda s: s.replace("count = 4", "count = 0"), "in ["),
+    (
+        "[physics].overdamped_inertia",
+        lambda s: s.replace("[physics]", '[physics]\noverdamped_inertia = "exact"'),
+        "consistent",
+    ),
 ]
 
 
