@@ -21,7 +21,8 @@ import time
 
 import numpy as np
 
-from flowfem.geometry import UM, PostArrayParams, SieveTrapParams
+from cases.analysis import post_rows
+from flowfem.geometry import UM, SieveTrapParams
 from tracker import Cells, Physics, simulate
 from tracker.inertia_estimate import inertia_shift
 from tracker.selection import ModelChoice, select_model
@@ -39,8 +40,8 @@ def scene(case) -> dict:
     sieve = layout.spec
     if isinstance(sieve, SieveTrapParams):
         L = sieve.aperture_width
-    else:
-        L = layout.params_of(PostArrayParams).gap
+    else:  # a finite post array or a lattice
+        L = post_rows(layout).gap
     return {
         "speed": U,
         "shear_rate": gamma,

@@ -12,12 +12,18 @@ For a cell of a given shape in a device with speed scale ``U`` (m/s), feature le
   ``|dx| <= 2 tau_d U`` (``fluid_acceleration_um``; the term is switched on when it exceeds
   the tolerance); with it on, the next order is left, ``tau_p tau_d D^2u/Dt^2``, so
   ``|dx| <= 2 tau_p tau_d U gamma`` (``inertia_um``). The axis trails by the rotational
-  relaxation, at most ``2 tau_r gamma`` rad, and the spin terms (eq. 10's gyroscopic torque
-  and the turning of the spin axis, :mod:`tracker.inertia_estimate`) turn it at
-  ``tau_r (I_22 / I_11) omega_s omega_perp`` with the spin ``|omega_s| <= gamma / 2`` and the
-  tumbling rate ``|omega_perp| <= gamma``: a drift that accumulates over the transit
-  (inertia's drift of Jeffery orbits), ``tau_r (I_22 / I_11) gamma^2 T / 2`` rad;
-  ``inertia_deg`` is their sum. The inertial model is chosen
+  relaxation, at most ``2 tau_r gamma`` rad (``-tau_r d(omega)/dt`` integrates to ``tau_r``
+  times the change of ``omega``), and eq. 10's gyroscopic torque turns it at
+  ``tau_r |1 - I_22 / I_11| omega_s omega_perp`` (spin ``omega_s``, tumbling rate
+  ``omega_perp``; :mod:`tracker.inertia_estimate`): a drift of the Jeffery orbit that
+  accumulates over the transit, estimated as ``tau_r |1 - I_22 / I_11| gamma_t^2 T / 2`` rad
+  (``orbit_drift_deg``) with the typical shear ``gamma_t = U / L`` (the largest gradient is
+  met near walls only, and ``U`` is the fastest speed: an order of magnitude that overstates
+  it). ``inertia_deg`` is the bounded lag; the drift is reported beside it and, above the
+  angle tolerance, as a warning that names the path-based check
+  (:func:`cases.model_check.check`; its prediction,
+  :func:`tracker.inertia_estimate.inertia_shift`, integrates the gyroscopic term along the
+  path). The inertial model is chosen
   when ``St >= st_max`` (1e-2) or when ``inertia_um`` or ``inertia_deg`` exceeds its
   tolerance. Contacts can amplify the difference (a cell that arrives 1e-3 um later may be
   held where the other slides off): the bounds are for paths between contacts.
@@ -77,7 +83,8 @@ class ModelChoice:
             f"model={self.model!r} brownian={self.brownian!r} gravity={self.physics_gravity} "
             f"sphere_ok={self.sphere_ok}",
             f"  St = {n['stokes']:.2g}: inertia shifts a path by <= {e['inertia_um']:.2g} um "
-            f"and turns the axis by <= {e['inertia_deg']:.2g} deg (between contacts); the "
+            f"and turns the axis by <= {e['inertia_deg']:.2g} deg (between contacts; orbit "
+            f"drift ~{e['orbit_drift_deg']:.2g} deg); the "
             f"fluid acceleration term, when off, by <= {e['fluid_acceleration_um']:.2g} um "
             f"(pressure_gradient={self.physics_pressure_gradient})",
             f"  Pe_t = {n['peclet_t']:.2g}: Brownian translation ~{e['brownian_t_um']:.2g} um",
@@ -150,6 +157,7 @@ def select_model(
     K = shape.drag_coefficients
     drag = math.pi * shape.a * fluid.viscosity * float(np.min(K))
     v_s = abs(dm) * G_EARTH / drag
+    drift_deg = math.degrees(tau_r * abs(1 - i22 / i11) * (U / L) ** 2 * T / 2)
     numbers = {
         "stokes": tau * U / L,
         "peclet_t": U * L / Dt,
@@ -163,7 +171,8 @@ def select_model(
     errors = {
         "inertia_um": 2 * tau * tau_d * U * gamma / 1e-6,
         "fluid_acceleration_um": 2 * tau_d * U / 1e-6,
-        "inertia_deg": math.degrees(2 * tau_r * gamma + tau_r * (i22 / i11) * gamma**2 * T / 2),
+        "inertia_deg": math.degrees(2 * tau_r * gamma),
+        "orbit_drift_deg": drift_deg,
         "brownian_t_um": math.sqrt(2 * Dt_sum * T) / 1e-6,
         "brownian_r_deg": math.degrees(math.sqrt(2 * Dr_sum * T)),
         "settling_um": v_s * T / 1e-6,
@@ -181,6 +190,11 @@ def select_model(
     warnings = []
     if numbers["reynolds_p"] > 0.1:
         warnings.append(f"Re_p = {numbers['reynolds_p']:.2g} > 0.1: Stokes drag is doubtful")
+    if errors["orbit_drift_deg"] > tol_deg:
+        warnings.append(
+            f"the inertial orbit drift estimate {errors['orbit_drift_deg']:.2g} deg exceeds "
+            "tol_deg (an order of magnitude): check the paths with cases.model_check"
+        )
     if numbers["settling_over_height"] > 1:
         warnings.append("the cell settles more than the device height during the transit")
     return ModelChoice(

@@ -1,0 +1,199 @@
+"""Error budget of the sorting answer: how far to trust a lattice design's displacement per row.
+
+The headline numbers of a DLD design are each shape's mean lateral displacement per row and
+its fraction of bumping cells (:func:`paper_figures.lattice_sorting.group_summary`). Their
+budget, measured in the run itself on the same cells and seeds:
+
+* **statistical**: the 95 % t interval of the mean over the cells (half-width), and the
+  Wilson interval of the bumping fraction;
+* **mesh**: the same run on a 2x finer mesh (``h_max`` and ``h_obstacle`` halved);
+* **tolerance**: the step tightened 10x (``dt / 10`` for the fixed-step Euler-Maruyama runs,
+  ``rtol / 10`` for adaptive ones);
+* **contact**: the contact projection's tolerance ``contact_tol`` tightened 10x;
+* **left-out terms**: what :mod:`tracker.selection` estimates for the terms the case leaves
+  out (inertia, the fluid-acceleration term where it is off, gravity where it is off), a
+  position error ``dx`` that shifts the displacement per row by at most ``dx / rows``, with
+  ``rows`` the rows it is averaged over.
+
+Each measured term is the change of the mean (variant minus base) with Welch's 95 % interval:
+the Brownian paths part between the variants, so a change is **resolved** only when its
+interval excludes 0, and otherwise bounded by the interval's larger magnitude. The
+**dominant** term is the one with the largest bound (the statistical half-width included).
+
+Usage: ``python -m paper_figures.error_budget --out outputs/report [--case lattice_circular]
+[--count 32] [--rows 40] [--quick]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cases.analysis import wilson_interval
+from flowfem.geometry import UM
+from flowfem.provenance import git_hash
+from paper_figures.lattice_sorting import _json
+from paper_figures.model_outcomes import welch_difference
+
+log = logging.getLogger("paper_figures.error_budget")
+TERMS = ("mesh", "tolerance", "contact")
+CONTACT_TOL = 1e-4  # tracker.simulate's default
+
+
+def _variant(name: str, case) -> tuple[dict, dict]:
+    """``(case overrides, run overrides)`` of a budget variant."""
+    mesh = case.spec.get("mesh", {})
+    track = case.spec["track"]
+    if name == "mesh":
+        keys = ("h_max_um", "h_obstacle_um")
+        return {"mesh": {k: mesh[k] / 2 for k in keys if k in mesh}}, {}
+    if name == "tolerance":
+        if track.get("dt_s") is not None and track.get("integrator") in (None, "euler_maruyama"):
+            return {}, {"dt": track["dt_s"] / 10}
+        return {}, {"rtol": track.get("rtol", 1e-6) / 10}
+    if name == "contact":
+        return {}, {"contact_tol": CONTACT_TOL / 10}
+    return {}, {}
+
+
+def _run(name, preset, overrides, run_kw, count):
+    """One ensemble of the case: per group its summary and per-cell displacement per row."""
+    from cases import load_case
+
+    from .lattice_sorting import group_summary
+
+    case = load_case(name, preset, overrides)
+    t0 = time.perf_counter()
+    cf = case.field()
+    runs = case.run(count=count, progress=False, **run_kw)
+    bump = cf.layout.spec.bump / UM
+    out = {"field": {k: cf.info.get(k) for k in ("dofs", "solve_s")}}
+    for g, r in runs.items():
+        s = group_summary(r.result, cf.layout)
+        s["disp_um"] = (np.asarray(s["bump_fraction"], float) * bump).tolist()
+        out[g] = s
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def _left_out(case, rows: int) -> dict:
+    """The selection's position error of the terms the case leaves out, and its bound on the
+    displacement per row."""
+    from cases.model_check import scene
+    from tracker.selection import select_model
+
+    phys = case.physics()
+    out = {}
+    for label, shape in case.shapes():
+        e = select_model(shape, **scene(case)).errors
+        dx = e["inertia_um"]
+        if not phys.pressure_gradient:
+            dx += e["fluid_acceleration_um"]
+        if not phys.gravity:
+            dx += e["settling_um"] + e["settling_lag_um"]
+        out[label] = {"position_um": dx, "disp_per_row_um": dx / rows}
+    return out
+
+
+def compute(case_name="lattice_circular", *, count=32, rows=40, seed=4, preset=None) -> dict:
+    """The budget of every shape of one lattice design (see the module docstring)."""
+    from cases import load_case
+
+    base_over = {"layout": {"rows": rows}, "seeding": {"seed": seed}}
+    case = load_case(case_name, preset, base_over)
+    first = int(round(1 / case.layout().spec.row_shift))
+    out = {"commit": git_hash(), "case": case_name, "preset": preset, "count": count}
+    out |= {"rows": rows, "seed": seed, "first_row": first, "terms": {}}
+    out["base"] = _run(case_name, preset, base_over, {}, count)
+    log.info("base: %.0f s", out["base"]["wall_s"])
+    for term in TERMS:
+        over, kw = _variant(term, case)
+        merged = {k: base_over.get(k, {}) | over.get(k, {}) for k in base_over.keys() | over}
+        out["terms"][term] = {"overrides": over, "run": {k: v for k, v in kw.items()}}
+        out["terms"][term] |= _run(case_name, preset, merged, kw, count)
+        log.info("%s: %.0f s", term, out["terms"][term]["wall_s"])
+    out["left_out"] = _left_out(case, rows - first)
+    out["budget"] = {g: budget_of(out, g) for g in out["left_out"]}
+    return out
+
+
+def budget_of(data: dict, group: str) -> dict:
+    """The budget rows of one shape: each term's change and bound (um per row)."""
+    base = data["base"][group]
+    m = base["disp_per_row_um"]
+    rows = {"statistical": {"bound": float(max(m["hi"] - m["mean"], m["mean"] - m["lo"]))}}
+    for term in TERMS:
+        v = data["terms"][term][group]
+        d = welch_difference(v["disp_um"], base["disp_um"])
+        d["resolved"] = bool(np.isfinite(d["lo"]) and (d["lo"] > 0 or d["hi"] < 0))
+        d["bound"] = float(max(abs(d["lo"]), abs(d["hi"])))
+        rows[term] = d
+    rows["left_out"] = {"bound": float(data["left_out"][group]["disp_per_row_um"])}
+    dominant = max(rows, key=lambda k: rows[k]["bound"])
+    k, n = base["modes"]["bumping"], base["n"]
+    return {
+        "mean_um": m["mean"],
+        "terms": rows,
+        "dominant": dominant,
+        "bumping": {"k": k, "n": n, "ci95": list(wilson_interval(k, n))},
+    }
+
+
+def section(data: dict) -> str:
+    """The budget as report text; every number from ``data``."""
+    lines = [
+        f"## Error budget: displacement per row in `{data['case']}`",
+        "",
+        f"Data: `error_budget.json` (commit {data['commit']}): {data['count']} Brownian cells "
+        f"per shape over {data['rows']} rows (rows from {data['first_row']} counted), the same "
+        "seeds in every variant. A measured term is the change of the mean, variant minus "
+        "base, with Welch's 95 % interval; it is resolved when the interval excludes 0 and "
+        "otherwise bounded by the interval's larger magnitude. Statistical: the 95 % t "
+        "half-width. Left-out terms: tracker.selection's position error over the rows "
+        "counted. Dominant: the largest bound.",
+        "",
+        "| shape | displacement per row (um) | statistical | mesh (2x finer) | step / 10 | "
+        "contact_tol / 10 | left-out terms | dominant |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for g, b in data["budget"].items():
+        t = b["terms"]
+        cells = [f"+/- {t['statistical']['bound']:.3f}"]
+        for term in TERMS:
+            d = t[term]
+            tag = "" if d["resolved"] else " (not resolved)"
+            cells.append(f"{d['diff']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}]{tag}")
+        cells.append(f"<= {t['left_out']['bound']:.2g}")
+        lines.append(f"| {g} | {b['mean_um']:.3f} | " + " | ".join(cells) + f" | {b['dominant']} |")
+    lines += ["", "Run times (s): base " + f"{data['base']['wall_s']:.0f}" + "".join(
+        f", {k} {data['terms'][k]['wall_s']:.0f}" for k in TERMS
+    ) + "."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=Path("outputs/report"))
+    ap.add_argument("--case", default="lattice_circular")
+    ap.add_argument("--count", type=int, default=32)
+    ap.add_argument("--rows", type=int, default=40)
+    ap.add_argument("--seed", type=int, default=4)
+    ap.add_argument("--preset", default=None)
+    ap.add_argument("--quick", action="store_true", help="8 cells per shape, 20 rows")
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    if a.quick:
+        a.count, a.rows = 8, 20
+    a.out.mkdir(parents=True, exist_ok=True)
+    data = compute(a.case, count=a.count, rows=a.rows, seed=a.seed, preset=a.preset)
+    (a.out / "error_budget.json").write_text(_json(data))
+    (a.out / "error_budget.md").write_text(section(data))
+    print(section(data))
+
+
+if __name__ == "__main__":
+    main()
