@@ -64,8 +64,8 @@ def back_trace(field, points, y_stop, ds=0.25 * UM, max_steps=20000):
         u = field.velocity(x[idx])
         s = np.linalg.norm(u, axis=1)
         bad = ~np.isfinite(s) | (s == 0)
-        xm = x[idx] - 0.5 * ds * u / np.where(bad, 1, s)[:, None]
-        um = field.velocity(xm)
+        xm = x[idx] - 0.5 * ds * np.nan_to_num(u) / np.where(bad, 1, s)[:, None]
+        um = field.velocity(xm)  # a point that left the flow: no NaN coordinates, a NaN u
         sm = np.linalg.norm(um, axis=1)
         bad |= ~np.isfinite(sm) | (sm == 0)
         x[idx] -= ds * um / np.where(bad, 1, sm)[:, None]

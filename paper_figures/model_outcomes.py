@@ -161,10 +161,14 @@ def sieve(count: int, seed: int, preset=None, t_end: float = 12.0) -> dict:
     return out
 
 
-def compute(count=32, rows=30, seed=3, sieve_count=24, preset=None) -> dict:
+def compute(count=32, rows=30, seed=3, sieve_count=24, preset=None, out_dir=None) -> dict:
+    """Both studies; with ``out_dir`` the lattice part is saved before the sieve runs (a
+    failure there keeps it)."""
     t0 = time.perf_counter()
     out = {"commit": git_hash(), "preset": preset, "count": count, "rows": rows, "seed": seed}
     out["lattice"] = lattice(count, rows, seed, preset)
+    if out_dir is not None:
+        (Path(out_dir) / "model_outcomes_lattice.json").write_text(_json(out))
     out["sieve"] = sieve(sieve_count, seed, preset)
     out["wall_s"] = time.perf_counter() - t0
     return out
@@ -238,7 +242,7 @@ def main(argv=None):
     if a.quick:
         a.count, a.rows, a.sieve_count = 8, 20, 6
     a.out.mkdir(parents=True, exist_ok=True)
-    data = compute(a.count, a.rows, a.seed, a.sieve_count, a.preset)
+    data = compute(a.count, a.rows, a.seed, a.sieve_count, a.preset, out_dir=a.out)
     (a.out / "model_outcomes.json").write_text(_json(data))
     (a.out / "model_outcomes.md").write_text(section(data))
     print(section(data))

@@ -133,3 +133,26 @@ def test_trapped_cells_are_counted_through_the_ensemble_path():
     assert np.all(np.abs(xf[:, 0] - ap["x"]) < ap["width"])
     gap = xf[:, 1] - ap["y_mouth"]
     assert np.all((gap > 0) & (gap < 2 * case.shapes()[0][1].b)), gap / UM
+
+
+class _HalfSpace:
+    """u = (1, -1, 0) mm/s for x < 0, outside (NaN) elsewhere; like a FlowField it refuses
+    non-finite coordinates."""
+
+    def velocity(self, x):
+        x = np.asarray(x, float)
+        if not np.all(np.isfinite(x)):
+            raise ValueError("non-finite coordinates")
+        u = np.tile([1e-3, -1e-3, 0.0], (len(x), 1))
+        u[x[:, 0] >= 0] = np.nan
+        return u
+
+
+def test_capture_back_trace_ends_a_streamline_that_leaves_the_flow():
+    """A streamline whose start lies outside the flow ends as NaN (it was passed on as NaN
+    coordinates and stopped the whole trace); the others are traced upstream."""
+    from cases.sieve import back_trace
+
+    end = back_trace(_HalfSpace(), [[0.1 * UM, 0.0, 0.0], [-1 * UM, 0.0, 0.0]], 1 * UM)
+    assert np.all(np.isnan(end[0]))
+    assert end[1, 1] >= 1 * UM and end[1, 0] < -1 * UM
