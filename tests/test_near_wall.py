@@ -17,10 +17,23 @@ UM = 1e-6
 FLOOR = Walls(PlaneWall((0, 0, 0), (0, 0, 1)))
 
 
-@pytest.mark.parametrize("d", [1e-3, 1e-2, 0.1, 0.3, 1.0, 3.0, 10.0])
-def test_perpendicular_factor_matches_brenner(d):
-    # Bevan & Prieve (2000) quote their fit as within 1 % of Brenner's series
-    assert f_perp(d) == pytest.approx(brenner_series(1.0 + d), rel=0.01)
+def test_perpendicular_factor_matches_brenner():
+    """tracker.near_wall claims the Bevan-Prieve fit is "within 0.7 % of the series for all
+    d". Checked on a dense grid over seven decades of gap: the relative error is smooth in
+    log d (one extremum, near d ~ 0.06), so 100 points a decade (steps of 2.3 % in d) find
+    its maximum to far better than the claim's precision. The claim has one significant
+    figure, so the bound is its rounding interval, 0.7 % < 0.75 %. brenner_series is
+    converged well beyond that: its terms fall as exp(-2 n alpha) and it keeps
+    n < 300 / alpha of them (truncation ~ exp(-600))."""
+    d = np.geomspace(1e-4, 1e3, 701)
+    err = np.array([f_perp(x) / brenner_series(1.0 + x) - 1.0 for x in d])
+    assert np.max(np.abs(err)) < 0.0075, (np.max(np.abs(err)), d[np.argmax(np.abs(err))])
+    # both limits to leading order: at contact the fit is 1/d + 3/2 + O(d), the series
+    # 1/d + ln(1/d)/5 + 0.97 (Cox & Brenner), a relative difference below d (1 + ln(1/d)/5);
+    # far away the fit is 1 + 7/(6 d), the series 1 + 9/(8 d) (method of reflections), a
+    # difference (7/6 - 9/8) / d; each bound doubled for the next order
+    assert abs(err[0]) <= 2 * d[0] * (1 + np.log(1 / d[0]) / 5), err[0]
+    assert abs(err[-1]) <= 2 * (7 / 6 - 9 / 8) / d[-1], err[-1]
 
 
 def test_parallel_factor_limits():
