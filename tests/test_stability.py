@@ -1,11 +1,13 @@
 """Explicit integrators on the inertial model fail where linear stability theory says: at
 dt / tau_min = 2 (Euler) and 2.785 (RK4), tau_min the spin relaxation about the symmetry
-axis (issue 6, acceptance 2: within 2 %)."""
+axis (issue 6, acceptance 2: within 2 %; tested to the measurement's own accuracy)."""
+
+import math
 
 import pytest
 
 from tracker import CellShape
-from tracker.stability import THEORY, explicit_threshold, fastest_relaxation
+from tracker.stability import THEORY, explicit_threshold, fastest_relaxation, growth
 
 
 def test_fastest_mode_is_the_spin_about_the_symmetry_axis():
@@ -17,12 +19,35 @@ def test_fastest_mode_is_the_spin_about_the_symmetry_axis():
     assert tau < shape.translational_relaxation_times().min() / 4
 
 
+# d|R|/dr at the limit r* of the stability function R(-r) (|R(-r*)| = 1): Euler
+# |R| = r - 1, slope 1; RK4 R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24 = +1 at z* = -r*, slope
+# -R'(z*) = -(1 + z* + z*^2/2 + z*^3/6)
+def _slope(method):
+    z = -THEORY[method]
+    return 1.0 if method == "euler" else -(1 + z + z**2 / 2 + z**3 / 6)
+
+
 @pytest.mark.parametrize("method", ["euler", "rk4"])
 def test_measured_stability_limit_matches_theory(method):
-    r = explicit_threshold(method)
-    # 20,000 steps: just above the limit the error grows as |R|^n, so the measured limit
-    # sits slightly above theory by ~ln(blow-up range)/n relative, far inside 2 %
-    assert r == pytest.approx(THEORY[method], rel=0.02), r
+    """The measured limit against theory, to the accuracy of the measurement itself.
+
+    A run of n = 20,000 steps counts as unstable when max |omega| / shear passes
+    ``blowup`` = 1e3. The spin mode starts with about the amplitude g0 of the stable
+    response (omega starts at 0), so it must grow by B = blowup / g0: at a ratio r above
+    r* it grows as |R|^n, with ln|R| = s (r - r*) (s = d|R|/dr at r*), so the measured
+    limit is above theory by delta = ln(B) / (n s r*) (relative; Euler ~2.2e-4, RK4
+    ~1.1e-4). The bisection (rtol 1e-3) returns the midpoint of a bracket of relative
+    width <= rtol around the measured limit: +-rtol/2. The mode's initial amplitude is
+    known only roughly: allowed within a factor sqrt(B) of g0, i.e. +-delta/2. Window:
+    delta +- (rtol/2 + delta/2), about 20 times tighter than the 2 % of issue 6's
+    acceptance (an error of 0.1 % in tau_min or in a stability polynomial fails it)."""
+    n, blowup, rtol = 20_000, 1e3, 1e-3
+    shape = CellShape(beta=4.0)
+    g0, status = growth(method, shape, 1.0, n_steps=100)
+    assert status == "done" and 0 < g0 < 1
+    r = explicit_threshold(method, shape, n_steps=n, rtol=rtol, blowup=blowup)
+    delta = math.log(blowup / g0) / (n * _slope(method) * THEORY[method])
+    assert abs(r / THEORY[method] - 1 - delta) <= rtol / 2 + delta / 2, (r, delta)
 
 
 def test_fixed_steps_landing_on_save_times_end_done():
