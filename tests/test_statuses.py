@@ -16,12 +16,11 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-import pytest
 from numba import njit
 
 from tracker import Cells, CellShape, Physics, simulate
-from tracker.flow_protocol import register_flow
 from tracker.dynamics import OVERDAMPED
+from tracker.flow_protocol import register_flow
 from tracker.flows import SimpleShear
 from tracker.stability import fastest_relaxation
 from tracker.state import FB_G, FB_UF
