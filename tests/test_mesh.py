@@ -80,8 +80,17 @@ def test_post_array_groups_and_gap_resolution(tmp_path):
     near = d < 6 * UM  # facets of the free-standing posts (others belong to wall bumps)
     assert near.sum() > 100
     assert np.all(np.abs(d[near] - 4 * UM) < 0.05 * 4 * UM)
-    # near the posts the edges are at most h_obstacle (<= gap/4) (+ gmsh's tolerance)
-    assert dm.sizes.h_obstacle <= lay.params["gap"] / 4
+    # the edges on the posts follow h_obstacle (<= gap/4): the size field is h_obstacle on
+    # the post surfaces, and gmsh's surface mesher keeps every edge's length relative to the
+    # local size within [1/sqrt(2), sqrt(2)] (it splits longer edges and collapses shorter
+    # ones); 1 % more below for chords of the curved surface. Without the refinement these
+    # edges would be h_max = 2.9 h_obstacle.
+    h = dm.sizes.h_obstacle
+    assert h <= lay.params["gap"] / 4
+    tri = m.p[:, m.facets[:, m.boundaries["post"]][:, near]]  # (3, 3 corners, F)
+    edges = np.linalg.norm(tri - np.roll(tri, 1, axis=1), axis=0).ravel()
+    assert edges.max() <= np.sqrt(2) * h, edges.max() / h
+    assert edges.min() >= 0.99 * h / np.sqrt(2), edges.min() / h
 
 
 def test_gap_below_minimum_mesh_size():
