@@ -100,6 +100,7 @@ def _prefix_is_kept(res, flow, cells, **kw):
     """The saves before the stop are those of a run that ends at the last of them ('done'):
     the stop changed nothing computed before it."""
     ok = np.isfinite(res.position[0, :, 0])
+    assert ok[0], "the saves before the stop were dropped"
     k = int(np.nonzero(ok)[0][-1])
     assert np.all(ok[: k + 1]) and not np.any(ok[k + 1 :])  # NaN only after the stop
     assert res.t[k] <= res.t_final[0] < res.t[k + 1]
