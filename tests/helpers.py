@@ -39,3 +39,41 @@ def small_sieve():
         wall_thickness=2 * UM,
         aperture_width=1.0 * UM,
     )
+
+
+def capture_figures(monkeypatch):
+    """Record ``(figure, path, dpi)`` of every matplotlib figure saved while the test runs,
+    so that a test can check what a figure function drew (its artists' data) and compare
+    the PNG's pixels with it."""
+    import matplotlib.figure
+
+    saved = []
+    original = matplotlib.figure.Figure.savefig
+
+    def savefig(self, fname, *args, **kwargs):
+        original(self, fname, *args, **kwargs)
+        saved.append((self, str(fname), kwargs.get("dpi", self.dpi)))
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", savefig)
+    return saved
+
+
+def saved_figure(saved, name):
+    """The one figure of ``capture_figures`` saved to a path ending in ``name``, and its
+    PNG (``imread``: rows, columns, RGBA in [0, 1]), checked to be the figure's size in
+    pixels (figsize x dpi: a figure saved without ``bbox_inches``)."""
+    import matplotlib.image
+
+    (fig, path, dpi), *rest = [s for s in saved if s[1].endswith(name)]
+    assert not rest, f"{name} saved more than once"
+    img = matplotlib.image.imread(path)
+    w, h = fig.get_size_inches() * dpi
+    assert img.shape[:2] == (round(h), round(w)), (img.shape, w, h)
+    return fig, img
+
+
+def pixel_at(fig, img, ax, x, y):
+    """RGB of the PNG ``img`` of ``fig`` at the data point ``(x, y)`` of ``ax``."""
+    X, Y = ax.transData.transform((x, y))  # display pixels at fig.dpi
+    s = img.shape[1] / (fig.get_figwidth() * fig.dpi)
+    return img[int(img.shape[0] - Y * s), int(X * s), :3]
