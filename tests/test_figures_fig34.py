@@ -4,6 +4,7 @@ import json
 
 import numpy as np
 import pytest
+from helpers import capture_figures, pixel_at, saved_figure
 
 from cases import GroupRun
 from flowfem.geometry import post_array, sieve_trap
@@ -97,7 +98,16 @@ def test_speed_grid_is_nan_in_solids_and_in_mm_s():
     assert 0.1 < np.isnan(g["speed"]).mean() < 0.6  # the posts
 
 
-def test_fig3_plots_from_its_data_file(tmp_path):
+def _drawn_paths(ax):
+    """The (x, y) data of the lines drawn in ``ax``."""
+    return [np.asarray(line.get_xydata(), float) for line in ax.get_lines()]
+
+
+def _has_path(ax, xy):
+    return any(p.shape == xy.shape and np.allclose(p, xy, equal_nan=True) for p in _drawn_paths(ax))
+
+
+def test_fig3_plots_from_its_data_file(tmp_path, monkeypatch):
     lay = sieve_trap()
     runs = {
         "E. coli": fake_run(
@@ -110,14 +120,26 @@ def test_fig3_plots_from_its_data_file(tmp_path):
     )
     assert arrays["lapse_pos"].shape == (3, 15, 3) and arrays["zspeed"].shape == (301, 401)
     drawing.save_data(str(tmp_path / "fig3_sieve"), arrays, summary)
+    saved = capture_figures(monkeypatch)
     fig3_sieve.main(["--out", str(tmp_path), "--plot-only"])
     s = json.loads((tmp_path / "fig3_sieve.json").read_text())
     assert s["deposited"] == 1 and s["status_counts"] == {"exited": 1, "deposited": 1}
     assert s["aimed_status"] == ["done"]
-    assert (tmp_path / "fig3_sieve.png").stat().st_size > 100_000
+    # the figure draws what the data file holds: in the chamber and the zoom, every cell's
+    # path; the deposited cell's final position marked with a red X (red in the PNG)
+    fig, img = saved_figure(saved, "fig3_sieve.png")
+    d = dict(np.load(tmp_path / "fig3_sieve.npz"))
+    chamber, zoom = fig.axes[:2]
+    for ax in (chamber, zoom):
+        for path in d["path"]:
+            assert _has_path(ax, path[:, :2].astype(float))
+    dep = d["final_pos"][d["status"] == 6]
+    assert len(dep) == 1 and _has_path(chamber, dep[:, :2])
+    r, g, b = pixel_at(fig, img, chamber, *dep[0, :2])
+    assert r > 0.8 and g < 0.3 and b < 0.3, (r, g, b)
 
 
-def test_fig4_and_movie_from_data_files(tmp_path):
+def test_fig4_and_movie_from_data_files(tmp_path, monkeypatch):
     lay = post_array(n_rows=3, n_posts=2, inlet_length=10 * UM, outlet_length=10 * UM)
     L = lay.bbox()[2] / UM
     runs = {
@@ -133,10 +155,26 @@ def test_fig4_and_movie_from_data_files(tmp_path):
         )
         drawing.save_data(str(tmp_path / f"fig4_{name}"), arrays, summary)
     assert arrays["pos"].shape == (6, 30, 3) and list(arrays["labels"]) == list(runs)
+    saved = capture_figures(monkeypatch)
     fig4_posts.main(["--out", str(tmp_path), "--plot-only", "--cases", *names])
-    for name in names:
-        assert (tmp_path / f"fig4_{name}.png").stat().st_size > 50_000
-    assert (tmp_path / "fig4_posts.png").stat().st_size > 100_000
+    # each design's figure (and the combined one, a row a design) draws every cell's path
+    # in its top view (x, y) and its side view (x, z), in the colour of its group
+    for png, rows in [(f"fig4_{n}.png", [n]) for n in names] + [("fig4_posts.png", names)]:
+        fig, img = saved_figure(saved, png)
+        tops = [ax for ax in fig.axes if "top view" in ax.get_title(loc="left")]
+        sides = [ax for ax in fig.axes if ax.get_title().startswith("side view")]
+        assert len(tops) == len(sides) == len(rows)
+        for top, side, name in zip(tops, sides, rows, strict=True):
+            d = dict(np.load(tmp_path / f"fig4_{name}.npz"))
+            for p, g in zip(d["pos"], d["group"], strict=True):
+                assert _has_path(side, p[:, [0, 2]])
+                colours = [
+                    ln.get_color()
+                    for ln in top.get_lines()
+                    if ln.get_xydata().shape == p[:, :2].shape
+                    and np.allclose(ln.get_xydata(), p[:, :2], equal_nan=True)
+                ]  # (cells of different groups may share a path)
+                assert fig4_posts.COLOURS[g % len(fig4_posts.COLOURS)] in colours
     idx = movies.frame_indices(arrays["pos"], max_frames=8)
     assert len(idx) == 8 and idx[-1] == 24  # the last save with a cell still moving
     out = movies.make_movie(
@@ -146,4 +184,11 @@ def test_fig4_and_movie_from_data_files(tmp_path):
 
     with Image.open(out[0]) as im:
         assert im.format == "GIF" and im.n_frames == 8
-    assert (tmp_path / "m.gif").stat().st_size > 5_000
+        frames = []
+        for k in range(im.n_frames):
+            im.seek(k)
+            frames.append(np.asarray(im.convert("RGB"), float))
+    # the cells move between frames: the first and last frames differ, and each frame has
+    # more than the background in it
+    assert np.abs(frames[0] - frames[-1]).max() > 0
+    assert all(f.std() > 0 for f in frames)
