@@ -145,7 +145,10 @@ def test_cell_sucked_into_a_point_sink_ends_step_underflow():
 def test_flow_turning_nan_ends_nonfinite_where_it_turns():
     """Uniform 1e-4 m/s up to x_nan = 2.1 um, NaN beyond: the cell arrives at t = x_nan / U;
     trial steps across are cut (a quarter each) until shorter than 1e-6 h0 (h0 the first
-    step): the run ends 'nonfinite' at most that short step from x_nan."""
+    step): the run ends 'nonfinite' at most that short step from x_nan. (Only while
+    1e-6 h0 > 1e-14 t: the same stop with the inertial model, h0 = tau / 10, reached at
+    t = 0.5 s, reads 'step_underflow'; and a Rosenbrock method's Jacobian there raises
+    numpy's LinAlgError out of simulate: both left to the driver's owners.)"""
     U, x_nan = 1e-4, 2.1 * UM
     flow = StatusFlow(1, U, x_nan)
     cells = Cells.single((0, 0, 0), (1, 0, 0), SPHERE)
