@@ -11,7 +11,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: test test-all reproduce lattice repro-fields repro-kernels bench charts lint format syslibs clean clean-numba
+.PHONY: test test-all reproduce lattice trust repro-fields repro-kernels bench charts lint format syslibs clean clean-numba
 
 syslibs:
 	@missing=""; for lib in libGLU.so.1 libGL.so.1 libXcursor.so.1 libXft.so.2 libXinerama.so.1 libgomp.so.1; do \
@@ -57,6 +57,13 @@ reproduce: $(STAMP)
 # cells, into the report's data folder (about 10 min on 2 cores), then the report
 lattice: $(STAMP)
 	$(PY) -m paper_figures.lattice_sorting --out $(REPORT)
+	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
+
+# how far to trust the sorting answer (issue 17): the error budget of a lattice design and
+# inertial against overdamped outcome statistics, into the report's data folder, then the report
+trust: $(STAMP)
+	$(PY) -m paper_figures.error_budget --out $(REPORT)
+	$(PY) -m paper_figures.model_outcomes --out $(REPORT)
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 
 repro-fields: $(STAMP)

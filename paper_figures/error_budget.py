@@ -6,7 +6,9 @@ budget, measured in the run itself on the same cells and seeds:
 
 * **statistical**: the 95 % t interval of the mean over the cells (half-width), and the
   Wilson interval of the bumping fraction;
-* **mesh**: the same run on a 2x finer mesh (``h_max`` and ``h_obstacle`` halved);
+* **mesh**: the same run on a 2x finer mesh (``h_max`` and ``h_obstacle`` halved; the fixed
+  step is lowered to the finer field's wall-rule cap where that is below the case's,
+  recorded as ``dt_s``);
 * **tolerance**: the step tightened 10x (``dt / 10`` for the fixed-step Euler-Maruyama runs,
   ``rtol / 10`` for adaptive ones);
 * **contact**: the contact projection's tolerance ``contact_tol`` tightened 10x;
@@ -65,13 +67,20 @@ def _run(name, preset, overrides, run_kw, count):
     from cases import load_case
 
     from .lattice_sorting import group_summary
+    from .sorting import brownian_dt
 
     case = load_case(name, preset, overrides)
     t0 = time.perf_counter()
     cf = case.field()
+    run_kw = dict(run_kw)
+    dt = run_kw.get("dt", case.spec["track"].get("dt_s"))
+    if dt is not None and "mesh" in overrides:  # a finer field's peak speed moves the cap
+        cap = min(brownian_dt(cf.field, sh) / 0.9 for _, sh in case.shapes())
+        if dt > 0.999 * cap:
+            run_kw["dt"] = 0.999 * cap
     runs = case.run(count=count, progress=False, **run_kw)
     bump = cf.layout.spec.bump / UM
-    out = {"field": {k: cf.info.get(k) for k in ("dofs", "solve_s")}}
+    out = {"field": {k: cf.info.get(k) for k in ("dofs", "solve_s")}, "dt_s": run_kw.get("dt", dt)}
     for g, r in runs.items():
         s = group_summary(r.result, cf.layout)
         s["disp_um"] = (np.asarray(s["bump_fraction"], float) * bump).tolist()

@@ -1,6 +1,8 @@
 """The whole report: :func:`build` reads the JSON files of a run, writes the sections it has
 data for in their order (trapping, sorting, tilt sweep, critical diameter, the lattice
-sections of :mod:`paper_figures.lattice_report`, the figures) into ``report.md``, and
+sections of :mod:`paper_figures.lattice_report`, the error budget of
+:mod:`paper_figures.error_budget`, the outcomes of :mod:`paper_figures.model_outcomes`, the
+figures) into ``report.md``, and
 :func:`main` is the command line."""
 
 from __future__ import annotations
@@ -30,6 +32,18 @@ def _lattice_parts(sources, data):
     return parts
 
 
+def _trust_parts(sources):
+    """The error budget and the inertial-against-overdamped outcomes, where run."""
+    from .. import error_budget, model_outcomes
+
+    parts = []
+    if "error_budget" in sources:
+        parts += error_budget.section(sources["error_budget"]).splitlines() + [""]
+    if "model_outcomes" in sources:
+        parts += model_outcomes.section(sources["model_outcomes"]).splitlines() + [""]
+    return parts
+
+
 def build(data: Path, figs: Path | None = None) -> Path:
     """Write ``data/report.md`` from the JSON files in ``data`` (and the figure scripts'
     data in ``figs``); return its path. FileNotFoundError when ``data`` holds none."""
@@ -37,6 +51,7 @@ def build(data: Path, figs: Path | None = None) -> Path:
     sources = {}
     names = ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical")
     names += ("lattice_sorting", "lattice_sorting_beads", "lattice_designs", "lattice_tilt")
+    names += ("error_budget", "model_outcomes")
     for name in names:
         p = data / f"{name}.json"
         if p.exists():
@@ -59,6 +74,7 @@ def build(data: Path, figs: Path | None = None) -> Path:
     if "sorting_critical" in sources:
         parts += critical_section(sources["sorting_critical"], data)
     parts += _lattice_parts(sources, data)
+    parts += _trust_parts(sources)
     if figs is not None and figs.exists():
         parts += figures_section(figs)
     out = data / "report.md"
