@@ -18,16 +18,16 @@ FLOOR = Walls(PlaneWall((0, 0, 0), (0, 0, 1)))
 
 
 def test_perpendicular_factor_matches_brenner():
-    """tracker.near_wall claims the Bevan-Prieve fit is "within 0.7 % of the series for all
+    """tracker.near_wall claims the Bevan-Prieve fit is "within 0.71 % of the series for all
     d". Checked on a dense grid over seven decades of gap: the relative error is smooth in
     log d (one extremum, near d ~ 0.06), so 100 points a decade (steps of 2.3 % in d) find
-    its maximum to far better than the claim's precision. The claim has one significant
-    figure, so the bound is its rounding interval, 0.7 % < 0.75 %. brenner_series is
+    its maximum to far better than the claim's precision. The claim has two significant
+    figures, so the bound is its rounding interval, 0.71 % < 0.715 %. brenner_series is
     converged well beyond that: its terms fall as exp(-2 n alpha) and it keeps
     n < 300 / alpha of them (truncation ~ exp(-600))."""
     d = np.geomspace(1e-4, 1e3, 701)
     err = np.array([f_perp(x) / brenner_series(1.0 + x) - 1.0 for x in d])
-    assert np.max(np.abs(err)) < 0.0075, (np.max(np.abs(err)), d[np.argmax(np.abs(err))])
+    assert np.max(np.abs(err)) < 0.00715, (np.max(np.abs(err)), d[np.argmax(np.abs(err))])
     # both limits to leading order: at contact the fit is 1/d + 3/2 + O(d), the series
     # 1/d + ln(1/d)/5 + 0.97 (Cox & Brenner), a relative difference below d (1 + ln(1/d)/5);
     # far away the fit is 1 + 7/(6 d), the series 1 + 9/(8 d) (method of reflections), a

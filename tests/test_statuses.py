@@ -147,8 +147,7 @@ def test_flow_turning_nan_ends_nonfinite_where_it_turns():
     trial steps across are cut (a quarter each) until shorter than 1e-6 h0 (h0 the first
     step): the run ends 'nonfinite' at most that short step from x_nan. (Only while
     1e-6 h0 > 1e-14 t: the same stop with the inertial model, h0 = tau / 10, reached at
-    t = 0.5 s, reads 'step_underflow'; and a Rosenbrock method's Jacobian there raises
-    numpy's LinAlgError out of simulate: both left to the driver's owners.)"""
+    t = 0.5 s, reads 'step_underflow': left to the driver's owners.)"""
     U, x_nan = 1e-4, 2.1 * UM
     flow = StatusFlow(1, U, x_nan)
     cells = Cells.single((0, 0, 0), (1, 0, 0), SPHERE)
@@ -160,6 +159,22 @@ def test_flow_turning_nan_ends_nonfinite_where_it_turns():
     assert x_nan - 1e-6 * h0 * U <= res.final_position[0, 0] < x_nan
     k = _prefix_is_kept(res, flow, cells, **kw)
     assert k == 10  # saves at 0, 2, ..., 20 ms; the cell reaches x_nan at 21 ms
+    np.testing.assert_allclose(res.position[0, : k + 1, 0], U * res.t[: k + 1], rtol=1e-12)
+
+
+def test_rosenbrock_step_into_a_nan_flow_ends_nonfinite():
+    """RODAS4's Jacobian in the NaN region is not finite: the trial is non-finite, as an
+    explicit method's (it raised numpy's LinAlgError out of simulate); the saves before the
+    NaN region are kept."""
+    U, x_nan = 1e-4, 2.1 * UM
+    flow = StatusFlow(1, U, x_nan)
+    cells = Cells.single((0, 0, 0), (1, 0, 0), SPHERE)
+    kw = dict(rtol=1e-8, save_every=2e-3, physics=Physics.none(), integrator="rodas4")
+    res = simulate(flow, cells, 0.05, **kw)
+    assert res.status_names == ["nonfinite"]
+    assert res.t_final[0] <= x_nan / U and res.final_position[0, 0] < x_nan
+    k = _prefix_is_kept(res, flow, cells, **kw)
+    assert k == 10
     np.testing.assert_allclose(res.position[0, : k + 1, 0], U * res.t[: k + 1], rtol=1e-12)
 
 

@@ -5,7 +5,7 @@ radius ``r`` whose surface is a gap ``delta`` from a plane wall (centre at ``h =
 
 - perpendicular: Brenner (1961), Chem. Eng. Sci. 16:242, exact series; here the rational
   fit of Bevan & Prieve (2000), J. Chem. Phys. 113:1228,
-  ``f_perp = (6 d^2 + 9 d + 2) / (6 d^2 + 2 d)``, ``d = delta / r`` (within 0.7 % of the
+  ``f_perp = (6 d^2 + 9 d + 2) / (6 d^2 + 2 d)``, ``d = delta / r`` (within 0.71 % of the
   series for all ``d``: tested);
 - parallel: Faxen's series ``f_par = 1 / (1 - 9/16 x + 1/8 x^3 - 45/256 x^4 - 1/16 x^5)``,
   ``x = r / h``, valid away from contact, and Goldman, Cox & Brenner (1967), Chem. Eng.

@@ -136,6 +136,10 @@ def rosenbrock_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
     M = -J.copy()
     for i in range(n):
         M[i, i] += 1.0 / (h * tab.gamma)
+    if not np.all(np.isfinite(M)):  # a NaN flow: a non-finite trial, as the explicit steps
+        y1[:] = np.nan  # give it (np.linalg.inv would raise LinAlgError out of simulate)
+        err[:] = np.nan
+        return 0
     Minv = np.linalg.inv(M)
     fi = f0.copy()
     status = 0
