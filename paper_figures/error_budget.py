@@ -12,14 +12,19 @@ budget, measured in the run itself on the same cells and seeds:
 * **tolerance**: the step tightened 10x (``dt / 10`` for the fixed-step Euler-Maruyama runs,
   ``rtol / 10`` for adaptive ones);
 * **contact**: the contact projection's tolerance ``contact_tol`` tightened 10x;
-* **left-out terms**: what :mod:`tracker.selection` estimates for the terms the case leaves
-  out (inertia, the fluid-acceleration term where it is off, gravity where it is off), a
-  position error ``dx`` that shifts the displacement per row by at most ``dx / rows``, with
-  ``rows`` the rows it is averaged over.
+* **gravity**, where the case leaves it out: the same run with buoyant gravity on (measured:
+  the selection's settling-lag bound, ``v_s (4 U / H) T^2 / 2``, takes the wall shear of the
+  height profile for the whole transit and is far looser than what a cell at mid-height
+  sees);
+* **left-out terms** the run does not measure: what :mod:`tracker.selection` estimates for
+  inertia (the inertial model's outcomes are :mod:`paper_figures.model_outcomes`) and the
+  fluid-acceleration term where it is off, a position error ``dx`` that shifts the
+  displacement per row by at most ``dx / rows``, with ``rows`` the rows it is averaged over.
 
-Each measured term is the change of the mean (variant minus base) with Welch's 95 % interval:
-the Brownian paths part between the variants, so a change is **resolved** only when its
-interval excludes 0, and otherwise bounded by the interval's larger magnitude. The
+Each measured term is the mean change per cell (variant minus base, the same start and
+seed) with its paired 95 % t interval: the Brownian paths part between the variants (rods
+among posts are chaotic), so a change is **resolved** only when its interval excludes 0, and
+otherwise bounded by the interval's larger magnitude. The
 **dominant** term is the one with the largest bound (the statistical half-width included).
 
 Usage: ``python -m paper_figures.error_budget --out outputs/report [--case lattice_circular]
@@ -35,15 +40,20 @@ from pathlib import Path
 
 import numpy as np
 
-from cases.analysis import wilson_interval
+from cases.analysis import mean_interval, wilson_interval
 from flowfem.geometry import UM
 from flowfem.provenance import git_hash
 from paper_figures.lattice_sorting import _json
-from paper_figures.model_outcomes import welch_difference
 
 log = logging.getLogger("paper_figures.error_budget")
 TERMS = ("mesh", "tolerance", "contact")
 CONTACT_TOL = 1e-4  # tracker.simulate's default
+HEADS = {
+    "mesh": "mesh (2x finer)",
+    "tolerance": "step / 10",
+    "contact": "contact_tol / 10",
+    "gravity": "gravity on",
+}
 
 
 def _variant(name: str, case) -> tuple[dict, dict]:
@@ -59,7 +69,14 @@ def _variant(name: str, case) -> tuple[dict, dict]:
         return {}, {"rtol": track.get("rtol", 1e-6) / 10}
     if name == "contact":
         return {}, {"contact_tol": CONTACT_TOL / 10}
-    return {}, {}
+    if name == "gravity":
+        return {"physics": {"gravity": True}}, {}
+    raise ValueError(f"budget term {name!r}: one of {TERMS + ('gravity',)}")
+
+
+def terms_of(case) -> tuple[str, ...]:
+    """The measured terms: ``TERMS``, and gravity where the case leaves it out."""
+    return TERMS + (() if case.physics().gravity else ("gravity",))
 
 
 def _run(name, preset, overrides, run_kw, count):
@@ -102,8 +119,6 @@ def _left_out(case, rows: int) -> dict:
         dx = e["inertia_um"]
         if not phys.pressure_gradient:
             dx += e["fluid_acceleration_um"]
-        if not phys.gravity:
-            dx += e["settling_um"] + e["settling_lag_um"]
         out[label] = {"position_um": dx, "disp_per_row_um": dx / rows}
     return out
 
@@ -119,7 +134,8 @@ def compute(case_name="lattice_circular", *, count=32, rows=40, seed=4, preset=N
     out |= {"rows": rows, "seed": seed, "first_row": first, "terms": {}}
     out["base"] = _run(case_name, preset, base_over, {}, count)
     log.info("base: %.0f s", out["base"]["wall_s"])
-    for term in TERMS:
+    out["measured"] = list(terms_of(case))
+    for term in out["measured"]:
         over, kw = _variant(term, case)
         merged = {k: base_over.get(k, {}) | over.get(k, {}) for k in base_over.keys() | over}
         out["terms"][term] = {"overrides": over, "run": {k: v for k, v in kw.items()}}
@@ -130,14 +146,21 @@ def compute(case_name="lattice_circular", *, count=32, rows=40, seed=4, preset=N
     return out
 
 
+def paired_difference(a, b) -> dict:
+    """Mean of ``a - b`` over the cells (the same start and seed in both runs) with its 95 %
+    t interval; cells unfinished in either run are dropped."""
+    m, lo, hi, n = mean_interval(np.asarray(a, float) - np.asarray(b, float))
+    return {"diff": m, "lo": lo, "hi": hi, "n": n}
+
+
 def budget_of(data: dict, group: str) -> dict:
     """The budget rows of one shape: each term's change and bound (um per row)."""
     base = data["base"][group]
     m = base["disp_per_row_um"]
     rows = {"statistical": {"bound": float(max(m["hi"] - m["mean"], m["mean"] - m["lo"]))}}
-    for term in TERMS:
+    for term in data["measured"]:
         v = data["terms"][term][group]
-        d = welch_difference(v["disp_um"], base["disp_um"])
+        d = paired_difference(v["disp_um"], base["disp_um"])
         d["resolved"] = bool(np.isfinite(d["lo"]) and (d["lo"] > 0 or d["hi"] < 0))
         d["bound"] = float(max(abs(d["lo"]), abs(d["hi"])))
         rows[term] = d
@@ -159,27 +182,28 @@ def section(data: dict) -> str:
         "",
         f"Data: `error_budget.json` (commit {data['commit']}): {data['count']} Brownian cells "
         f"per shape over {data['rows']} rows (rows from {data['first_row']} counted), the same "
-        "seeds in every variant. A measured term is the change of the mean, variant minus "
-        "base, with Welch's 95 % interval; it is resolved when the interval excludes 0 and "
+        "seeds in every variant. A measured term is the mean change per cell, variant minus "
+        "base, with its paired 95 % t interval; it is resolved when the interval excludes 0 and "
         "otherwise bounded by the interval's larger magnitude. Statistical: the 95 % t "
-        "half-width. Left-out terms: tracker.selection's position error over the rows "
-        "counted. Dominant: the largest bound.",
+        "half-width. Estimated: tracker.selection's position error over the rows counted. "
+        "Dominant: the largest bound.",
         "",
-        "| shape | displacement per row (um) | statistical | mesh (2x finer) | step / 10 | "
-        "contact_tol / 10 | left-out terms | dominant |",
-        "|---|---|---|---|---|---|---|---|",
+        "| shape | displacement per row (um) | statistical | "
+        + " | ".join(HEADS[t] for t in data["measured"])
+        + " | inertia, fluid acceleration (estimated) | dominant |",
+        "|---|---|---|" + "---|" * len(data["measured"]) + "---|---|",
     ]
     for g, b in data["budget"].items():
         t = b["terms"]
         cells = [f"+/- {t['statistical']['bound']:.3f}"]
-        for term in TERMS:
+        for term in data["measured"]:
             d = t[term]
             tag = "" if d["resolved"] else " (not resolved)"
             cells.append(f"{d['diff']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}]{tag}")
         cells.append(f"<= {t['left_out']['bound']:.2g}")
         lines.append(f"| {g} | {b['mean_um']:.3f} | " + " | ".join(cells) + f" | {b['dominant']} |")
     lines += ["", "Run times (s): base " + f"{data['base']['wall_s']:.0f}" + "".join(
-        f", {k} {data['terms'][k]['wall_s']:.0f}" for k in TERMS
+        f", {k} {data['terms'][k]['wall_s']:.0f}" for k in data["measured"]
     ) + "."]  # fmt: skip
     return "\n".join(lines) + "\n"
 

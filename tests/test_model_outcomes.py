@@ -74,3 +74,58 @@ def test_the_text_verdicts_follow_the_intervals():
     assert "| differ |" in row
     assert "inertial 23 / 24" in moved and ": differ." in moved
     assert agree({"lo": -0.1, "hi": 0.2}) and not agree({"lo": 0.01, "hi": 0.2})
+
+
+def _budget_data(mesh_shift):
+    """Synthetic error-budget data: 16 cells, the finer mesh shifting each by ``mesh_shift``."""
+    rng = np.random.default_rng(2)
+    base = rng.normal(1.0, 0.2, 16)
+
+    def run(d):
+        return {"g": {"disp_um": d.tolist()}}
+
+    m = float(base.mean())
+    h = float(stats.t.ppf(0.975, 15) * base.std(ddof=1) / 4)
+    data = {
+        "case": "lattice_x",
+        "commit": "c0ffee",
+        "count": 16,
+        "rows": 40,
+        "first_row": 10,
+        "measured": ["mesh", "tolerance", "contact", "gravity"],
+        "base": {
+            "g": {
+                "disp_um": base.tolist(),
+                "disp_per_row_um": {"mean": m, "lo": m - h, "hi": m + h},
+                "modes": {"bumping": 5},
+                "n": 16,
+            },
+            "wall_s": 1.0,
+        },
+        "terms": {
+            "mesh": run(base + mesh_shift) | {"wall_s": 2.0},
+            "tolerance": run(base + rng.normal(0, 1e-3, 16)) | {"wall_s": 3.0},
+            "contact": run(base.copy()) | {"wall_s": 4.0},
+            "gravity": run(base + rng.normal(0, 1e-3, 16)) | {"wall_s": 5.0},
+        },
+        "left_out": {"g": {"disp_per_row_um": 1e-5}},
+    }
+    return data
+
+
+def test_error_budget_names_the_dominant_term_and_whether_each_is_resolved():
+    from paper_figures.error_budget import budget_of, section
+
+    small = _budget_data(1e-3)
+    b = budget_of(small, "g")
+    assert b["dominant"] == "statistical"  # the 95 % half-width beats every change
+    assert not b["terms"]["contact"]["resolved"] and b["terms"]["contact"]["bound"] == 0.0
+    big = _budget_data(0.5)
+    b = budget_of(big, "g")
+    assert b["dominant"] == "mesh" and b["terms"]["mesh"]["resolved"]
+    assert b["terms"]["mesh"]["diff"] == pytest.approx(0.5, abs=1e-12)
+    big["budget"] = {"g": b}
+    text = section(big)
+    assert "gravity on" in text and "| mesh |" in text and "+0.500 [+0.500, +0.500]" in text
+    small["budget"] = {"g": budget_of(small, "g")}
+    assert "| statistical |" in section(small) and "(not resolved)" in section(small)
