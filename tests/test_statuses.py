@@ -2,8 +2,9 @@
 produce them, each run ends with its status at the time it stopped, and what it computed
 before stopping (the saves, the final state) is kept, unchanged by the stop.
 
-The flows are compiled records of the flow protocol (:mod:`tracker.flow_protocol`, "How to
-add a flow"), one record class for both (one compilation of the driver):
+The flows are compiled records of the flow protocol (:mod:`tracker.testing`, one record class
+for both, one compilation of the driver; in the package because numba's cache must be able to
+import it):
 
 - ``kind 0``, a point sink, ``u = -k x / |x|^3``: a cell on its way in reaches the origin
   in the finite time ``T = |x0|^3 / (3 k)``, where the speed diverges; an adaptive method's
@@ -13,84 +14,16 @@ add a flow"), one record class for both (one compilation of the driver):
 """
 
 import math
-from typing import NamedTuple
 
 import numpy as np
-from numba import njit
 
 from tracker import Cells, CellShape, Physics, simulate
 from tracker.dynamics import OVERDAMPED
-from tracker.flow_protocol import register_flow
 from tracker.flows import SimpleShear
 from tracker.stability import fastest_relaxation
-from tracker.state import FB_G, FB_UF
+from tracker.testing import StatusFlow
 
 UM = 1e-6
-
-
-class StatusFlowKernel(NamedTuple):
-    kind: int
-    k: float  # sink strength (m^3/s) or speed U (m/s)
-    x_nan: float
-
-
-@njit(cache=True)
-def _point(kind, k, x_nan, x0, x1, x2, out, o):
-    for i in range(12):
-        out[o + i] = 0.0
-    if kind == 0:
-        r2 = x0 * x0 + x1 * x1 + x2 * x2
-        r = math.sqrt(r2)
-        r3 = r2 * r
-        x = (x0, x1, x2)
-        for i in range(3):
-            out[o + i] = -k * x[i] / r3
-            for j in range(3):
-                d = 1.0 if i == j else 0.0
-                out[o + 3 + 3 * i + j] = -k * (d / r3 - 3.0 * x[i] * x[j] / (r3 * r2))
-    elif x0 < x_nan:
-        out[o] = k
-    else:
-        for i in range(12):
-            out[o + i] = np.nan
-    return True
-
-
-@njit(cache=True)
-def _evaluate(rec, fb, ib, x0, x1, x2):
-    buf = np.empty(12)
-    _point(rec.kind, rec.k, rec.x_nan, x0, x1, x2, buf, 0)
-    for i in range(3):
-        fb[FB_UF + i] = buf[i]
-    for i in range(9):
-        fb[FB_G + i] = buf[3 + i]
-    return True
-
-
-register_flow(StatusFlowKernel, _evaluate)
-
-
-class StatusFlow:
-    """Python side of :class:`StatusFlowKernel` (``velocity``/``gradient`` at points)."""
-
-    def __init__(self, kind, k, x_nan=np.inf):
-        self.rec = StatusFlowKernel(kind, float(k), float(x_nan))
-
-    def kernel(self):
-        return self.rec
-
-    def _eval(self, points):
-        pts = np.atleast_2d(np.asarray(points, float))
-        out = np.empty((len(pts), 12))
-        for n, p in enumerate(pts):
-            _point(*self.rec, p[0], p[1], p[2], out[n], 0)
-        return out
-
-    def velocity(self, points):
-        return self._eval(points)[:, :3]
-
-    def gradient(self, points):
-        return self._eval(points)[:, 3:].reshape(-1, 3, 3)
 
 
 SPHERE = CellShape(a=0.5 * UM, beta=1.0)
