@@ -69,7 +69,8 @@ def contact_map(quick):
     T = 20 * UM / U
     # plane Poiseuille across the 10 um height: the cells turn as they go (Euler != RK4)
     flow = PlanePoiseuille(u_max=U, h=10 * UM)
-    kw = dict(physics=Physics.none(), walls=walls, save_every=T / 50)
+    # the bead rule (its step limit, a quarter bead radius, is what the map is drawn against)
+    kw = dict(physics=Physics.none(), walls=walls, save_every=T / 50, wall_shape="beads")
     bm = BeadModel(shape)
     h_wall = 0.25 * bm.bead_radius / U
     # the reference is the dt -> 0 end of the projection's splitting: Euler at h_wall / 200
