@@ -11,9 +11,12 @@ compares them with intervals:
   the lock-in period (:func:`paper_figures.lattice_sorting.group_summary`). Compared: the
   mean displacement per row (Welch's 95 % interval of the difference) and the fraction of
   bumping cells (Newcombe's 95 % interval of the difference of two proportions).
-* **Sieve** (``sieve_trap``, Fig. 3): ``count`` cells started on capture streamlines
-  (:func:`cases.sieve.capture_seeds`), Brownian, each meeting the empty sieve alone, with the
-  held rule of :mod:`paper_figures.trapping`; compared: the fraction held (Newcombe).
+* **Sieve** (``sieve_trap`` reduced to the tests' 25 um chamber, :data:`REDUCED_SIEVE`):
+  ``count`` cells started 5 um upstream of the aperture on streamlines that end in it
+  (:func:`sieve_starts`), Brownian, each meeting the empty sieve alone, with the held rule of
+  :mod:`paper_figures.trapping`; compared: the fraction held (Newcombe). (Started at the
+  inlet, as :func:`cases.sieve.capture_seeds` does, Brownian cells mostly miss: diffusion
+  over the transit moves them off a capture tube narrower than the slit.)
 
 Both models take the same Brownian step ``dt``: Euler-Maruyama for the overdamped model, and
 RODAS4 with ``dt`` as its largest step for the inertial one (an explicit step there would be
@@ -122,26 +125,63 @@ def _finished(summary) -> int:
     return int(sum(v for k, v in summary["modes"].items() if k != "unfinished"))
 
 
-def sieve(count: int, seed: int, preset=None, t_end: float = 12.0) -> dict:
-    """Both models from the same capture seeds in the U-sieve, Brownian, the held rule of
+REDUCED_SIEVE = {  # the sieve of tests/test_cases_physics.py: a 25 um chamber, 8 um high
+    "layout": {
+        "chamber_radius_um": 25.0,
+        "height_um": 8.0,
+        "channel_width_um": 10.0,
+        "channel_length_um": 15.0,
+        "sieve_width_um": 12.0,
+        "sieve_depth_um": 7.0,
+        "wall_thickness_um": 2.0,
+    },
+    "mesh": {"h_max_um": 3.0},
+    "flow": {"flow_rate_ul_min": 0.02, "solver_rtol": 1e-8},
+}
+
+
+def sieve_starts(fld, lay, count, rng, above_um):
+    """``count`` points ``above_um`` upstream of the aperture's mouth on streamlines that end
+    in it (traced back from random points of the mouth, as
+    :func:`cases.sieve.capture_seeds` does to the inlet): from there a Brownian cell's
+    capture is neither certain nor hopeless."""
+    from cases.sieve import aperture, back_trace
+
+    ap = aperture(lay)
+    m = 4 * count
+    start = np.column_stack([
+        ap["x"] + rng.uniform(-0.4, 0.4, m) * ap["width"],
+        np.full(m, ap["y_mouth"] + 0.3 * UM),
+        rng.uniform(0.5 * UM, lay.height - 0.5 * UM, m),
+    ])  # fmt: skip
+    end = back_trace(fld, start, ap["y_mouth"] + above_um * UM)
+    end = end[np.all(np.isfinite(end), axis=1)]
+    if len(end) < count:
+        raise ValueError(f"count = {count}: only {len(end)} streamlines traced back")
+    return end[:count]
+
+
+def sieve(count, seed, preset=None, t_end=1.0, above_um=5.0, overrides=REDUCED_SIEVE) -> dict:
+    """Both models from the same starts on capture streamlines ``above_um`` upstream of the
+    aperture, Brownian, each cell meeting the empty sieve alone, the held rule of
     :mod:`paper_figures.trapping`; the fraction held."""
     from cases import concat_results, load_case
-    from cases.sieve import capture_seeds
     from tracker import Cells, Deposition, simulate
 
     from .sorting import brownian_dt
     from .trapping import held_summary
 
-    case = load_case("sieve_trap", preset)
+    case = load_case("sieve_trap", preset, overrides)
     cf = case.field()
     fld, lay = cf.field, cf.layout
     shape = case.shapes()[0][1]
-    x = capture_seeds(fld, lay, count, np.random.default_rng(seed))
+    x = sieve_starts(fld, lay, count, np.random.default_rng(seed), above_um)
     p = np.tile([0.0, -1.0, 0.0], (len(x), 1))
     dt = brownian_dt(fld, shape)
     dep = Deposition(speed=5e-6, duration=0.2, region=case.deposition(lay).region)
     kw = case.track_kwargs(lay) | dict(brownian=True, dt=dt, save_every=2e-3, deposition=dep)
     out = {"dt_s": dt, "t_end_s": t_end, "held_rule": "net displacement < 1 um over 0.2 s"}
+    out |= {"start_above_um": above_um, "layout": case.spec["layout"]}
     for model, extra in (
         ("overdamped", {"integrator": "euler_maruyama"}),
         ("inertial", INERTIAL_TRACK),
@@ -215,7 +255,9 @@ def section(data: dict) -> str:
     h = sv["compare"]["held"]
     lines += [
         "",
-        f"Sieve `sieve_trap`: {sv['overdamped']['n']} Brownian cells on capture streamlines, "
+        f"Sieve `sieve_trap` (reduced: {sv['layout']['chamber_radius_um']:g} um chamber): "
+        f"{sv['overdamped']['n']} Brownian cells started {sv['start_above_um']:g} um upstream "
+        "of the aperture on capture streamlines, "
         f"{sv['t_end_s']:g} s, held: {sv['held_rule']}. Held: overdamped "
         f"{sv['overdamped']['trapped']} / {sv['overdamped']['n']}, inertial "
         f"{sv['inertial']['trapped']} / {sv['inertial']['n']}; difference "

@@ -52,6 +52,8 @@ def _data(shift_um, held_in):
     held = {"overdamped": {"n": 24, "trapped": 12, "run_s": 1.0}}
     held["inertial"] = {"n": 24, "trapped": held_in, "run_s": 2.0}
     sieve = held | {
+        "layout": {"chamber_radius_um": 25.0},
+        "start_above_um": 5.0,
         "t_end_s": 12.0,
         "held_rule": "net displacement < 1 um over 0.2 s",
         "compare": {"held": newcombe_difference(held_in, 24, 12, 24)},
