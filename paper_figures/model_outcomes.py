@@ -14,7 +14,8 @@ compares them with intervals:
 * **Sieve** (``sieve_trap`` reduced to the tests' 25 um chamber, :data:`REDUCED_SIEVE`):
   ``count`` cells started 5 um upstream of the aperture on streamlines that end in it
   (:func:`sieve_starts`), Brownian, each meeting the empty sieve alone, with the held rule of
-  :mod:`paper_figures.trapping`; compared: the fraction held (Newcombe). (Started at the
+  :mod:`paper_figures.trapping`; compared: the fraction held and the fraction at the slit at
+  the end (:func:`at_slit`; Newcombe). (Started at the
   inlet, as :func:`cases.sieve.capture_seeds` does, Brownian cells mostly miss: diffusion
   over the transit moves them off a capture tube narrower than the slit.)
 
@@ -192,13 +193,33 @@ def sieve(count, seed, preset=None, t_end=1.0, above_um=5.0, overrides=REDUCED_S
                      **(kw | extra))
             for i in range(len(x))
         ]  # fmt: skip
-        out[model] = held_summary(concat_results(parts), t_end)
+        res = concat_results(parts)
+        out[model] = held_summary(res, t_end)
+        out[model]["at_slit"] = at_slit(res, lay, shape)
         out[model]["run_s"] = time.perf_counter() - t0
         log.info("sieve %s: %d / %d held, %.0f s", model, out[model]["trapped"], count,
                  out[model]["run_s"])  # fmt: skip
     od, inn = out["overdamped"], out["inertial"]
-    out["compare"] = {"held": newcombe_difference(inn["trapped"], inn["n"], od["trapped"], od["n"])}
+    out["compare"] = {
+        "held": newcombe_difference(inn["trapped"], inn["n"], od["trapped"], od["n"]),
+        "at_slit": newcombe_difference(inn["at_slit"], inn["n"], od["at_slit"], od["n"]),
+    }
     return out
+
+
+def at_slit(res, lay, shape) -> int:
+    """Cells at the aperture at the end (held or not): the centre within the slit's width of
+    its axis and less than ``a + b`` upstream of the bar. A Brownian cell pressed into the
+    slit keeps losing and regaining contact, so the held rule (continuous contact for
+    0.2 s) rarely fires for it."""
+    from cases.sieve import aperture
+
+    ap = aperture(lay)
+    xf = res.final_position
+    ok = np.all(np.isfinite(xf), axis=1)
+    gap = xf[:, 1] - ap["y_mouth"]
+    near = ok & (np.abs(xf[:, 0] - ap["x"]) < ap["width"]) & (gap > 0) & (gap < shape.a + shape.b)
+    return int(near.sum())
 
 
 def compute(count=32, rows=30, seed=3, sieve_count=24, preset=None, out_dir=None) -> dict:
@@ -252,7 +273,7 @@ def section(data: dict) -> str:
             f"{od['modes']['bumping']} / {inn['modes']['bumping']} | "
             f"{_interval(c['bumping'], '{:+.2f}')} | {_verdict(c['bumping'])} |"
         )
-    h = sv["compare"]["held"]
+    h, s_ = sv["compare"]["held"], sv["compare"]["at_slit"]
     lines += [
         "",
         f"Sieve `sieve_trap` (reduced: {sv['layout']['chamber_radius_um']:g} um chamber): "
@@ -261,7 +282,10 @@ def section(data: dict) -> str:
         f"{sv['t_end_s']:g} s, held: {sv['held_rule']}. Held: overdamped "
         f"{sv['overdamped']['trapped']} / {sv['overdamped']['n']}, inertial "
         f"{sv['inertial']['trapped']} / {sv['inertial']['n']}; difference "
-        f"{_interval(h, '{:+.2f}')}: {_verdict(h)}.",
+        f"{_interval(h, '{:+.2f}')}: {_verdict(h)}. At the slit at the end (held or not): "
+        f"overdamped {sv['overdamped']['at_slit']} / {sv['overdamped']['n']}, inertial "
+        f"{sv['inertial']['at_slit']} / {sv['inertial']['n']}; difference "
+        f"{_interval(s_, '{:+.2f}')}: {_verdict(s_)}.",
         "",
         f"Run times (s): lattice overdamped {lat['overdamped']['run_s']:.0f}, inertial "
         f"{lat['inertial']['run_s']:.0f}; sieve overdamped {sv['overdamped']['run_s']:.0f}, "

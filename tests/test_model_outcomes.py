@@ -49,14 +49,17 @@ def _data(shift_um, held_in):
         "disp_per_row_um": welch_difference(2.0 * f_in, 2.0 * f_od),
         "bumping": newcombe_difference(inn["modes"]["bumping"], 32, od["modes"]["bumping"], 32),
     }
-    held = {"overdamped": {"n": 24, "trapped": 12, "run_s": 1.0}}
-    held["inertial"] = {"n": 24, "trapped": held_in, "run_s": 2.0}
+    held = {"overdamped": {"n": 24, "trapped": 12, "at_slit": 20, "run_s": 1.0}}
+    held["inertial"] = {"n": 24, "trapped": held_in, "at_slit": 20, "run_s": 2.0}
     sieve = held | {
         "layout": {"chamber_radius_um": 25.0},
         "start_above_um": 5.0,
         "t_end_s": 12.0,
         "held_rule": "net displacement < 1 um over 0.2 s",
-        "compare": {"held": newcombe_difference(held_in, 24, 12, 24)},
+        "compare": {
+            "held": newcombe_difference(held_in, 24, 12, 24),
+            "at_slit": newcombe_difference(20, 24, 20, 24),
+        },
     }
     lat = {
         "overdamped": {"beta = 2": od, "run_s": 3.0},
@@ -74,7 +77,8 @@ def test_the_text_verdicts_follow_the_intervals():
     moved = section(_data(0.5, 23))  # displaced by 0.5 um/row, and held 23 / 24
     row = next(line for line in moved.splitlines() if line.startswith("| beta = 2"))
     assert "| differ |" in row
-    assert "inertial 23 / 24" in moved and ": differ." in moved
+    assert "inertial 23 / 24" in moved and ": differ. At the slit" in moved
+    assert moved.rstrip().count(": agree.") == 1  # the slit counts agree (20 / 24 both)
     assert agree({"lo": -0.1, "hi": 0.2}) and not agree({"lo": 0.01, "hi": 0.2})
 
 
