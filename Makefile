@@ -62,8 +62,8 @@ lattice: $(STAMP)
 # how far to trust the sorting answer (issue 17): the error budget of a lattice design and
 # inertial against overdamped outcome statistics, into the report's data folder, then the report
 trust: $(STAMP)
-	$(PY) -m paper_figures.error_budget --out $(REPORT)
-	$(PY) -m paper_figures.model_outcomes --out $(REPORT)
+	$(PY) -m paper_figures.error_budget --out $(REPORT) --count 16 --rows 30
+	$(PY) -m paper_figures.model_outcomes --out $(REPORT) --sieve-count 12
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 
 repro-fields: $(STAMP)
