@@ -1,0 +1,627 @@
+"""The numbers quoted in docs/speed_accuracy.md are the numbers in its charts' stored data.
+
+``NUMBERS`` maps each quoted number to the JSON it comes from: (a short phrase of the doc's
+sentence that contains the number, the number as printed, how it is computed from
+``docs/charts/<name>.json``). The test reads the doc with its line breaks folded to spaces,
+finds the phrase exactly once, and checks that the JSON-derived value, rounded to the printed
+precision, is the printed number: significant digits for ``2e-6``-style and whole numbers
+(``1100`` has 2), decimals otherwise (``0.0099`` has 4). A number changed in the doc or in the
+data without the other fails it.
+
+The data must come from committed code: every chart JSON the doc's table names records a git
+hash without ``-dirty``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from functools import cache
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+DOC = ROOT / "docs" / "speed_accuracy.md"
+CHARTS = ROOT / "docs" / "charts"
+
+
+@cache
+def chart(name: str) -> dict:
+    return json.loads((CHARTS / f"{name}.json").read_text())
+
+
+def rows(name: str, **match) -> list[dict]:
+    return [r for r in chart(name)["rows"] if all(r.get(k) == v for k, v in match.items())]
+
+
+def row(name: str, **match) -> dict:
+    (r,) = rows(name, **match)
+    return r
+
+
+# -- wp_tracker -------------------------------------------------------------------------------
+
+
+def tr(scene, model, method, value=None, **kw):
+    m = dict(scene=scene, model=model, method=method, **kw)
+    if value is not None:
+        m["value"] = value
+    return row("wp_tracker", **m)
+
+
+def tr_meta(key):
+    return chart("wp_tracker")["meta"]["jeffery"][key]
+
+
+def _walls(model, methods, rtols, key="err_um"):
+    return [tr("fem_walls", model, m, r)[key] for m in methods for r in rtols]
+
+
+ROS = ("rodas4", "ros_nr")
+LOOSE = (1e-2, 1e-3, 1e-4, 1e-6)
+
+
+def _first_points():
+    """The first run of each method not warmed by the script (DOPRI5, RK4, Euler) per scene."""
+    out = []
+    for scene in ("jeffery", "fem", "fem_walls"):
+        for m in ("dopri5", "rk4", "euler"):
+            rs = [
+                r
+                for r in rows("wp_tracker", scene=scene, model="overdamped", method=m)
+                if "wall_s" in r
+            ]
+            out.append(rs[0]["wall_s"])
+    return out
+
+
+def _dopri5_inertial_rhs():
+    return [tr("jeffery", "inertial", "dopri5", r)["rhs"] for r in (1e-2, 1e-4, 1e-6)]
+
+
+def _dopri5_over_rodas4():
+    return [
+        tr("jeffery", "inertial", "dopri5", r)["rhs"]
+        / tr("jeffery", "inertial", "rodas4", r)["rhs"]
+        for r in (1e-2, 1e-4, 1e-6)
+    ]
+
+
+def _ros_extra_steps():
+    return [
+        100 * (r["steps"] / tr("jeffery", "inertial", "rodas4", r["value"])["steps"] - 1)
+        for r in rows("wp_tracker", scene="jeffery", model="inertial", method="ros_nr")
+    ]
+
+
+def _rk4_inertial(key):
+    tau = tr_meta("tau_min_s")
+    return [
+        r[key]
+        for r in rows("wp_tracker", scene="jeffery", model="inertial", method="rk4")
+        if r["value"] <= 2.71 * tau
+    ]
+
+
+def _scipy_us_per_rhs():
+    return [
+        1e6 * r["wall_s"] / r["rhs"]
+        for r in chart("wp_tracker")["rows"]
+        if r["method"] in ("radau", "lsoda") and r["status"] == "done"
+    ]
+
+
+def _euler_finest():
+    rs = rows("wp_tracker", scene="jeffery", model="overdamped", method="euler")
+    return min(rs, key=lambda r: r["value"])
+
+
+def _wall_refused_dt():
+    r = tr("fem_walls", "overdamped", "rk4", 2e-4)
+    return float(re.search(r"must be <= ([0-9.e+-]+) s", r["status"]).group(1))
+
+
+# -- model_selection --------------------------------------------------------------------------
+
+
+def ms(case, group):
+    return row("model_selection", case=case, group=group)
+
+
+def ms_all(f):
+    return [f(r) for r in chart("model_selection")["rows"]]
+
+
+def _sieve_choice(pattern):
+    text = ms("sieve_trap", "E. coli")["choice"]
+    return float(re.search(pattern, text).group(1))
+
+
+# -- flow_error -------------------------------------------------------------------------------
+
+
+def fe(part, setting, **kw):
+    return row("flow_error", part=part, setting=setting, **kw)
+
+
+def fe_summary():
+    return chart("flow_error")["meta"]["summary"]
+
+
+def _duct(setting):
+    return rows("flow_error", part="duct", setting=setting)
+
+
+def _duct_pair(f):
+    """``f(amg rtol 1e-4 row, amg rtol 1e-8 row)`` on every duct mesh."""
+    fine = {r["h_max_um"]: r for r in _duct("amg rtol 1e-08")}
+    return [f(r, fine[r["h_max_um"]]) for r in _duct("amg rtol 0.0001")]
+
+
+def _direct_over_amg():
+    amg = {r["h_max_um"]: r for r in _duct("amg rtol 0.0001")}
+    return [
+        r["time_s"] / amg[r["h_max_um"]]["time_s"]
+        for r in _duct("direct")
+        if 1.4e4 < r["dofs"] < 3e4
+    ]
+
+
+def _traj(mesh):
+    h, o = (float(x) for x in mesh.split("/"))
+    return rows("flow_error", part="trajectory", h_max_um=h, h_obstacle_um=o)
+
+
+def _traj_rows(mesh):
+    """Deviation in the rows: before the split for a cell that went round a post."""
+    return [r["dy_before_split_um"] if r["n_split"] else r["dy_rows_um"] for r in _traj(mesh)]
+
+
+def _posts(mesh):
+    h, o = (float(x) for x in mesh.split("/"))
+    return row("flow_error", part="posts", h_max_um=h, h_obstacle_um=o)
+
+
+# (phrase in the doc containing the number, the number as printed, value from the JSON)
+NUMBERS = [
+    # 1. Integrators
+    (
+        "agrees with that reference to 8e-8 deg",
+        "8e-8",
+        lambda: tr_meta("inertial_ref_vs_radau_deg"),
+    ),
+    ("moves the orbit 0.0099 deg off", "0.0099", lambda: tr_meta("inertial_ref_vs_jeffery_deg")),
+    (
+        "reaches 2e-6 deg in 1.5 ms",
+        "2e-6",
+        lambda: tr("jeffery", "overdamped", "dopri5", 1e-10)["err_deg"],
+    ),
+    (
+        "reaches 2e-6 deg in 1.5 ms",
+        "1.5",
+        lambda: 1e3 * tr("jeffery", "overdamped", "dopri5", 1e-10)["wall_s"],
+    ),
+    (
+        "14x less time than RODAS4",
+        "14",
+        lambda: (
+            tr("jeffery", "overdamped", "rodas4", 1e-10)["wall_s"]
+            / tr("jeffery", "overdamped", "dopri5", 1e-10)["wall_s"]
+        ),
+    ),
+    (
+        "at that rtol (20 ms,",
+        "20",
+        lambda: 1e3 * tr("jeffery", "overdamped", "rodas4", 1e-10)["wall_s"],
+    ),
+    (
+        "(20 ms, for 5e-7 deg)",
+        "5e-7",
+        lambda: tr("jeffery", "overdamped", "rodas4", 1e-10)["err_deg"],
+    ),
+    ("tau_min = 2.7e-8 s", "2.7e-8", lambda: tr_meta("tau_min_s")),
+    ("whatever the tolerance: 9.4e6-1.06e7", "9.4e6", lambda: min(_dopri5_inertial_rhs())),
+    ("9.4e6-1.06e7 right-hand sides", "1.06e7", lambda: max(_dopri5_inertial_rhs())),
+    ("1100-4500x RODAS4's", "1100", lambda: min(_dopri5_over_rodas4())),
+    ("1100-4500x RODAS4's", "4500", lambda: max(_dopri5_over_rodas4())),
+    (
+        "the result is wrong: 48 deg at",
+        "48",
+        lambda: tr("jeffery", "inertial", "dopri5", 1e-2)["err_deg"],
+    ),
+    ("after 9.4e6 evaluations", "9.4e6", lambda: tr("jeffery", "inertial", "dopri5", 1e-2)["rhs"]),
+    (
+        "and 8.6 deg at rtol 1e-4",
+        "8.6",
+        lambda: tr("jeffery", "inertial", "dopri5", 1e-4)["err_deg"],
+    ),
+    ("(4678 against", "4678", lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["steps"]),
+    ("against 4514 at rtol", "4514", lambda: tr("jeffery", "overdamped", "rodas4", 1e-10)["steps"]),
+    (
+        "reaches 5e-7 deg at rtol 1e-10 in 0.08 s",
+        "5e-7",
+        lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["err_deg"],
+    ),
+    (
+        "at rtol 1e-10 in 0.08 s",
+        "0.08",
+        lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["wall_s"],
+    ),
+    ("it takes 3-76 % more steps", "3", lambda: min(_ros_extra_steps())),
+    ("it takes 3-76 % more steps", "76", lambda: max(_ros_extra_steps())),
+    (
+        "it takes 2.0x longer",
+        "2.0",
+        lambda: (
+            tr("jeffery", "inertial", "ros_nr", 1e-12)["wall_s"]
+            / tr("jeffery", "inertial", "rodas4", 1e-12)["wall_s"]
+        ),
+    ),
+    (
+        "it is 1e-6 um (overdamped)",
+        "1e-6",
+        lambda: tr("fem", "overdamped", "ros_nr", 1e-10)["err_um"],
+    ),
+    ("and 6e-6 um (inertial)", "6e-6", lambda: tr("fem", "inertial", "ros_nr", 1e-10)["err_um"]),
+    ("0.4 deg after 6400 steps", "0.4", lambda: _euler_finest()["err_deg"]),
+    ("after 6400 steps per cell", "6400", lambda: _euler_finest()["steps"] / 4),
+    (
+        "The run at 3 tau_min ends",
+        "3",
+        lambda: next(
+            r["value"] / tr_meta("tau_min_s")
+            for r in rows("wp_tracker", scene="jeffery", model="inertial", method="rk4")
+            if r["status"].endswith("nonfinite")
+        ),
+    ),
+    ("(1e-8 to 3e-8 deg", "1e-8", lambda: min(_rk4_inertial("err_deg"))),
+    ("(1e-8 to 3e-8 deg", "3e-8", lambda: max(_rk4_inertial("err_deg"))),
+    ("1.8e6-4.9e6 steps", "1.8e6", lambda: min(_rk4_inertial("steps"))),
+    ("1.8e6-4.9e6 steps", "4.9e6", lambda: max(_rk4_inertial("steps"))),
+    ("23-260 us per right-hand side", "23", lambda: min(_scipy_us_per_rhs())),
+    ("23-260 us per right-hand side", "260", lambda: max(_scipy_us_per_rhs())),
+    (
+        "Radau takes 0.70 s for",
+        "0.70",
+        lambda: tr("jeffery", "overdamped", "radau", 1e-6)["wall_s"],
+    ),
+    ("0.70 s for 2e-4 deg", "2e-4", lambda: tr("jeffery", "overdamped", "radau", 1e-6)["err_deg"]),
+    (
+        "DOPRI5 1.1 ms (660x)",
+        "1.1",
+        lambda: 1e3 * tr("jeffery", "overdamped", "dopri5", 1e-8)["wall_s"],
+    ),
+    (
+        "DOPRI5 1.1 ms (660x)",
+        "660",
+        lambda: (
+            tr("jeffery", "overdamped", "radau", 1e-6)["wall_s"]
+            / tr("jeffery", "overdamped", "dopri5", 1e-8)["wall_s"]
+        ),
+    ),
+    ("Radau takes 24 s for", "24", lambda: tr("fem", "overdamped", "radau", 1e-8)["wall_s"]),
+    ("24 s for 3e-7 um", "3e-7", lambda: tr("fem", "overdamped", "radau", 1e-8)["err_um"]),
+    ("RODAS4 0.62 s for", "0.62", lambda: tr("fem", "overdamped", "rodas4", 1e-10)["wall_s"]),
+    ("0.62 s for 2e-7 um", "2e-7", lambda: tr("fem", "overdamped", "rodas4", 1e-10)["err_um"]),
+    (
+        "for 2e-7 um (39x)",
+        "39",
+        lambda: (
+            tr("fem", "overdamped", "radau", 1e-8)["wall_s"]
+            / tr("fem", "overdamped", "rodas4", 1e-10)["wall_s"]
+        ),
+    ),
+    (
+        "errors stay at 0.04-0.39 um",
+        "0.04",
+        lambda: min(_walls("overdamped", ROS + ("dopri5",), LOOSE)),
+    ),
+    (
+        "errors stay at 0.04-0.39 um",
+        "0.39",
+        lambda: max(_walls("overdamped", ROS + ("dopri5",), LOOSE)),
+    ),
+    ("Rosenbrock errors stay at 2.7-3.4 um", "2.7", lambda: min(_walls("inertial", ROS, LOOSE))),
+    ("Rosenbrock errors stay at 2.7-3.4 um", "3.4", lambda: max(_walls("inertial", ROS, LOOSE))),
+    (
+        "is at 0.19-0.25 um at rtol",
+        "0.19",
+        lambda: min(_walls("inertial", ("dopri5",), (1e-3, 1e-4))),
+    ),
+    (
+        "is at 0.19-0.25 um at rtol",
+        "0.25",
+        lambda: max(_walls("inertial", ("dopri5",), (1e-3, 1e-4))),
+    ),
+    (
+        "overdamped errors are 0.003-0.005 um",
+        "0.003",
+        lambda: min(_walls("overdamped", ROS + ("dopri5",), (1e-10,))),
+    ),
+    (
+        "overdamped errors are 0.003-0.005 um",
+        "0.005",
+        lambda: max(_walls("overdamped", ROS + ("dopri5",), (1e-10,))),
+    ),
+    (
+        "`ros_nr` reaches 0.03 um at 1e-10",
+        "0.03",
+        lambda: tr("fem_walls", "inertial", "ros_nr", 1e-10)["err_um"],
+    ),
+    ("refused above dt = 2.86e-6 s", "2.86e-6", _wall_refused_dt),
+    (
+        "RK4 is\n    0.021 um",
+        "0.021",
+        lambda: tr("fem_walls", "overdamped", "rk4", 1.5625e-6)["err_um"],
+    ),
+    (
+        "and Euler 1.35 um",
+        "1.35",
+        lambda: tr("fem_walls", "overdamped", "euler", 1.5625e-6)["err_um"],
+    ),
+    ("took 10-86 s", "10", lambda: min(_first_points())),
+    ("took 10-86 s", "86", lambda: max(_first_points())),
+    # 3. Model selection
+    ("it says 0.0003 um", "0.0003", lambda: ms("posts_circular", "beta = 4")["bound_um"]),
+    (
+        "part by 0.0015 um before",
+        "0.0015",
+        lambda: ms("posts_circular", "beta = 4")["diff_um_before_contact"],
+    ),
+    (
+        "the first contact, 5.0x more",
+        "5.0",
+        lambda: (
+            ms("posts_circular", "beta = 4")["diff_um_before_contact"]
+            / ms("posts_circular", "beta = 4")["bound_um"]
+        ),
+    ),
+    (
+        "0.19 deg for that rod",
+        "0.19",
+        lambda: ms("posts_circular", "beta = 4")["diff_deg_before_contact"],
+    ),
+    (
+        "to 0.98-1.17x in position",
+        "0.98",
+        lambda: min(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+    ),
+    (
+        "to 0.98-1.17x in position",
+        "1.17",
+        lambda: max(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+    ),
+    (
+        "to 0.18-4.4x in angle",
+        "0.18",
+        lambda: min(ms_all(lambda r: r["diff_deg_before_contact"] / r["predicted_deg"])),
+    ),
+    (
+        "to 0.18-4.4x in angle",
+        "4.4",
+        lambda: max(ms_all(lambda r: r["diff_deg_before_contact"] / r["predicted_deg"])),
+    ),
+    ("E. coli settles 0.039 um", "0.039", lambda: _sieve_choice(r"settling ~([0-9.e+-]+) um")),
+    ("(0.002 of the height)", "0.002", lambda: _sieve_choice(r"\(([0-9.e+-]+) of the height\)")),
+    ("is 21 um", "21", lambda: _sieve_choice(r"lag ([0-9.e+-]+) um")),
+    (
+        "(at\n  most 0.58 of it)",
+        "0.58",
+        lambda: max(ms_all(lambda r: r["diff_um_before_contact"] / r["estimate_um"])),
+    ),
+    ("exceeded in 4 of the 10 groups", "4", lambda: sum(ms_all(lambda r: not r["within"]))),
+    ("exceeded in 4 of the 10 groups", "10", lambda: len(chart("model_selection")["rows"])),
+    (
+        "the sieve (0.71 against",
+        "0.71",
+        lambda: ms("sieve_trap", "E. coli")["diff_deg_before_contact"],
+    ),
+    ("(0.71 against 0.53 deg)", "0.53", lambda: ms("sieve_trap", "E. coli")["estimate_deg"]),
+    (
+        "beta = 4 (1.38 against",
+        "1.38",
+        lambda: ms("posts_oval_tilted", "beta = 4")["diff_deg_before_contact"],
+    ),
+    (
+        "(1.38 against 0.75 deg)",
+        "0.75",
+        lambda: ms("posts_oval_tilted", "beta = 4")["estimate_deg"],
+    ),
+    (
+        "beta = 2 (0.41 against",
+        "0.41",
+        lambda: ms("posts_oval_rotated", "beta = 2")["diff_deg_before_contact"],
+    ),
+    (
+        "(0.41 against\n  0.21 deg)",
+        "0.21",
+        lambda: ms("posts_oval_rotated", "beta = 2")["estimate_deg"],
+    ),
+    (
+        "beta = 4 (0.98 against",
+        "0.98",
+        lambda: ms("posts_oval_rotated", "beta = 4")["diff_deg_before_contact"],
+    ),
+    (
+        "(0.98 against 0.45 deg)",
+        "0.45",
+        lambda: ms("posts_oval_rotated", "beta = 4")["estimate_deg"],
+    ),
+    ("inertial model is 2.6-4.4x", "2.6", lambda: min(ms_all(lambda r: r["speedup"]))),
+    ("inertial model is 2.6-4.4x", "4.4", lambda: max(ms_all(lambda r: r["speedup"]))),
+    ("end up to 80 um apart", "80", lambda: max(ms_all(lambda r: r["diff_um"]))),
+    (
+        "turn a 2e-3 um difference",
+        "2e-3",
+        lambda: ms("posts_oval_tilted", "beta = 4")["diff_um_before_contact"],
+    ),
+    (
+        "(St = 1.6) selects",
+        "1.6",
+        lambda: chart("model_selection")["meta"]["inertial_scene"]["stokes"],
+    ),
+    # 4. Stokes flow
+    (
+        "converges as h^2.90 in L2",
+        "2.90",
+        lambda: fe_summary()["duct_slopes"]["amg rtol 1e-08"]["l2_vs_h"],
+    ),
+    (
+        "and h^2.2 at worst",
+        "2.2",
+        lambda: fe_summary()["duct_slopes"]["amg rtol 1e-08"]["max_vs_h"],
+    ),
+    ("1.5e-2 at 4e3 DOFs", "1.5e-2", lambda: max(r["l2"] for r in _duct("amg rtol 1e-08"))),
+    ("1.5e-2 at 4e3 DOFs", "4e3", lambda: min(r["dofs"] for r in _duct("amg rtol 1e-08"))),
+    ("1.6e-4 at 3.3e5 DOFs", "1.6e-4", lambda: min(r["l2"] for r in _duct("amg rtol 1e-08"))),
+    ("1.6e-4 at 3.3e5 DOFs", "3.3e5", lambda: max(r["dofs"] for r in _duct("amg rtol 1e-08"))),
+    (
+        "within 5.3 % of rtol 1e-8's",
+        "5.3",
+        lambda: max(_duct_pair(lambda a, b: 100 * abs(a["l2"] / b["l2"] - 1))),
+    ),
+    (
+        "its solve is 1.5-2.8x faster",
+        "1.5",
+        lambda: min(_duct_pair(lambda a, b: b["solve_s"] / a["solve_s"])),
+    ),
+    (
+        "its solve is 1.5-2.8x faster",
+        "2.8",
+        lambda: max(_duct_pair(lambda a, b: b["solve_s"] / a["solve_s"])),
+    ),
+    ("it is 5-14x faster than the direct", "5", lambda: min(_direct_over_amg())),
+    ("it is 5-14x faster than the direct", "14", lambda: max(_direct_over_amg())),
+    (
+        "(1.2e-4 on the\n    finest mesh",
+        "1.2e-4",
+        lambda: min(_duct("amg rtol 0.0001"), key=lambda r: r["h_max_um"])["q_err"],
+    ),
+    (
+        "against 1.5e-5 at rtol 1e-8)",
+        "1.5e-5",
+        lambda: min(_duct("amg rtol 1e-08"), key=lambda r: r["h_max_um"])["q_err"],
+    ),
+    ("0.4-1.5 % L2 error", "0.4", lambda: 100 * min(r["l2"] for r in _duct("amg rtol 0.01"))),
+    ("0.4-1.5 % L2 error", "1.5", lambda: 100 * max(r["l2"] for r in _duct("amg rtol 0.01"))),
+    (
+        "against a 1.4e6-DOF mesh",
+        "1.4e6",
+        lambda: row("flow_error", part="posts", is_ref=True)["dofs"],
+    ),
+    ("error is 11 % at 5/3 um", "11", lambda: 100 * _posts("5.0/3.0")["l2"]),
+    ("4.2 % at the case default", "4.2", lambda: 100 * _posts("3.3/2.0")["l2"]),
+    ("0.9 % at the paper preset", "0.9", lambda: 100 * _posts("2.5/1.0")["l2"]),
+    ("(5.7e5 DOFs, 20 s", "5.7e5", lambda: _posts("2.5/1.0")["dofs"]),
+    ("(5.7e5 DOFs, 20 s", "20", lambda: _posts("2.5/1.0")["time_s"]),
+    ("cells move 0.3-0.5 um in the rows", "0.3", lambda: min(_traj_rows("3.3/2.0"))),
+    ("cells move 0.3-0.5 um in the rows", "0.5", lambda: max(_traj_rows("3.3/2.0"))),
+    (
+        "1.0-1.6 um at the\n    outlet",
+        "1.0",
+        lambda: min(r["dy_exit_um"] for r in _traj("3.3/2.0")),
+    ),
+    (
+        "1.0-1.6 um at the\n    outlet",
+        "1.6",
+        lambda: max(r["dy_exit_um"] for r in _traj("3.3/2.0")),
+    ),
+    (
+        "and 1 of 8 cells goes round",
+        "1",
+        lambda: fe_summary()["trajectory_by_mesh"]["3.3/2.0"]["n_split"],
+    ),
+    (
+        "and 1 of 8 cells goes round",
+        "8",
+        lambda: fe_summary()["trajectory_by_mesh"]["3.3/2.0"]["cells"],
+    ),
+    ("a 9.0 um jump", "9.0", lambda: fe_summary()["trajectory_by_mesh"]["3.3/2.0"]["dy_max_um"]),
+    ("stays below 0.1 um", "0.1", lambda: fe_summary()["tol_um"]),
+    ("(0.02-0.05 um in\n    the rows", "0.02", lambda: min(_traj_rows("2.5/1.0"))),
+    ("(0.02-0.05 um in\n    the rows", "0.05", lambda: max(_traj_rows("2.5/1.0"))),
+    ("0.06 um at the outlet)", "0.06", lambda: max(r["dy_exit_um"] for r in _traj("2.5/1.0"))),
+    (
+        "2.5/1.4 moves a rod by 2.3 um",
+        "2.3",
+        lambda: fe_summary()["trajectory_by_mesh"]["2.5/1.4"]["dy_max_um"],
+    ),
+]
+
+
+def _fold(text: str) -> str:
+    return " ".join(text.split())
+
+
+def rounds_to(value: float, printed: str) -> bool:
+    """``value`` rounded to the precision ``printed`` shows equals it."""
+    want = float(printed)
+    if "e" in printed or "." not in printed:
+        mant = printed.split("e")[0]
+        sig = len(mant.replace(".", "").lstrip("0").rstrip("0" if "." not in mant else "")) or 1
+        return float(f"{value:.{sig - 1}e}") == want
+    return round(float(f"{value:.{len(printed.split('.')[1])}f}"), 12) == want
+
+
+def _id(entry):
+    return f"{entry[1]}@{_fold(entry[0])[:40]}"
+
+
+@pytest.mark.parametrize("phrase, printed, value", NUMBERS, ids=[_id(e) for e in NUMBERS])
+def test_doc_number_is_the_data(phrase, printed, value):
+    doc, phrase = _fold(DOC.read_text()), _fold(phrase)
+    assert doc.count(phrase) == 1, f"phrase not found once in the doc: {phrase!r}"
+    assert re.search(rf"(?<![\w.]){re.escape(printed)}(?!\d|\.\d|[A-Za-wyz_])", phrase), (
+        printed,
+        phrase,
+    )
+    v = float(value())
+    assert rounds_to(v, printed), f"doc prints {printed} in {phrase!r}; the data give {v:.6g}"
+
+
+def test_rounding_rule():
+    assert rounds_to(1.72e-6, "2e-6") and not rounds_to(2.6e-6, "2e-6")
+    assert rounds_to(1071.6, "1100") and rounds_to(4460, "4500") and not rounds_to(1049, "1100")
+    assert rounds_to(0.009939, "0.0099") and not rounds_to(0.0101, "0.0099")
+    assert rounds_to(1.955, "2.0") and rounds_to(4678, "4678") and not rounds_to(4679, "4678")
+    assert rounds_to(79.61, "80") and rounds_to(9.4e6 + 1, "9.4e6")
+
+
+def doc_charts() -> list[str]:
+    """The chart data files named in the doc's table (``name.{json,...}``)."""
+    return re.findall(r"`(\w+)\.\{json", DOC.read_text())
+
+
+def test_doc_table_names_charts():
+    assert doc_charts() == [
+        "wp_tracker",
+        "stability_maps",
+        "model_selection",
+        "flow_error",
+        "depth_averaged",
+    ]
+
+
+# Charts whose stored JSON was written by `make charts` after another chart in the same tree:
+# the earlier chart's outputs (tracked files) made git_hash() report -dirty. strict: when they
+# are regenerated clean this fails, and the entry must go.
+DIRTY_KNOWN = {
+    "flow_error": "written after model_selection in the same tree (0435945-dirty)",
+    "stability_maps": "not yet regenerated",
+    "depth_averaged": "not yet regenerated",
+}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=DIRTY_KNOWN[n]))
+        if n in DIRTY_KNOWN
+        else n
+        for n in doc_charts()
+    ],
+)
+def test_chart_records_a_clean_commit(name):
+    git = chart(name)["machine"]["git"]
+    assert re.fullmatch(r"[0-9a-f]{40}", git), f"{name}.json records git {git!r}"
