@@ -183,6 +183,32 @@ def _posts(mesh):
     return row("flow_error", part="posts", h_max_um=h, h_obstacle_um=o)
 
 
+# -- depth_averaged ---------------------------------------------------------------------------
+
+POSTS, SIEVE = "posts_circular", "sieve_trap"
+
+
+def da(case, label, kind="setting"):
+    return row("depth_averaged", kind=kind, case=case, label=label)
+
+
+def _near_wall(case, label):
+    """Local L2 errors in the distance bins within H/2 of a side wall."""
+    return [
+        r["l2_local"]
+        for r in rows("depth_averaged", kind="distance", case=case, label=label)
+        if r["d_hi_H"] <= 0.5
+    ]
+
+
+def _da_traj(**kw):
+    return rows("depth_averaged", kind="trajectory", case=POSTS, model="brinkman", **kw)
+
+
+def _solve_ratio(case):
+    return da(case, "3D reference")["solve_s"] / da(case, "brinkman x1")["solve_s"]
+
+
 # (phrase in the doc containing the number, the number as printed, value from the JSON)
 NUMBERS = [
     # 1. Integrators
@@ -547,6 +573,142 @@ NUMBERS = [
         "2.3",
         lambda: fe_summary()["trajectory_by_mesh"]["2.5/1.4"]["dy_max_um"],
     ),
+    # 5. Depth-averaged flow
+    (
+        "| posts | Brinkman x1 (34k DOFs) | 0.54 s |",
+        "34",
+        lambda: da(POSTS, "brinkman x1")["dofs"] / 1e3,
+    ),
+    (
+        "| posts | Brinkman x1 (34k DOFs) | 0.54 s |",
+        "0.54",
+        lambda: da(POSTS, "brinkman x1")["solve_s"],
+    ),
+    ("0.54 s | 9.9 % | 0.8 % |", "9.9", lambda: 100 * da(POSTS, "brinkman x1")["l2_vol"]),
+    ("0.54 s | 9.9 % | 0.8 % |", "0.8", lambda: 100 * da(POSTS, "brinkman x1")["l2_far"]),
+    ("| posts | Hele-Shaw x1 | 0.31 s |", "0.31", lambda: da(POSTS, "hele-shaw x1")["solve_s"]),
+    ("0.31 s | 43 % | 9 % |", "43", lambda: 100 * da(POSTS, "hele-shaw x1")["l2_vol"]),
+    ("0.31 s | 43 % | 9 % |", "9", lambda: 100 * da(POSTS, "hele-shaw x1")["l2_far"]),
+    ("| posts | 3D (370k DOFs) | 15 s |", "370", lambda: da(POSTS, "3D reference")["dofs"] / 1e3),
+    ("| posts | 3D (370k DOFs) | 15 s |", "15", lambda: da(POSTS, "3D reference")["solve_s"]),
+    (
+        "| sieve | Brinkman x1 (16k DOFs) | 0.24 s |",
+        "16",
+        lambda: da(SIEVE, "brinkman x1")["dofs"] / 1e3,
+    ),
+    (
+        "| sieve | Brinkman x1 (16k DOFs) | 0.24 s |",
+        "0.24",
+        lambda: da(SIEVE, "brinkman x1")["solve_s"],
+    ),
+    ("0.24 s | 3.5 % | 1.4 % |", "3.5", lambda: 100 * da(SIEVE, "brinkman x1")["l2_vol"]),
+    ("0.24 s | 3.5 % | 1.4 % |", "1.4", lambda: 100 * da(SIEVE, "brinkman x1")["l2_far"]),
+    ("aperture: 40 % |", "40", lambda: 100 * da(SIEVE, "brinkman x1")["l2_aperture"]),
+    ("| sieve | Hele-Shaw x1 | 0.12 s |", "0.12", lambda: da(SIEVE, "hele-shaw x1")["solve_s"]),
+    ("0.12 s | 39 % | 20 % |", "39", lambda: 100 * da(SIEVE, "hele-shaw x1")["l2_vol"]),
+    ("0.12 s | 39 % | 20 % |", "20", lambda: 100 * da(SIEVE, "hele-shaw x1")["l2_far"]),
+    (
+        "takes 210x the 3D flow share",
+        "210",
+        lambda: (
+            da(SIEVE, "hele-shaw x1")["aperture_flux_share"]
+            / da(SIEVE, "3D reference")["aperture_flux_share"]
+        ),
+    ),
+    ("| sieve | 3D (625k DOFs) | 19 s |", "625", lambda: da(SIEVE, "3D reference")["dofs"] / 1e3),
+    ("| sieve | 3D (625k DOFs) | 19 s |", "19", lambda: da(SIEVE, "3D reference")["solve_s"]),
+    (
+        "past x1 (9.8-9.9 % in the posts)",
+        "9.8",
+        lambda: (
+            100
+            * min(
+                r["l2_vol"]
+                for r in rows("depth_averaged", kind="setting", case=POSTS, model="brinkman")
+                if r["h_factor"] <= 1
+            )
+        ),
+    ),
+    (
+        "past x1 (9.8-9.9 % in the posts)",
+        "9.9",
+        lambda: (
+            100
+            * max(
+                r["l2_vol"]
+                for r in rows("depth_averaged", kind="setting", case=POSTS, model="brinkman")
+                if r["h_factor"] <= 1
+            )
+        ),
+    ),
+    (
+        "is 9.4 % (posts) and 3.1 % (sieve) off",
+        "9.4",
+        lambda: 100 * da(POSTS, "3D depth average")["l2_vol"],
+    ),
+    (
+        "is 9.4 % (posts) and 3.1 % (sieve) off",
+        "3.1",
+        lambda: 100 * da(SIEVE, "3D depth average")["l2_vol"],
+    ),
+    ("there, 4-25 % (posts)", "4", lambda: 100 * min(_near_wall(POSTS, "brinkman x1"))),
+    ("there, 4-25 % (posts)", "25", lambda: 100 * max(_near_wall(POSTS, "brinkman x1"))),
+    ("and 3-14 % (sieve), are close", "3", lambda: 100 * min(_near_wall(SIEVE, "brinkman x1"))),
+    ("and 3-14 % (sieve), are close", "14", lambda: 100 * max(_near_wall(SIEVE, "brinkman x1"))),
+    (
+        "own depth average (5-14 % and",
+        "5",
+        lambda: 100 * min(_near_wall(POSTS, "3D depth average")),
+    ),
+    (
+        "own depth average (5-14 % and",
+        "14",
+        lambda: 100 * max(_near_wall(POSTS, "3D depth average")),
+    ),
+    ("and\n  3-8 %): they", "3", lambda: 100 * min(_near_wall(SIEVE, "3D depth average"))),
+    ("and\n  3-8 %): they", "8", lambda: 100 * max(_near_wall(SIEVE, "3D depth average"))),
+    ("the local velocity is 40 % off", "40", lambda: 100 * da(SIEVE, "brinkman x1")["l2_aperture"]),
+    (
+        "(2.58e-4 against 2.62e-4 in 3D)",
+        "2.58e-4",
+        lambda: da(SIEVE, "brinkman x1")["aperture_flux_share"],
+    ),
+    (
+        "(2.58e-4 against 2.62e-4 in 3D)",
+        "2.62e-4",
+        lambda: da(SIEVE, "3D reference")["aperture_flux_share"],
+    ),
+    (
+        "is within 1.6 %.",
+        "1.6",
+        lambda: (
+            100
+            * abs(
+                da(SIEVE, "brinkman x1")["aperture_flux_share"]
+                / da(SIEVE, "3D reference")["aperture_flux_share"]
+                - 1
+            )
+        ),
+    ),
+    (
+        "moves a rod 0.07-0.44 um from",
+        "0.07",
+        lambda: min(r["dy_max_um"] for r in _da_traj(n_split=0)),
+    ),
+    (
+        "moves a rod 0.07-0.44 um from",
+        "0.44",
+        lambda: max(r["dy_max_um"] for r in _da_traj(n_split=0)),
+    ),
+    ("1 of 4 rods, 2.2 um at the exit", "1", lambda: sum(r["n_split"] for r in _da_traj())),
+    ("1 of 4 rods, 2.2 um at the exit", "4", lambda: len(_da_traj())),
+    (
+        "1 of 4 rods, 2.2 um at the exit",
+        "2.2",
+        lambda: max(r["dy_exit_um"] for r in _da_traj(n_split=1)),
+    ),
+    ("at 28-80x\n  less solve time", "28", lambda: min(_solve_ratio(c) for c in (POSTS, SIEVE))),
+    ("at 28-80x\n  less solve time", "80", lambda: max(_solve_ratio(c) for c in (POSTS, SIEVE))),
 ]
 
 
@@ -572,7 +734,7 @@ def _id(entry):
 def test_doc_number_is_the_data(phrase, printed, value):
     doc, phrase = _fold(DOC.read_text()), _fold(phrase)
     assert doc.count(phrase) == 1, f"phrase not found once in the doc: {phrase!r}"
-    assert re.search(rf"(?<![\w.]){re.escape(printed)}(?!\d|\.\d|[A-Za-wyz_])", phrase), (
+    assert re.search(rf"(?<![\w.]){re.escape(printed)}(?!\d|\.\d|[A-Za-jl-wyz_])", phrase), (
         printed,
         phrase,
     )
@@ -609,7 +771,7 @@ def test_doc_table_names_charts():
 DIRTY_KNOWN = {
     "flow_error": "written after model_selection in the same tree (0435945-dirty)",
     "stability_maps": "not yet regenerated",
-    "depth_averaged": "not yet regenerated",
+    "depth_averaged": "written after model_selection and wp_flow in the same tree (0435945-dirty)",
 }
 
 
