@@ -209,6 +209,87 @@ def _solve_ratio(case):
     return da(case, "3D reference")["solve_s"] / da(case, "brinkman x1")["solve_s"]
 
 
+# -- stability_maps ---------------------------------------------------------------------------
+
+
+def sm(map_, **kw):
+    return rows("stability_maps", map=map_, **kw)
+
+
+def _explicit_edge(method):
+    """The largest stable dt/tau_min and the smallest unstable one of the 2000-step map."""
+    rs = sm("explicit", method=method)
+    ok = [r["ratio"] for r in rs if r["status"] == "done"]
+    bad = [r["ratio"] for r in rs if r["status"] != "done"]
+    return max(ok), min(bad)
+
+
+def _threshold(method, key="ratio"):
+    (v,) = {r[key] for r in sm("threshold", method=method)}
+    return v
+
+
+def _threshold_rel(method):
+    return max(abs(r["ratio"] / r["theory"] - 1) for r in sm("threshold", method=method))
+
+
+def _contact(method, value):
+    return row("stability_maps", map="contact", method=method, value=value)["lateral_err_um"]
+
+
+def _contact_ends(value):
+    """h_wall fraction nearest ``value`` of the fixed-step contact runs."""
+    vs = {r["value"] for r in sm("contact", setting="dt_over_h_wall")}
+    return min(vs, key=lambda v: abs(v - value))
+
+
+def _adaptive_contact():
+    return [r["lateral_err_um"] for r in sm("contact", setting="rtol")]
+
+
+def _weak(key):
+    return [r[key] for r in sorted(sm("weak"), key=lambda r: -r["dr_dt"])]
+
+
+def _weak_slope():
+    """Least-squares bias per unit D_r dt (a line through 0)."""
+    x, y = _weak("dr_dt"), _weak("p1_bias")
+    return sum(a * b for a, b in zip(x, y, strict=True)) / sum(a * a for a in x)
+
+
+def _weak_unbiased_from():
+    """The largest D_r dt from which every smaller step's bias is inside its interval."""
+    out = None
+    for r in sorted(sm("weak"), key=lambda r: r["dr_dt"]):
+        if abs(r["p1_bias"]) >= r["p1_ci"]:
+            break
+        out = r["dr_dt"]
+    return out
+
+
+def _limit_ratio():
+    return max(
+        abs(r[k] / r[f"{k}_limit"] - 1)
+        for r in sm("resistance")
+        if r["beta"] in (1e-3, 1e3)
+        for k in ("k11", "k22")
+    )
+
+
+def _sphere_slope(key):
+    r = min(sm("sphere"), key=lambda r: abs(r["beta"] - 1))
+    return r[key] / (r["beta"] - 1)
+
+
+def _jeffery_steps(beta):
+    return row("stability_maps", map="jeffery", model="overdamped", beta=beta)["steps"]
+
+
+def _refused(i):
+    s = sm("contact_refused")[0]["status"]
+    return float(re.findall(r"[0-9.]+(?:e[-+]?\d+)?", s)[i])
+
+
 # (phrase in the doc containing the number, the number as printed, value from the JSON)
 NUMBERS = [
     # 1. Integrators
@@ -388,6 +469,81 @@ NUMBERS = [
     ),
     ("took 10-86 s", "10", lambda: min(_first_points())),
     ("took 10-86 s", "86", lambda: max(_first_points())),
+    # 2. Stability maps
+    ("= 2.0 and 2.1 (Euler)", "2.0", lambda: _explicit_edge("euler")[0]),
+    ("= 2.0 and 2.1 (Euler)", "2.1", lambda: _explicit_edge("euler")[1]),
+    ("between 2.7 and 2.8 (RK4)", "2.7", lambda: _explicit_edge("rk4")[0]),
+    ("between 2.7 and 2.8 (RK4)", "2.8", lambda: _explicit_edge("rk4")[1]),
+    ("gives 2.0007 and 2.7857", "2.0007", lambda: _threshold("euler")),
+    ("gives 2.0007 and 2.7857", "2.7857", lambda: _threshold("rk4")),
+    ("theory of 2 and 2.7853", "2.7853", lambda: _threshold("rk4", "theory")),
+    ("within 3.4e-4 and 1.4e-4 for", "3.4e-4", lambda: _threshold_rel("euler")),
+    ("within 3.4e-4 and 1.4e-4 for", "1.4e-4", lambda: _threshold_rel("rk4")),
+    ("every beta from 0.5 to 8", "0.5", lambda: min(r["beta"] for r in sm("threshold"))),
+    ("every beta from 0.5 to 8", "8", lambda: max(r["beta"] for r in sm("threshold"))),
+    ("fail at dt > 2.785 tau_min (RK4)", "2.785", lambda: _threshold("rk4", "theory")),
+    (
+        "projection's tolerance, 1e-4 a,",
+        "1e-4",
+        lambda: -min(r["min_gap_a"] for r in sm("contact")),
+    ),
+    ("`dt = 0.0001425: must be", "0.0001425", lambda: _refused(0)),
+    ("must be <= 7.13e-05 s with walls`", "7.13e-05", lambda: _refused(1)),
+    ("the error is 0.072 um at", "0.072", lambda: _contact("euler", _contact_ends(1.0))),
+    ("0.072 um at 0.94 h_wall", "0.94", lambda: _contact_ends(1.0)),
+    ("and 0.0018 um at\n    0.02 h_wall", "0.0018", lambda: _contact("euler", _contact_ends(0.0))),
+    ("and 0.0018 um at\n    0.02 h_wall", "0.02", lambda: _contact_ends(0.0)),
+    ("sit at 0.07-0.08 um for", "0.07", lambda: min(_adaptive_contact())),
+    ("sit at 0.07-0.08 um for", "0.08", lambda: max(_adaptive_contact())),
+    ("exp(-2 D_r t)) is +0.111,", "0.111", lambda: _weak("p1_bias")[0]),
+    ("+0.111, +0.049,", "0.049", lambda: _weak("p1_bias")[1]),
+    ("+0.049, +0.022,", "0.022", lambda: _weak("p1_bias")[2]),
+    ("+0.022, +0.007,", "0.007", lambda: _weak("p1_bias")[3]),
+    ("+0.007, +0.005 and", "0.005", lambda: _weak("p1_bias")[4]),
+    ("and -0.001 at D_r dt", "0.001", lambda: -_weak("p1_bias")[5]),
+    ("The 95 % half-width is 0.0065", "0.0065", lambda: sum(_weak("p1_ci")) / len(_weak("p1_ci"))),
+    ("with about 0.22 D_r dt of bias", "0.22", _weak_slope),
+    ("sampling\n    error from D_r dt <= 0.05", "0.05", _weak_unbiased_from),
+    ("K11 - 6 = 2.4 (beta - 1)", "2.4", lambda: _sphere_slope("dev11")),
+    ("K22 - 6 = 1.2 (beta - 1)", "1.2", lambda: _sphere_slope("dev22")),
+    ("down to |beta - 1| = 1e-12", "1e-12", lambda: min(abs(r["beta"] - 1) for r in sm("sphere"))),
+    ("grows from 145 steps (beta = 1)", "145", lambda: _jeffery_steps(1.0)),
+    (
+        "tau_min falls to 2.3e-10 s",
+        "2.3e-10",
+        lambda: row("stability_maps", map="jeffery", model="overdamped", beta=0.01)["tau_min_s"],
+    ),
+    ("within 8.5e-4 of 1 at beta", "8.5e-4", _limit_ratio),
+    ("to 507 at beta = 0.01", "507", lambda: _jeffery_steps(0.01)),
+    ("and 484 at beta = 100", "484", lambda: _jeffery_steps(100.0)),
+    (
+        "at or below\n    2.4e-6 deg on the overdamped",
+        "2.4e-6",
+        lambda: max(r["err_deg"] for r in sm("jeffery", model="overdamped")),
+    ),
+    (
+        "reaches 5.1e-5 deg (beta = 1)",
+        "5.1e-5",
+        lambda: max(r["err_deg"] for r in sm("jeffery", model="inertial")),
+    ),
+    (
+        "would need 120x more steps",
+        "120",
+        lambda: (
+            tr_meta("tau_min_s")
+            / row("stability_maps", map="jeffery", model="overdamped", beta=0.01)["tau_min_s"]
+        ),
+    ),
+    (
+        "already at\n    1.5e4-2.8e4 DOFs",
+        "1.5e4",
+        lambda: min(r["dofs"] for r in _duct("direct") if 1.4e4 < r["dofs"] < 3e4),
+    ),
+    (
+        "already at\n    1.5e4-2.8e4 DOFs",
+        "2.8e4",
+        lambda: max(r["dofs"] for r in _duct("direct") if 1.4e4 < r["dofs"] < 3e4),
+    ),
     # 3. Model selection
     ("it says 0.0003 um", "0.0003", lambda: ms("posts_circular", "beta = 4")["bound_um"]),
     (
@@ -770,7 +926,6 @@ def test_doc_table_names_charts():
 # are regenerated clean this fails, and the entry must go.
 DIRTY_KNOWN = {
     "flow_error": "written after model_selection in the same tree (0435945-dirty)",
-    "stability_maps": "not yet regenerated",
     "depth_averaged": "written after model_selection and wp_flow in the same tree (0435945-dirty)",
 }
 
@@ -787,3 +942,10 @@ DIRTY_KNOWN = {
 def test_chart_records_a_clean_commit(name):
     git = chart(name)["machine"]["git"]
     assert re.fullmatch(r"[0-9a-f]{40}", git), f"{name}.json records git {git!r}"
+
+
+@pytest.mark.parametrize("name", doc_charts())
+def test_chart_timings_come_from_the_2_core_machine(name):
+    """The doc's "shared 2-core x86-64 machine" is the machine each chart records."""
+    m = chart(name)["machine"]
+    assert (m["cores"], m["processor"]) == (2, "x86_64")
