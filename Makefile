@@ -83,7 +83,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/bench_ensemble.py
 
 # speed against accuracy (issue 6): every chart and its data (JSON + CSV with machine
-# information) into docs/charts/, explained in docs/speed_accuracy.md; about 20-25 min on
+# information) into docs/charts/, explained in docs/speed_accuracy.md; about 35 min on
 # 2 cores (CHARTS_ARGS=--quick: a few minutes, written to outputs/charts-quick/ instead)
 CHARTS_ARGS ?=
 CHARTS_OUT := $(if $(findstring --quick,$(CHARTS_ARGS)),--out outputs/charts-quick,)
