@@ -949,3 +949,40 @@ def test_chart_timings_come_from_the_2_core_machine(name):
     """The doc's "shared 2-core x86-64 machine" is the machine each chart records."""
     m = chart(name)["machine"]
     assert (m["cores"], m["processor"]) == (2, "x86_64")
+
+
+def _ends_outside(scene, model, method):
+    return sorted(
+        r["value"]
+        for r in rows("wp_tracker", scene=scene, model=model, method=method)
+        if "outside" in r["status"]
+    )
+
+
+def test_doc_statuses_are_the_data():
+    """The runs the doc names as ending ``outside`` or ``nonfinite``, and the clean extremes."""
+    # scipy's methods step into a post at loose rtol (no walls)
+    assert _ends_outside("fem", "overdamped", "radau") == [1e-3, 1e-2]
+    assert _ends_outside("fem", "inertial", "radau") == [1e-2]
+    assert _ends_outside("fem", "overdamped", "lsoda") == [1e-2]
+    assert _ends_outside("fem", "inertial", "lsoda") == [1e-3, 1e-2]
+    # the compiled methods never do without walls; with walls only inertial RODAS4 at 1e-10
+    for m in ("rodas4", "ros_nr", "dopri5", "rk4", "euler"):
+        for model in ("overdamped", "inertial"):
+            assert _ends_outside("fem", model, m) == []
+    walls = [
+        (r["model"], r["method"], r["value"])
+        for r in rows("wp_tracker", scene="fem_walls")
+        if "outside" in r["status"]
+    ]
+    assert walls == [("inertial", "rodas4", 1e-10)]
+    # the tolerance extremes end done for every compiled method
+    for r in chart("wp_tracker")["rows"]:
+        if r["method"] in ("rodas4", "ros_nr", "dopri5") and r["value"] in (1e-2, 1e-12):
+            assert r["status"] == "done", r
+    # RK4 past its limit ends nonfinite, below it done
+    for r in rows("wp_tracker", scene="jeffery", model="inertial", method="rk4"):
+        unstable = r["value"] / tr_meta("tau_min_s") > _threshold("rk4", "theory")
+        assert r["status"].endswith("nonfinite") == unstable, r
+    # the selection keeps the fluid-acceleration term off in every group
+    assert not any(ms_all(lambda r: r["pressure_gradient"]))
