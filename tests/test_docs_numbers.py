@@ -138,6 +138,19 @@ def _sieve_choice(pattern):
     return float(re.search(pattern, text).group(1))
 
 
+def _drift_warned():
+    out = {}
+    for r in chart("model_selection")["rows"]:
+        m = re.search(r"warning: the inertial orbit drift estimate ([0-9.]+) deg", r["choice"])
+        if m:
+            out[(r["case"], r["group"])] = float(m.group(1))
+    return out
+
+
+def _exceeded():
+    return {(r["case"], r["group"]) for r in chart("model_selection")["rows"] if not r["within"]}
+
+
 # -- flow_error -------------------------------------------------------------------------------
 
 
@@ -630,6 +643,11 @@ NUMBERS = [
         "0.45",
         lambda: ms("posts_oval_rotated", "beta = 4")["estimate_deg"],
     ),
+    ("The selection warns in 4 groups", "4", lambda: len(_drift_warned())),
+    ("estimate (7.2-89 deg) exceeds", "7.2", lambda: min(_drift_warned().values())),
+    ("estimate (7.2-89 deg) exceeds", "89", lambda: max(_drift_warned().values())),
+    ("3 of the 4 exceeded groups", "3", lambda: len(_exceeded() & set(_drift_warned()))),
+    ("3 of the 4 exceeded groups", "4", lambda: len(_exceeded())),
     ("inertial model is 2.6-4.4x", "2.6", lambda: min(ms_all(lambda r: r["speedup"]))),
     ("inertial model is 2.6-4.4x", "4.4", lambda: max(ms_all(lambda r: r["speedup"]))),
     ("end up to 80 um apart", "80", lambda: max(ms_all(lambda r: r["diff_um"]))),
@@ -984,5 +1002,12 @@ def test_doc_statuses_are_the_data():
     for r in rows("wp_tracker", scene="jeffery", model="inertial", method="rk4"):
         unstable = r["value"] / tr_meta("tau_min_s") > _threshold("rk4", "theory")
         assert r["status"].endswith("nonfinite") == unstable, r
-    # the selection keeps the fluid-acceleration term off in every group
+    # the selection keeps the fluid-acceleration term off in every group, and its stated
+    # estimate is twice the first-order prediction
     assert not any(ms_all(lambda r: r["pressure_gradient"]))
+    rows_ = chart("model_selection")["rows"]
+    for k in ("um", "deg"):
+        ratios = [r[f"estimate_{k}"] / r[f"predicted_{k}"] for r in rows_]
+        assert ratios == pytest.approx([2.0] * len(rows_))
+    # the rotated ovals at beta = 2 exceed the angle estimate without a drift warning
+    assert _exceeded() - set(_drift_warned()) == {("posts_oval_rotated", "beta = 2")}
