@@ -1,0 +1,1013 @@
+"""The numbers quoted in docs/speed_accuracy.md are the numbers in its charts' stored data.
+
+``NUMBERS`` maps each quoted number to the JSON it comes from: (a short phrase of the doc's
+sentence that contains the number, the number as printed, how it is computed from
+``docs/charts/<name>.json``). The test reads the doc with its line breaks folded to spaces,
+finds the phrase exactly once, and checks that the JSON-derived value, rounded to the printed
+precision, is the printed number: significant digits for ``2e-6``-style and whole numbers
+(``1100`` has 2), decimals otherwise (``0.0099`` has 4). A number changed in the doc or in the
+data without the other fails it.
+
+The data must come from committed code: every chart JSON the doc's table names records a git
+hash without ``-dirty``.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from functools import cache
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+DOC = ROOT / "docs" / "speed_accuracy.md"
+CHARTS = ROOT / "docs" / "charts"
+
+
+@cache
+def chart(name: str) -> dict:
+    return json.loads((CHARTS / f"{name}.json").read_text())
+
+
+def rows(name: str, **match) -> list[dict]:
+    return [r for r in chart(name)["rows"] if all(r.get(k) == v for k, v in match.items())]
+
+
+def row(name: str, **match) -> dict:
+    (r,) = rows(name, **match)
+    return r
+
+
+# -- wp_tracker -------------------------------------------------------------------------------
+
+
+def tr(scene, model, method, value=None, **kw):
+    m = dict(scene=scene, model=model, method=method, **kw)
+    if value is not None:
+        m["value"] = value
+    return row("wp_tracker", **m)
+
+
+def tr_meta(key):
+    return chart("wp_tracker")["meta"]["jeffery"][key]
+
+
+def _walls(model, methods, rtols, key="err_um"):
+    return [tr("fem_walls", model, m, r)[key] for m in methods for r in rtols]
+
+
+ROS = ("rodas4", "ros_nr")
+LOOSE = (1e-2, 1e-3, 1e-4, 1e-6)
+
+
+def _first_points():
+    """The first run of each method not warmed by the script (DOPRI5, RK4, Euler) per scene."""
+    out = []
+    for scene in ("jeffery", "fem", "fem_walls"):
+        for m in ("dopri5", "rk4", "euler"):
+            rs = [
+                r
+                for r in rows("wp_tracker", scene=scene, model="overdamped", method=m)
+                if "wall_s" in r
+            ]
+            out.append(rs[0]["wall_s"])
+    return out
+
+
+def _dopri5_inertial_rhs():
+    return [tr("jeffery", "inertial", "dopri5", r)["rhs"] for r in (1e-2, 1e-4, 1e-6)]
+
+
+def _dopri5_over_rodas4():
+    return [
+        tr("jeffery", "inertial", "dopri5", r)["rhs"]
+        / tr("jeffery", "inertial", "rodas4", r)["rhs"]
+        for r in (1e-2, 1e-4, 1e-6)
+    ]
+
+
+def _ros_extra_steps():
+    return [
+        100 * (r["steps"] / tr("jeffery", "inertial", "rodas4", r["value"])["steps"] - 1)
+        for r in rows("wp_tracker", scene="jeffery", model="inertial", method="ros_nr")
+    ]
+
+
+def _rk4_inertial(key):
+    tau = tr_meta("tau_min_s")
+    return [
+        r[key]
+        for r in rows("wp_tracker", scene="jeffery", model="inertial", method="rk4")
+        if r["value"] <= 2.71 * tau
+    ]
+
+
+def _scipy_us_per_rhs():
+    return [
+        1e6 * r["wall_s"] / r["rhs"]
+        for r in chart("wp_tracker")["rows"]
+        if r["method"] in ("radau", "lsoda") and r["status"] == "done"
+    ]
+
+
+def _euler_finest():
+    rs = rows("wp_tracker", scene="jeffery", model="overdamped", method="euler")
+    return min(rs, key=lambda r: r["value"])
+
+
+def _wall_refused_dt():
+    r = tr("fem_walls", "overdamped", "rk4", 2e-4)
+    return float(re.search(r"must be <= ([0-9.e+-]+) s", r["status"]).group(1))
+
+
+# -- model_selection --------------------------------------------------------------------------
+
+
+def ms(case, group):
+    return row("model_selection", case=case, group=group)
+
+
+def ms_all(f):
+    return [f(r) for r in chart("model_selection")["rows"]]
+
+
+def _sieve_choice(pattern):
+    text = ms("sieve_trap", "E. coli")["choice"]
+    return float(re.search(pattern, text).group(1))
+
+
+def _drift_warned():
+    out = {}
+    for r in chart("model_selection")["rows"]:
+        m = re.search(r"warning: the inertial orbit drift estimate ([0-9.]+) deg", r["choice"])
+        if m:
+            out[(r["case"], r["group"])] = float(m.group(1))
+    return out
+
+
+def _exceeded():
+    return {(r["case"], r["group"]) for r in chart("model_selection")["rows"] if not r["within"]}
+
+
+# -- flow_error -------------------------------------------------------------------------------
+
+
+def fe(part, setting, **kw):
+    return row("flow_error", part=part, setting=setting, **kw)
+
+
+def fe_summary():
+    return chart("flow_error")["meta"]["summary"]
+
+
+def _duct(setting):
+    return rows("flow_error", part="duct", setting=setting)
+
+
+def _duct_pair(f):
+    """``f(amg rtol 1e-4 row, amg rtol 1e-8 row)`` on every duct mesh."""
+    fine = {r["h_max_um"]: r for r in _duct("amg rtol 1e-08")}
+    return [f(r, fine[r["h_max_um"]]) for r in _duct("amg rtol 0.0001")]
+
+
+def _direct_over_amg():
+    amg = {r["h_max_um"]: r for r in _duct("amg rtol 0.0001")}
+    return [
+        r["time_s"] / amg[r["h_max_um"]]["time_s"]
+        for r in _duct("direct")
+        if 1.4e4 < r["dofs"] < 3e4
+    ]
+
+
+def _traj(mesh):
+    h, o = (float(x) for x in mesh.split("/"))
+    return rows("flow_error", part="trajectory", h_max_um=h, h_obstacle_um=o)
+
+
+def _traj_rows(mesh):
+    """Deviation in the rows: before the split for a cell that went round a post."""
+    return [r["dy_before_split_um"] if r["n_split"] else r["dy_rows_um"] for r in _traj(mesh)]
+
+
+def _posts(mesh):
+    h, o = (float(x) for x in mesh.split("/"))
+    return row("flow_error", part="posts", h_max_um=h, h_obstacle_um=o)
+
+
+# -- depth_averaged ---------------------------------------------------------------------------
+
+POSTS, SIEVE = "posts_circular", "sieve_trap"
+
+
+def da(case, label, kind="setting"):
+    return row("depth_averaged", kind=kind, case=case, label=label)
+
+
+def _near_wall(case, label):
+    """Local L2 errors in the distance bins within H/2 of a side wall."""
+    return [
+        r["l2_local"]
+        for r in rows("depth_averaged", kind="distance", case=case, label=label)
+        if r["d_hi_H"] <= 0.5
+    ]
+
+
+def _da_traj(**kw):
+    return rows("depth_averaged", kind="trajectory", case=POSTS, model="brinkman", **kw)
+
+
+def _solve_ratio(case):
+    return da(case, "3D reference")["solve_s"] / da(case, "brinkman x1")["solve_s"]
+
+
+# -- stability_maps ---------------------------------------------------------------------------
+
+
+def sm(map_, **kw):
+    return rows("stability_maps", map=map_, **kw)
+
+
+def _explicit_edge(method):
+    """The largest stable dt/tau_min and the smallest unstable one of the 2000-step map."""
+    rs = sm("explicit", method=method)
+    ok = [r["ratio"] for r in rs if r["status"] == "done"]
+    bad = [r["ratio"] for r in rs if r["status"] != "done"]
+    return max(ok), min(bad)
+
+
+def _threshold(method, key="ratio"):
+    (v,) = {r[key] for r in sm("threshold", method=method)}
+    return v
+
+
+def _threshold_rel(method):
+    return max(abs(r["ratio"] / r["theory"] - 1) for r in sm("threshold", method=method))
+
+
+def _contact(method, value):
+    return row("stability_maps", map="contact", method=method, value=value)["lateral_err_um"]
+
+
+def _contact_ends(value):
+    """h_wall fraction nearest ``value`` of the fixed-step contact runs."""
+    vs = {r["value"] for r in sm("contact", setting="dt_over_h_wall")}
+    return min(vs, key=lambda v: abs(v - value))
+
+
+def _adaptive_contact():
+    return [r["lateral_err_um"] for r in sm("contact", setting="rtol")]
+
+
+def _weak(key):
+    return [r[key] for r in sorted(sm("weak"), key=lambda r: -r["dr_dt"])]
+
+
+def _weak_slope():
+    """Least-squares bias per unit D_r dt (a line through 0)."""
+    x, y = _weak("dr_dt"), _weak("p1_bias")
+    return sum(a * b for a, b in zip(x, y, strict=True)) / sum(a * a for a in x)
+
+
+def _weak_unbiased_from():
+    """The largest D_r dt from which every smaller step's bias is inside its interval."""
+    out = None
+    for r in sorted(sm("weak"), key=lambda r: r["dr_dt"]):
+        if abs(r["p1_bias"]) >= r["p1_ci"]:
+            break
+        out = r["dr_dt"]
+    return out
+
+
+def _limit_ratio():
+    return max(
+        abs(r[k] / r[f"{k}_limit"] - 1)
+        for r in sm("resistance")
+        if r["beta"] in (1e-3, 1e3)
+        for k in ("k11", "k22")
+    )
+
+
+def _sphere_slope(key):
+    r = min(sm("sphere"), key=lambda r: abs(r["beta"] - 1))
+    return r[key] / (r["beta"] - 1)
+
+
+def _jeffery_steps(beta):
+    return row("stability_maps", map="jeffery", model="overdamped", beta=beta)["steps"]
+
+
+def _refused(i):
+    s = sm("contact_refused")[0]["status"]
+    return float(re.findall(r"[0-9.]+(?:e[-+]?\d+)?", s)[i])
+
+
+# (phrase in the doc containing the number, the number as printed, value from the JSON)
+NUMBERS = [
+    # 1. Integrators
+    (
+        "agrees with that reference to 8e-8 deg",
+        "8e-8",
+        lambda: tr_meta("inertial_ref_vs_radau_deg"),
+    ),
+    ("moves the orbit 0.0099 deg off", "0.0099", lambda: tr_meta("inertial_ref_vs_jeffery_deg")),
+    (
+        "reaches 2e-6 deg in 1.5 ms",
+        "2e-6",
+        lambda: tr("jeffery", "overdamped", "dopri5", 1e-10)["err_deg"],
+    ),
+    (
+        "reaches 2e-6 deg in 1.5 ms",
+        "1.5",
+        lambda: 1e3 * tr("jeffery", "overdamped", "dopri5", 1e-10)["wall_s"],
+    ),
+    (
+        "14x less time than RODAS4",
+        "14",
+        lambda: (
+            tr("jeffery", "overdamped", "rodas4", 1e-10)["wall_s"]
+            / tr("jeffery", "overdamped", "dopri5", 1e-10)["wall_s"]
+        ),
+    ),
+    (
+        "at that rtol (20 ms,",
+        "20",
+        lambda: 1e3 * tr("jeffery", "overdamped", "rodas4", 1e-10)["wall_s"],
+    ),
+    (
+        "(20 ms, for 5e-7 deg)",
+        "5e-7",
+        lambda: tr("jeffery", "overdamped", "rodas4", 1e-10)["err_deg"],
+    ),
+    ("tau_min = 2.7e-8 s", "2.7e-8", lambda: tr_meta("tau_min_s")),
+    ("whatever the tolerance: 9.4e6-1.06e7", "9.4e6", lambda: min(_dopri5_inertial_rhs())),
+    ("9.4e6-1.06e7 right-hand sides", "1.06e7", lambda: max(_dopri5_inertial_rhs())),
+    ("1100-4500x RODAS4's", "1100", lambda: min(_dopri5_over_rodas4())),
+    ("1100-4500x RODAS4's", "4500", lambda: max(_dopri5_over_rodas4())),
+    (
+        "the result is wrong: 48 deg at",
+        "48",
+        lambda: tr("jeffery", "inertial", "dopri5", 1e-2)["err_deg"],
+    ),
+    ("after 9.4e6 evaluations", "9.4e6", lambda: tr("jeffery", "inertial", "dopri5", 1e-2)["rhs"]),
+    (
+        "and 8.6 deg at rtol 1e-4",
+        "8.6",
+        lambda: tr("jeffery", "inertial", "dopri5", 1e-4)["err_deg"],
+    ),
+    ("(4678 against", "4678", lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["steps"]),
+    ("against 4514 at rtol", "4514", lambda: tr("jeffery", "overdamped", "rodas4", 1e-10)["steps"]),
+    (
+        "reaches 5e-7 deg at rtol 1e-10 in 0.08 s",
+        "5e-7",
+        lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["err_deg"],
+    ),
+    (
+        "at rtol 1e-10 in 0.08 s",
+        "0.08",
+        lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["wall_s"],
+    ),
+    ("it takes 3-76 % more steps", "3", lambda: min(_ros_extra_steps())),
+    ("it takes 3-76 % more steps", "76", lambda: max(_ros_extra_steps())),
+    (
+        "it takes 2.0x longer",
+        "2.0",
+        lambda: (
+            tr("jeffery", "inertial", "ros_nr", 1e-12)["wall_s"]
+            / tr("jeffery", "inertial", "rodas4", 1e-12)["wall_s"]
+        ),
+    ),
+    (
+        "it is 1e-6 um (overdamped)",
+        "1e-6",
+        lambda: tr("fem", "overdamped", "ros_nr", 1e-10)["err_um"],
+    ),
+    ("and 6e-6 um (inertial)", "6e-6", lambda: tr("fem", "inertial", "ros_nr", 1e-10)["err_um"]),
+    ("0.4 deg after 6400 steps", "0.4", lambda: _euler_finest()["err_deg"]),
+    ("after 6400 steps per cell", "6400", lambda: _euler_finest()["steps"] / 4),
+    (
+        "The run at 3 tau_min ends",
+        "3",
+        lambda: next(
+            r["value"] / tr_meta("tau_min_s")
+            for r in rows("wp_tracker", scene="jeffery", model="inertial", method="rk4")
+            if r["status"].endswith("nonfinite")
+        ),
+    ),
+    ("(1e-8 to 3e-8 deg", "1e-8", lambda: min(_rk4_inertial("err_deg"))),
+    ("(1e-8 to 3e-8 deg", "3e-8", lambda: max(_rk4_inertial("err_deg"))),
+    ("1.8e6-4.9e6 steps", "1.8e6", lambda: min(_rk4_inertial("steps"))),
+    ("1.8e6-4.9e6 steps", "4.9e6", lambda: max(_rk4_inertial("steps"))),
+    ("23-260 us per right-hand side", "23", lambda: min(_scipy_us_per_rhs())),
+    ("23-260 us per right-hand side", "260", lambda: max(_scipy_us_per_rhs())),
+    (
+        "Radau takes 0.70 s for",
+        "0.70",
+        lambda: tr("jeffery", "overdamped", "radau", 1e-6)["wall_s"],
+    ),
+    ("0.70 s for 2e-4 deg", "2e-4", lambda: tr("jeffery", "overdamped", "radau", 1e-6)["err_deg"]),
+    (
+        "DOPRI5 1.1 ms (660x)",
+        "1.1",
+        lambda: 1e3 * tr("jeffery", "overdamped", "dopri5", 1e-8)["wall_s"],
+    ),
+    (
+        "DOPRI5 1.1 ms (660x)",
+        "660",
+        lambda: (
+            tr("jeffery", "overdamped", "radau", 1e-6)["wall_s"]
+            / tr("jeffery", "overdamped", "dopri5", 1e-8)["wall_s"]
+        ),
+    ),
+    ("Radau takes 24 s for", "24", lambda: tr("fem", "overdamped", "radau", 1e-8)["wall_s"]),
+    ("24 s for 3e-7 um", "3e-7", lambda: tr("fem", "overdamped", "radau", 1e-8)["err_um"]),
+    ("RODAS4 0.62 s for", "0.62", lambda: tr("fem", "overdamped", "rodas4", 1e-10)["wall_s"]),
+    ("0.62 s for 2e-7 um", "2e-7", lambda: tr("fem", "overdamped", "rodas4", 1e-10)["err_um"]),
+    (
+        "for 2e-7 um (39x)",
+        "39",
+        lambda: (
+            tr("fem", "overdamped", "radau", 1e-8)["wall_s"]
+            / tr("fem", "overdamped", "rodas4", 1e-10)["wall_s"]
+        ),
+    ),
+    (
+        "errors stay at 0.04-0.39 um",
+        "0.04",
+        lambda: min(_walls("overdamped", ROS + ("dopri5",), LOOSE)),
+    ),
+    (
+        "errors stay at 0.04-0.39 um",
+        "0.39",
+        lambda: max(_walls("overdamped", ROS + ("dopri5",), LOOSE)),
+    ),
+    ("Rosenbrock errors stay at 2.7-3.4 um", "2.7", lambda: min(_walls("inertial", ROS, LOOSE))),
+    ("Rosenbrock errors stay at 2.7-3.4 um", "3.4", lambda: max(_walls("inertial", ROS, LOOSE))),
+    (
+        "is at 0.19-0.25 um at rtol",
+        "0.19",
+        lambda: min(_walls("inertial", ("dopri5",), (1e-3, 1e-4))),
+    ),
+    (
+        "is at 0.19-0.25 um at rtol",
+        "0.25",
+        lambda: max(_walls("inertial", ("dopri5",), (1e-3, 1e-4))),
+    ),
+    (
+        "overdamped errors are 0.003-0.005 um",
+        "0.003",
+        lambda: min(_walls("overdamped", ROS + ("dopri5",), (1e-10,))),
+    ),
+    (
+        "overdamped errors are 0.003-0.005 um",
+        "0.005",
+        lambda: max(_walls("overdamped", ROS + ("dopri5",), (1e-10,))),
+    ),
+    (
+        "`ros_nr` reaches 0.03 um at 1e-10",
+        "0.03",
+        lambda: tr("fem_walls", "inertial", "ros_nr", 1e-10)["err_um"],
+    ),
+    ("refused above dt = 2.86e-6 s", "2.86e-6", _wall_refused_dt),
+    (
+        "RK4 is\n    0.021 um",
+        "0.021",
+        lambda: tr("fem_walls", "overdamped", "rk4", 1.5625e-6)["err_um"],
+    ),
+    (
+        "and Euler 1.35 um",
+        "1.35",
+        lambda: tr("fem_walls", "overdamped", "euler", 1.5625e-6)["err_um"],
+    ),
+    ("took 10-86 s", "10", lambda: min(_first_points())),
+    ("took 10-86 s", "86", lambda: max(_first_points())),
+    # 2. Stability maps
+    ("= 2.0 and 2.1 (Euler)", "2.0", lambda: _explicit_edge("euler")[0]),
+    ("= 2.0 and 2.1 (Euler)", "2.1", lambda: _explicit_edge("euler")[1]),
+    ("between 2.7 and 2.8 (RK4)", "2.7", lambda: _explicit_edge("rk4")[0]),
+    ("between 2.7 and 2.8 (RK4)", "2.8", lambda: _explicit_edge("rk4")[1]),
+    ("gives 2.0007 and 2.7857", "2.0007", lambda: _threshold("euler")),
+    ("gives 2.0007 and 2.7857", "2.7857", lambda: _threshold("rk4")),
+    ("theory of 2 and 2.7853", "2.7853", lambda: _threshold("rk4", "theory")),
+    ("within 3.4e-4 and 1.4e-4 for", "3.4e-4", lambda: _threshold_rel("euler")),
+    ("within 3.4e-4 and 1.4e-4 for", "1.4e-4", lambda: _threshold_rel("rk4")),
+    ("every beta from 0.5 to 8", "0.5", lambda: min(r["beta"] for r in sm("threshold"))),
+    ("every beta from 0.5 to 8", "8", lambda: max(r["beta"] for r in sm("threshold"))),
+    ("fail at dt > 2.785 tau_min (RK4)", "2.785", lambda: _threshold("rk4", "theory")),
+    (
+        "projection's tolerance, 1e-4 a,",
+        "1e-4",
+        lambda: -min(r["min_gap_a"] for r in sm("contact")),
+    ),
+    ("`dt = 0.0001425: must be", "0.0001425", lambda: _refused(0)),
+    ("must be <= 7.13e-05 s with walls`", "7.13e-05", lambda: _refused(1)),
+    ("the error is 0.072 um at", "0.072", lambda: _contact("euler", _contact_ends(1.0))),
+    ("0.072 um at 0.94 h_wall", "0.94", lambda: _contact_ends(1.0)),
+    ("and 0.0018 um at\n    0.02 h_wall", "0.0018", lambda: _contact("euler", _contact_ends(0.0))),
+    ("and 0.0018 um at\n    0.02 h_wall", "0.02", lambda: _contact_ends(0.0)),
+    ("sit at 0.07-0.08 um for", "0.07", lambda: min(_adaptive_contact())),
+    ("sit at 0.07-0.08 um for", "0.08", lambda: max(_adaptive_contact())),
+    ("exp(-2 D_r t)) is +0.111,", "0.111", lambda: _weak("p1_bias")[0]),
+    ("+0.111, +0.049,", "0.049", lambda: _weak("p1_bias")[1]),
+    ("+0.049, +0.022,", "0.022", lambda: _weak("p1_bias")[2]),
+    ("+0.022, +0.007,", "0.007", lambda: _weak("p1_bias")[3]),
+    ("+0.007, +0.005 and", "0.005", lambda: _weak("p1_bias")[4]),
+    ("and -0.001 at D_r dt", "0.001", lambda: -_weak("p1_bias")[5]),
+    ("The 95 % half-width is 0.0065", "0.0065", lambda: sum(_weak("p1_ci")) / len(_weak("p1_ci"))),
+    ("with about 0.22 D_r dt of bias", "0.22", _weak_slope),
+    ("sampling\n    error from D_r dt <= 0.05", "0.05", _weak_unbiased_from),
+    ("K11 - 6 = 2.4 (beta - 1)", "2.4", lambda: _sphere_slope("dev11")),
+    ("K22 - 6 = 1.2 (beta - 1)", "1.2", lambda: _sphere_slope("dev22")),
+    ("down to |beta - 1| = 1e-12", "1e-12", lambda: min(abs(r["beta"] - 1) for r in sm("sphere"))),
+    ("grows from 145 steps (beta = 1)", "145", lambda: _jeffery_steps(1.0)),
+    (
+        "tau_min falls to 2.3e-10 s",
+        "2.3e-10",
+        lambda: row("stability_maps", map="jeffery", model="overdamped", beta=0.01)["tau_min_s"],
+    ),
+    ("within 8.5e-4 of 1 at beta", "8.5e-4", _limit_ratio),
+    ("to 507 at beta = 0.01", "507", lambda: _jeffery_steps(0.01)),
+    ("and 484 at beta = 100", "484", lambda: _jeffery_steps(100.0)),
+    (
+        "at or below\n    2.4e-6 deg on the overdamped",
+        "2.4e-6",
+        lambda: max(r["err_deg"] for r in sm("jeffery", model="overdamped")),
+    ),
+    (
+        "reaches 5.1e-5 deg (beta = 1)",
+        "5.1e-5",
+        lambda: max(r["err_deg"] for r in sm("jeffery", model="inertial")),
+    ),
+    (
+        "would need 120x more steps",
+        "120",
+        lambda: (
+            tr_meta("tau_min_s")
+            / row("stability_maps", map="jeffery", model="overdamped", beta=0.01)["tau_min_s"]
+        ),
+    ),
+    (
+        "already at\n    1.5e4-2.8e4 DOFs",
+        "1.5e4",
+        lambda: min(r["dofs"] for r in _duct("direct") if 1.4e4 < r["dofs"] < 3e4),
+    ),
+    (
+        "already at\n    1.5e4-2.8e4 DOFs",
+        "2.8e4",
+        lambda: max(r["dofs"] for r in _duct("direct") if 1.4e4 < r["dofs"] < 3e4),
+    ),
+    # 3. Model selection
+    ("it says 0.0003 um", "0.0003", lambda: ms("posts_circular", "beta = 4")["bound_um"]),
+    (
+        "part by 0.0015 um before",
+        "0.0015",
+        lambda: ms("posts_circular", "beta = 4")["diff_um_before_contact"],
+    ),
+    (
+        "the first contact, 5.0x more",
+        "5.0",
+        lambda: (
+            ms("posts_circular", "beta = 4")["diff_um_before_contact"]
+            / ms("posts_circular", "beta = 4")["bound_um"]
+        ),
+    ),
+    (
+        "0.19 deg for that rod",
+        "0.19",
+        lambda: ms("posts_circular", "beta = 4")["diff_deg_before_contact"],
+    ),
+    (
+        "to 0.98-1.17x in position",
+        "0.98",
+        lambda: min(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+    ),
+    (
+        "to 0.98-1.17x in position",
+        "1.17",
+        lambda: max(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+    ),
+    (
+        "to 0.18-4.4x in angle",
+        "0.18",
+        lambda: min(ms_all(lambda r: r["diff_deg_before_contact"] / r["predicted_deg"])),
+    ),
+    (
+        "to 0.18-4.4x in angle",
+        "4.4",
+        lambda: max(ms_all(lambda r: r["diff_deg_before_contact"] / r["predicted_deg"])),
+    ),
+    ("E. coli settles 0.039 um", "0.039", lambda: _sieve_choice(r"settling ~([0-9.e+-]+) um")),
+    ("(0.002 of the height)", "0.002", lambda: _sieve_choice(r"\(([0-9.e+-]+) of the height\)")),
+    ("is 21 um", "21", lambda: _sieve_choice(r"lag ([0-9.e+-]+) um")),
+    (
+        "(at\n  most 0.58 of it)",
+        "0.58",
+        lambda: max(ms_all(lambda r: r["diff_um_before_contact"] / r["estimate_um"])),
+    ),
+    ("exceeded in 4 of the 10 groups", "4", lambda: sum(ms_all(lambda r: not r["within"]))),
+    ("exceeded in 4 of the 10 groups", "10", lambda: len(chart("model_selection")["rows"])),
+    (
+        "the sieve (0.71 against",
+        "0.71",
+        lambda: ms("sieve_trap", "E. coli")["diff_deg_before_contact"],
+    ),
+    ("(0.71 against 0.53 deg)", "0.53", lambda: ms("sieve_trap", "E. coli")["estimate_deg"]),
+    (
+        "beta = 4 (1.38 against",
+        "1.38",
+        lambda: ms("posts_oval_tilted", "beta = 4")["diff_deg_before_contact"],
+    ),
+    (
+        "(1.38 against 0.75 deg)",
+        "0.75",
+        lambda: ms("posts_oval_tilted", "beta = 4")["estimate_deg"],
+    ),
+    (
+        "beta = 2 (0.41 against",
+        "0.41",
+        lambda: ms("posts_oval_rotated", "beta = 2")["diff_deg_before_contact"],
+    ),
+    (
+        "(0.41 against\n  0.21 deg)",
+        "0.21",
+        lambda: ms("posts_oval_rotated", "beta = 2")["estimate_deg"],
+    ),
+    (
+        "beta = 4 (0.98 against",
+        "0.98",
+        lambda: ms("posts_oval_rotated", "beta = 4")["diff_deg_before_contact"],
+    ),
+    (
+        "(0.98 against 0.45 deg)",
+        "0.45",
+        lambda: ms("posts_oval_rotated", "beta = 4")["estimate_deg"],
+    ),
+    ("The selection warns in 4 groups", "4", lambda: len(_drift_warned())),
+    ("estimate (7.2-89 deg) exceeds", "7.2", lambda: min(_drift_warned().values())),
+    ("estimate (7.2-89 deg) exceeds", "89", lambda: max(_drift_warned().values())),
+    ("3 of the 4 exceeded groups", "3", lambda: len(_exceeded() & set(_drift_warned()))),
+    ("3 of the 4 exceeded groups", "4", lambda: len(_exceeded())),
+    ("inertial model is 2.6-4.4x", "2.6", lambda: min(ms_all(lambda r: r["speedup"]))),
+    ("inertial model is 2.6-4.4x", "4.4", lambda: max(ms_all(lambda r: r["speedup"]))),
+    ("end up to 80 um apart", "80", lambda: max(ms_all(lambda r: r["diff_um"]))),
+    (
+        "turn a 2e-3 um difference",
+        "2e-3",
+        lambda: ms("posts_oval_tilted", "beta = 4")["diff_um_before_contact"],
+    ),
+    (
+        "(St = 1.6) selects",
+        "1.6",
+        lambda: chart("model_selection")["meta"]["inertial_scene"]["stokes"],
+    ),
+    # 4. Stokes flow
+    (
+        "converges as h^2.90 in L2",
+        "2.90",
+        lambda: fe_summary()["duct_slopes"]["amg rtol 1e-08"]["l2_vs_h"],
+    ),
+    (
+        "and h^2.2 at worst",
+        "2.2",
+        lambda: fe_summary()["duct_slopes"]["amg rtol 1e-08"]["max_vs_h"],
+    ),
+    ("1.5e-2 at 4e3 DOFs", "1.5e-2", lambda: max(r["l2"] for r in _duct("amg rtol 1e-08"))),
+    ("1.5e-2 at 4e3 DOFs", "4e3", lambda: min(r["dofs"] for r in _duct("amg rtol 1e-08"))),
+    ("1.6e-4 at 3.3e5 DOFs", "1.6e-4", lambda: min(r["l2"] for r in _duct("amg rtol 1e-08"))),
+    ("1.6e-4 at 3.3e5 DOFs", "3.3e5", lambda: max(r["dofs"] for r in _duct("amg rtol 1e-08"))),
+    (
+        "within 5.3 % of rtol 1e-8's",
+        "5.3",
+        lambda: max(_duct_pair(lambda a, b: 100 * abs(a["l2"] / b["l2"] - 1))),
+    ),
+    (
+        "its solve is 1.5-2.8x faster",
+        "1.5",
+        lambda: min(_duct_pair(lambda a, b: b["solve_s"] / a["solve_s"])),
+    ),
+    (
+        "its solve is 1.5-2.8x faster",
+        "2.8",
+        lambda: max(_duct_pair(lambda a, b: b["solve_s"] / a["solve_s"])),
+    ),
+    ("it is 5-14x faster than the direct", "5", lambda: min(_direct_over_amg())),
+    ("it is 5-14x faster than the direct", "14", lambda: max(_direct_over_amg())),
+    (
+        "(1.2e-4 on the\n    finest mesh",
+        "1.2e-4",
+        lambda: min(_duct("amg rtol 0.0001"), key=lambda r: r["h_max_um"])["q_err"],
+    ),
+    (
+        "against 1.5e-5 at rtol 1e-8)",
+        "1.5e-5",
+        lambda: min(_duct("amg rtol 1e-08"), key=lambda r: r["h_max_um"])["q_err"],
+    ),
+    ("0.4-1.5 % L2 error", "0.4", lambda: 100 * min(r["l2"] for r in _duct("amg rtol 0.01"))),
+    ("0.4-1.5 % L2 error", "1.5", lambda: 100 * max(r["l2"] for r in _duct("amg rtol 0.01"))),
+    (
+        "against a 1.4e6-DOF mesh",
+        "1.4e6",
+        lambda: row("flow_error", part="posts", is_ref=True)["dofs"],
+    ),
+    ("error is 11 % at 5/3 um", "11", lambda: 100 * _posts("5.0/3.0")["l2"]),
+    ("4.2 % at the case default", "4.2", lambda: 100 * _posts("3.3/2.0")["l2"]),
+    ("0.9 % at the paper preset", "0.9", lambda: 100 * _posts("2.5/1.0")["l2"]),
+    ("(5.7e5 DOFs, 20 s", "5.7e5", lambda: _posts("2.5/1.0")["dofs"]),
+    ("(5.7e5 DOFs, 20 s", "20", lambda: _posts("2.5/1.0")["time_s"]),
+    ("cells move 0.3-0.5 um in the rows", "0.3", lambda: min(_traj_rows("3.3/2.0"))),
+    ("cells move 0.3-0.5 um in the rows", "0.5", lambda: max(_traj_rows("3.3/2.0"))),
+    (
+        "1.0-1.6 um at the\n    outlet",
+        "1.0",
+        lambda: min(r["dy_exit_um"] for r in _traj("3.3/2.0")),
+    ),
+    (
+        "1.0-1.6 um at the\n    outlet",
+        "1.6",
+        lambda: max(r["dy_exit_um"] for r in _traj("3.3/2.0")),
+    ),
+    (
+        "and 1 of 8 cells goes round",
+        "1",
+        lambda: fe_summary()["trajectory_by_mesh"]["3.3/2.0"]["n_split"],
+    ),
+    (
+        "and 1 of 8 cells goes round",
+        "8",
+        lambda: fe_summary()["trajectory_by_mesh"]["3.3/2.0"]["cells"],
+    ),
+    ("a 9.0 um jump", "9.0", lambda: fe_summary()["trajectory_by_mesh"]["3.3/2.0"]["dy_max_um"]),
+    ("stays below 0.1 um", "0.1", lambda: fe_summary()["tol_um"]),
+    ("(0.02-0.05 um in\n    the rows", "0.02", lambda: min(_traj_rows("2.5/1.0"))),
+    ("(0.02-0.05 um in\n    the rows", "0.05", lambda: max(_traj_rows("2.5/1.0"))),
+    ("0.06 um at the outlet)", "0.06", lambda: max(r["dy_exit_um"] for r in _traj("2.5/1.0"))),
+    (
+        "2.5/1.4 moves a rod by 2.3 um",
+        "2.3",
+        lambda: fe_summary()["trajectory_by_mesh"]["2.5/1.4"]["dy_max_um"],
+    ),
+    # 5. Depth-averaged flow
+    (
+        "| posts | Brinkman x1 (34k DOFs) | 0.54 s |",
+        "34",
+        lambda: da(POSTS, "brinkman x1")["dofs"] / 1e3,
+    ),
+    (
+        "| posts | Brinkman x1 (34k DOFs) | 0.54 s |",
+        "0.54",
+        lambda: da(POSTS, "brinkman x1")["solve_s"],
+    ),
+    ("0.54 s | 9.9 % | 0.8 % |", "9.9", lambda: 100 * da(POSTS, "brinkman x1")["l2_vol"]),
+    ("0.54 s | 9.9 % | 0.8 % |", "0.8", lambda: 100 * da(POSTS, "brinkman x1")["l2_far"]),
+    ("| posts | Hele-Shaw x1 | 0.31 s |", "0.31", lambda: da(POSTS, "hele-shaw x1")["solve_s"]),
+    ("0.31 s | 43 % | 9 % |", "43", lambda: 100 * da(POSTS, "hele-shaw x1")["l2_vol"]),
+    ("0.31 s | 43 % | 9 % |", "9", lambda: 100 * da(POSTS, "hele-shaw x1")["l2_far"]),
+    ("| posts | 3D (370k DOFs) | 15 s |", "370", lambda: da(POSTS, "3D reference")["dofs"] / 1e3),
+    ("| posts | 3D (370k DOFs) | 15 s |", "15", lambda: da(POSTS, "3D reference")["solve_s"]),
+    (
+        "| sieve | Brinkman x1 (16k DOFs) | 0.24 s |",
+        "16",
+        lambda: da(SIEVE, "brinkman x1")["dofs"] / 1e3,
+    ),
+    (
+        "| sieve | Brinkman x1 (16k DOFs) | 0.24 s |",
+        "0.24",
+        lambda: da(SIEVE, "brinkman x1")["solve_s"],
+    ),
+    ("0.24 s | 3.5 % | 1.4 % |", "3.5", lambda: 100 * da(SIEVE, "brinkman x1")["l2_vol"]),
+    ("0.24 s | 3.5 % | 1.4 % |", "1.4", lambda: 100 * da(SIEVE, "brinkman x1")["l2_far"]),
+    ("aperture: 40 % |", "40", lambda: 100 * da(SIEVE, "brinkman x1")["l2_aperture"]),
+    ("| sieve | Hele-Shaw x1 | 0.12 s |", "0.12", lambda: da(SIEVE, "hele-shaw x1")["solve_s"]),
+    ("0.12 s | 39 % | 20 % |", "39", lambda: 100 * da(SIEVE, "hele-shaw x1")["l2_vol"]),
+    ("0.12 s | 39 % | 20 % |", "20", lambda: 100 * da(SIEVE, "hele-shaw x1")["l2_far"]),
+    (
+        "takes 210x the 3D flow share",
+        "210",
+        lambda: (
+            da(SIEVE, "hele-shaw x1")["aperture_flux_share"]
+            / da(SIEVE, "3D reference")["aperture_flux_share"]
+        ),
+    ),
+    ("| sieve | 3D (625k DOFs) | 19 s |", "625", lambda: da(SIEVE, "3D reference")["dofs"] / 1e3),
+    ("| sieve | 3D (625k DOFs) | 19 s |", "19", lambda: da(SIEVE, "3D reference")["solve_s"]),
+    (
+        "past x1 (9.8-9.9 % in the posts)",
+        "9.8",
+        lambda: (
+            100
+            * min(
+                r["l2_vol"]
+                for r in rows("depth_averaged", kind="setting", case=POSTS, model="brinkman")
+                if r["h_factor"] <= 1
+            )
+        ),
+    ),
+    (
+        "past x1 (9.8-9.9 % in the posts)",
+        "9.9",
+        lambda: (
+            100
+            * max(
+                r["l2_vol"]
+                for r in rows("depth_averaged", kind="setting", case=POSTS, model="brinkman")
+                if r["h_factor"] <= 1
+            )
+        ),
+    ),
+    (
+        "is 9.4 % (posts) and 3.1 % (sieve) off",
+        "9.4",
+        lambda: 100 * da(POSTS, "3D depth average")["l2_vol"],
+    ),
+    (
+        "is 9.4 % (posts) and 3.1 % (sieve) off",
+        "3.1",
+        lambda: 100 * da(SIEVE, "3D depth average")["l2_vol"],
+    ),
+    ("there, 4-25 % (posts)", "4", lambda: 100 * min(_near_wall(POSTS, "brinkman x1"))),
+    ("there, 4-25 % (posts)", "25", lambda: 100 * max(_near_wall(POSTS, "brinkman x1"))),
+    ("and 3-14 % (sieve), are close", "3", lambda: 100 * min(_near_wall(SIEVE, "brinkman x1"))),
+    ("and 3-14 % (sieve), are close", "14", lambda: 100 * max(_near_wall(SIEVE, "brinkman x1"))),
+    (
+        "own depth average (5-14 % and",
+        "5",
+        lambda: 100 * min(_near_wall(POSTS, "3D depth average")),
+    ),
+    (
+        "own depth average (5-14 % and",
+        "14",
+        lambda: 100 * max(_near_wall(POSTS, "3D depth average")),
+    ),
+    ("and\n  3-8 %): they", "3", lambda: 100 * min(_near_wall(SIEVE, "3D depth average"))),
+    ("and\n  3-8 %): they", "8", lambda: 100 * max(_near_wall(SIEVE, "3D depth average"))),
+    ("the local velocity is 40 % off", "40", lambda: 100 * da(SIEVE, "brinkman x1")["l2_aperture"]),
+    (
+        "(2.58e-4 against 2.62e-4 in 3D)",
+        "2.58e-4",
+        lambda: da(SIEVE, "brinkman x1")["aperture_flux_share"],
+    ),
+    (
+        "(2.58e-4 against 2.62e-4 in 3D)",
+        "2.62e-4",
+        lambda: da(SIEVE, "3D reference")["aperture_flux_share"],
+    ),
+    (
+        "is within 1.6 %.",
+        "1.6",
+        lambda: (
+            100
+            * abs(
+                da(SIEVE, "brinkman x1")["aperture_flux_share"]
+                / da(SIEVE, "3D reference")["aperture_flux_share"]
+                - 1
+            )
+        ),
+    ),
+    (
+        "moves a rod 0.07-0.44 um from",
+        "0.07",
+        lambda: min(r["dy_max_um"] for r in _da_traj(n_split=0)),
+    ),
+    (
+        "moves a rod 0.07-0.44 um from",
+        "0.44",
+        lambda: max(r["dy_max_um"] for r in _da_traj(n_split=0)),
+    ),
+    ("1 of 4 rods, 2.2 um at the exit", "1", lambda: sum(r["n_split"] for r in _da_traj())),
+    ("1 of 4 rods, 2.2 um at the exit", "4", lambda: len(_da_traj())),
+    (
+        "1 of 4 rods, 2.2 um at the exit",
+        "2.2",
+        lambda: max(r["dy_exit_um"] for r in _da_traj(n_split=1)),
+    ),
+    ("at 28-80x\n  less solve time", "28", lambda: min(_solve_ratio(c) for c in (POSTS, SIEVE))),
+    ("at 28-80x\n  less solve time", "80", lambda: max(_solve_ratio(c) for c in (POSTS, SIEVE))),
+]
+
+
+def _fold(text: str) -> str:
+    return " ".join(text.split())
+
+
+def rounds_to(value: float, printed: str) -> bool:
+    """``value`` rounded to the precision ``printed`` shows equals it."""
+    want = float(printed)
+    if "e" in printed or "." not in printed:
+        mant = printed.split("e")[0]
+        sig = len(mant.replace(".", "").lstrip("0").rstrip("0" if "." not in mant else "")) or 1
+        return float(f"{value:.{sig - 1}e}") == want
+    return round(float(f"{value:.{len(printed.split('.')[1])}f}"), 12) == want
+
+
+def _id(entry):
+    return f"{entry[1]}@{_fold(entry[0])[:40]}"
+
+
+@pytest.mark.parametrize("phrase, printed, value", NUMBERS, ids=[_id(e) for e in NUMBERS])
+def test_doc_number_is_the_data(phrase, printed, value):
+    doc, phrase = _fold(DOC.read_text()), _fold(phrase)
+    assert doc.count(phrase) == 1, f"phrase not found once in the doc: {phrase!r}"
+    assert re.search(rf"(?<![\w.]){re.escape(printed)}(?!\d|\.\d|[A-Za-jl-wyz_])", phrase), (
+        printed,
+        phrase,
+    )
+    v = float(value())
+    assert rounds_to(v, printed), f"doc prints {printed} in {phrase!r}; the data give {v:.6g}"
+
+
+def test_rounding_rule():
+    assert rounds_to(1.72e-6, "2e-6") and not rounds_to(2.6e-6, "2e-6")
+    assert rounds_to(1071.6, "1100") and rounds_to(4460, "4500") and not rounds_to(1049, "1100")
+    assert rounds_to(0.009939, "0.0099") and not rounds_to(0.0101, "0.0099")
+    assert rounds_to(1.955, "2.0") and rounds_to(4678, "4678") and not rounds_to(4679, "4678")
+    assert rounds_to(79.61, "80") and rounds_to(9.4e6 + 1, "9.4e6")
+
+
+def doc_charts() -> list[str]:
+    """The chart data files named in the doc's table (``name.{json,...}``)."""
+    return re.findall(r"`(\w+)\.\{json", DOC.read_text())
+
+
+def test_doc_table_names_charts():
+    assert doc_charts() == [
+        "wp_tracker",
+        "stability_maps",
+        "model_selection",
+        "flow_error",
+        "depth_averaged",
+    ]
+
+
+# Charts whose stored JSON was written by `make charts` after another chart in the same tree:
+# the earlier chart's outputs (tracked files) made git_hash() report -dirty. strict: when they
+# are regenerated clean this fails, and the entry must go.
+DIRTY_KNOWN = {
+    "flow_error": "written after model_selection in the same tree (0435945-dirty)",
+    "depth_averaged": "written after model_selection and wp_flow in the same tree (0435945-dirty)",
+}
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        pytest.param(n, marks=pytest.mark.xfail(strict=True, reason=DIRTY_KNOWN[n]))
+        if n in DIRTY_KNOWN
+        else n
+        for n in doc_charts()
+    ],
+)
+def test_chart_records_a_clean_commit(name):
+    git = chart(name)["machine"]["git"]
+    assert re.fullmatch(r"[0-9a-f]{40}", git), f"{name}.json records git {git!r}"
+
+
+@pytest.mark.parametrize("name", doc_charts())
+def test_chart_timings_come_from_the_2_core_machine(name):
+    """The doc's "shared 2-core x86-64 machine" is the machine each chart records."""
+    m = chart(name)["machine"]
+    assert (m["cores"], m["processor"]) == (2, "x86_64")
+
+
+def _ends_outside(scene, model, method):
+    return sorted(
+        r["value"]
+        for r in rows("wp_tracker", scene=scene, model=model, method=method)
+        if "outside" in r["status"]
+    )
+
+
+def test_doc_statuses_are_the_data():
+    """The runs the doc names as ending ``outside`` or ``nonfinite``, and the clean extremes."""
+    # scipy's methods step into a post at loose rtol (no walls)
+    assert _ends_outside("fem", "overdamped", "radau") == [1e-3, 1e-2]
+    assert _ends_outside("fem", "inertial", "radau") == [1e-2]
+    assert _ends_outside("fem", "overdamped", "lsoda") == [1e-2]
+    assert _ends_outside("fem", "inertial", "lsoda") == [1e-3, 1e-2]
+    # the compiled methods never do without walls; with walls only inertial RODAS4 at 1e-10
+    for m in ("rodas4", "ros_nr", "dopri5", "rk4", "euler"):
+        for model in ("overdamped", "inertial"):
+            assert _ends_outside("fem", model, m) == []
+    walls = [
+        (r["model"], r["method"], r["value"])
+        for r in rows("wp_tracker", scene="fem_walls")
+        if "outside" in r["status"]
+    ]
+    assert walls == [("inertial", "rodas4", 1e-10)]
+    # the tolerance extremes end done for every compiled method
+    for r in chart("wp_tracker")["rows"]:
+        if r["method"] in ("rodas4", "ros_nr", "dopri5") and r["value"] in (1e-2, 1e-12):
+            assert r["status"] == "done", r
+    # RK4 past its limit ends nonfinite, below it done
+    for r in rows("wp_tracker", scene="jeffery", model="inertial", method="rk4"):
+        unstable = r["value"] / tr_meta("tau_min_s") > _threshold("rk4", "theory")
+        assert r["status"].endswith("nonfinite") == unstable, r
+    # the selection keeps the fluid-acceleration term off in every group, and its stated
+    # estimate is twice the first-order prediction
+    assert not any(ms_all(lambda r: r["pressure_gradient"]))
+    rows_ = chart("model_selection")["rows"]
+    for k in ("um", "deg"):
+        ratios = [r[f"estimate_{k}"] / r[f"predicted_{k}"] for r in rows_]
+        assert ratios == pytest.approx([2.0] * len(rows_))
+    # the rotated ovals at beta = 2 exceed the angle estimate without a drift warning
+    assert _exceeded() - set(_drift_warned()) == {("posts_oval_rotated", "beta = 2")}
