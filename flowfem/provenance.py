@@ -21,10 +21,20 @@ def package_version() -> str:
         return "unknown"
 
 
+CODE_PATHS = (":(top)", ":(top,exclude)docs/charts")
+
+
 @functools.cache
 def git_hash() -> str:
-    """The source tree's commit (with ``-dirty`` if modified), or ``"unknown"``."""
-    here = Path(__file__).resolve().parent
+    """The source tree's commit (:func:`tree_hash` of this package's tree, once per process)."""
+    return tree_hash(Path(__file__).resolve().parent)
+
+
+def tree_hash(path) -> str:
+    """The source tree's commit (with ``-dirty`` if a tracked file outside ``docs/charts/``
+    is modified), or ``"unknown"``. The stored chart data are outputs: a chart script that
+    runs after another in one tree (``make charts``) still records a clean commit."""
+    here = Path(path)
     try:
         h = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5
@@ -32,7 +42,7 @@ def git_hash() -> str:
         if h.returncode != 0:
             return "unknown"
         d = subprocess.run(
-            ["git", "status", "--porcelain", "--untracked-files=no"],
+            ["git", "status", "--porcelain", "--untracked-files=no", "--", *CODE_PATHS],
             cwd=here,
             capture_output=True,
             text=True,

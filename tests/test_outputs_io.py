@@ -191,3 +191,27 @@ def test_metadata_survives_awkward_strings(tmp_path):
     assert head.startswith("<!-- metadata: ") and "--" not in head[4:-3]
     assert json.loads(head[len("<!-- metadata: ") : -len(" -->")])["note"] == meta["note"]
     assert vtkxml.read_metadata(tmp_path / "t.vtp")["note"] == meta["note"]
+
+
+def test_git_hash_is_dirty_for_code_not_for_stored_chart_data(tmp_path):
+    """A chart script that runs after another in one tree (make charts) records a clean
+    commit: docs/charts/ holds outputs; any other tracked change is -dirty."""
+    import subprocess
+
+    def git(*a):
+        subprocess.run(["git", *a], cwd=tmp_path, check=True, capture_output=True)
+
+    (tmp_path / "docs" / "charts").mkdir(parents=True)
+    (tmp_path / "docs" / "charts" / "a.json").write_text("{}")
+    (tmp_path / "code.py").write_text("x = 1\n")
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.email=t@t", "-c", "user.name=t", "commit", "-q", "-m", "c")
+    from flowfem.provenance import tree_hash
+
+    clean = tree_hash(tmp_path)
+    assert len(clean) == 40
+    (tmp_path / "docs" / "charts" / "a.json").write_text('{"new": 1}')
+    assert tree_hash(tmp_path) == clean
+    (tmp_path / "code.py").write_text("x = 2\n")
+    assert tree_hash(tmp_path) == clean + "-dirty"

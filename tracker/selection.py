@@ -35,8 +35,9 @@ For a cell of a given shape in a device with speed scale ``U`` (m/s), feature le
   freedom): on when that exceeds the angle tolerance.
 * Settling: ``v_s T`` against ``H`` (reported) and, with the lag it causes, against the
   tolerance: a cell that settles by ``v_s t`` through the height's shear ``gamma_H = 4 U / H``
-  falls behind the unsettled one by ``gamma_H v_s t^2 / 2`` (the sieve case: 0.04 um of
-  settling, 1.8 um of lag in 0.24 s). Gravity is on when ``v_s T (1 + gamma_H T / 2)``
+  falls behind the unsettled one by ``gamma_H v_s t^2 / 2`` (a bound: ``gamma_H`` is the
+  shear at the floor and ceiling; the sieve case's numbers are in
+  ``docs/charts/model_selection.md``). Gravity is on when ``v_s T (1 + gamma_H T / 2)``
   exceeds the tolerance. ``v_s`` uses the smallest drag coefficient (the fastest-settling
   orientation).
 * Particle Reynolds number ``Re_p = rho U 2a / mu``: above 0.1 the Stokes drag itself is
