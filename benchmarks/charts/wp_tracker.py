@@ -66,8 +66,21 @@ def axis_angle_deg(p, q):
     return np.degrees(np.arctan2(s, c))
 
 
+_WARM = set()
+
+
 def timed(repeats, *args, **kwargs):
-    """Best wall time of ``repeats`` runs of ``simulate(*args, **kwargs)``, and the result."""
+    """Best wall time of ``repeats`` runs of ``simulate(*args, **kwargs)``, and the result.
+    The first run of each compiled method, model, flow and wall setting runs once untimed
+    before: numba compiles each such combination on its first call (10-86 s each in the
+    charts before this warm-up)."""
+    from tracker.methods import METHODS
+
+    key = (type(args[0]).__name__, kwargs.get("model"), kwargs.get("integrator"))
+    key += (kwargs.get("walls") is not None,)
+    if kwargs.get("integrator") in METHODS and key not in _WARM:
+        simulate(*args, **kwargs)
+        _WARM.add(key)
     best, out = math.inf, None
     for _ in range(repeats):
         t0 = time.perf_counter()
