@@ -682,17 +682,17 @@ NUMBERS = [
         lambda: max(_duct_pair(lambda a, b: 100 * abs(a["l2"] / b["l2"] - 1))),
     ),
     (
-        "its solve is 1.5-2.8x faster",
-        "1.5",
+        "its solve is 1.8-14x faster",
+        "1.8",
         lambda: min(_duct_pair(lambda a, b: b["solve_s"] / a["solve_s"])),
     ),
     (
-        "its solve is 1.5-2.8x faster",
-        "2.8",
+        "its solve is 1.8-14x faster",
+        "14",
         lambda: max(_duct_pair(lambda a, b: b["solve_s"] / a["solve_s"])),
     ),
-    ("it is 5-14x faster than the direct", "5", lambda: min(_direct_over_amg())),
-    ("it is 5-14x faster than the direct", "14", lambda: max(_direct_over_amg())),
+    ("it is 6-14x faster than the direct", "6", lambda: min(_direct_over_amg())),
+    ("it is 6-14x faster than the direct", "14", lambda: max(_direct_over_amg())),
     (
         "(1.2e-4 on the\n    finest mesh",
         "1.2e-4",
@@ -749,34 +749,34 @@ NUMBERS = [
     ),
     # 5. Depth-averaged flow
     (
-        "| posts | Brinkman x1 (34k DOFs) | 0.54 s |",
+        "| posts | Brinkman x1 (34k DOFs) | 0.45 s |",
         "34",
         lambda: da(POSTS, "brinkman x1")["dofs"] / 1e3,
     ),
     (
-        "| posts | Brinkman x1 (34k DOFs) | 0.54 s |",
-        "0.54",
+        "| posts | Brinkman x1 (34k DOFs) | 0.45 s |",
+        "0.45",
         lambda: da(POSTS, "brinkman x1")["solve_s"],
     ),
-    ("0.54 s | 9.9 % | 0.8 % |", "9.9", lambda: 100 * da(POSTS, "brinkman x1")["l2_vol"]),
-    ("0.54 s | 9.9 % | 0.8 % |", "0.8", lambda: 100 * da(POSTS, "brinkman x1")["l2_far"]),
-    ("| posts | Hele-Shaw x1 | 0.31 s |", "0.31", lambda: da(POSTS, "hele-shaw x1")["solve_s"]),
-    ("0.31 s | 43 % | 9 % |", "43", lambda: 100 * da(POSTS, "hele-shaw x1")["l2_vol"]),
-    ("0.31 s | 43 % | 9 % |", "9", lambda: 100 * da(POSTS, "hele-shaw x1")["l2_far"]),
+    ("0.45 s | 9.9 % | 0.8 % |", "9.9", lambda: 100 * da(POSTS, "brinkman x1")["l2_vol"]),
+    ("0.45 s | 9.9 % | 0.8 % |", "0.8", lambda: 100 * da(POSTS, "brinkman x1")["l2_far"]),
+    ("| posts | Hele-Shaw x1 | 0.21 s |", "0.21", lambda: da(POSTS, "hele-shaw x1")["solve_s"]),
+    ("0.21 s | 43 % | 9 % |", "43", lambda: 100 * da(POSTS, "hele-shaw x1")["l2_vol"]),
+    ("0.21 s | 43 % | 9 % |", "9", lambda: 100 * da(POSTS, "hele-shaw x1")["l2_far"]),
     ("| posts | 3D (370k DOFs) | 15 s |", "370", lambda: da(POSTS, "3D reference")["dofs"] / 1e3),
     ("| posts | 3D (370k DOFs) | 15 s |", "15", lambda: da(POSTS, "3D reference")["solve_s"]),
     (
-        "| sieve | Brinkman x1 (16k DOFs) | 0.24 s |",
+        "| sieve | Brinkman x1 (16k DOFs) | 0.21 s |",
         "16",
         lambda: da(SIEVE, "brinkman x1")["dofs"] / 1e3,
     ),
     (
-        "| sieve | Brinkman x1 (16k DOFs) | 0.24 s |",
-        "0.24",
+        "| sieve | Brinkman x1 (16k DOFs) | 0.21 s |",
+        "0.21",
         lambda: da(SIEVE, "brinkman x1")["solve_s"],
     ),
-    ("0.24 s | 3.5 % | 1.4 % |", "3.5", lambda: 100 * da(SIEVE, "brinkman x1")["l2_vol"]),
-    ("0.24 s | 3.5 % | 1.4 % |", "1.4", lambda: 100 * da(SIEVE, "brinkman x1")["l2_far"]),
+    ("0.21 s | 3.5 % | 1.4 % |", "3.5", lambda: 100 * da(SIEVE, "brinkman x1")["l2_vol"]),
+    ("0.21 s | 3.5 % | 1.4 % |", "1.4", lambda: 100 * da(SIEVE, "brinkman x1")["l2_far"]),
     ("aperture: 40 % |", "40", lambda: 100 * da(SIEVE, "brinkman x1")["l2_aperture"]),
     ("| sieve | Hele-Shaw x1 | 0.12 s |", "0.12", lambda: da(SIEVE, "hele-shaw x1")["solve_s"]),
     ("0.12 s | 39 % | 20 % |", "39", lambda: 100 * da(SIEVE, "hele-shaw x1")["l2_vol"]),
@@ -881,8 +881,8 @@ NUMBERS = [
         "2.2",
         lambda: max(r["dy_exit_um"] for r in _da_traj(n_split=1)),
     ),
-    ("at 28-80x\n  less solve time", "28", lambda: min(_solve_ratio(c) for c in (POSTS, SIEVE))),
-    ("at 28-80x\n  less solve time", "80", lambda: max(_solve_ratio(c) for c in (POSTS, SIEVE))),
+    ("at 33-89x\n  less solve time", "33", lambda: min(_solve_ratio(c) for c in (POSTS, SIEVE))),
+    ("at 33-89x\n  less solve time", "89", lambda: max(_solve_ratio(c) for c in (POSTS, SIEVE))),
 ]
 
 
@@ -942,10 +942,7 @@ def test_doc_table_names_charts():
 # Charts whose stored JSON was written by `make charts` after another chart in the same tree:
 # the earlier chart's outputs (tracked files) made git_hash() report -dirty. strict: when they
 # are regenerated clean this fails, and the entry must go.
-DIRTY_KNOWN = {
-    "flow_error": "written after model_selection in the same tree (0435945-dirty)",
-    "depth_averaged": "written after model_selection and wp_flow in the same tree (0435945-dirty)",
-}
+DIRTY_KNOWN: dict[str, str] = {}  # chart name -> why its data record -dirty (none today)
 
 
 @pytest.mark.parametrize(
