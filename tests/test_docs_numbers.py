@@ -62,20 +62,6 @@ ROS = ("rodas4", "ros_nr")
 LOOSE = (1e-2, 1e-3, 1e-4, 1e-6)
 
 
-def _first_points():
-    """The first run of each method not warmed by the script (DOPRI5, RK4, Euler) per scene."""
-    out = []
-    for scene in ("jeffery", "fem", "fem_walls"):
-        for m in ("dopri5", "rk4", "euler"):
-            rs = [
-                r
-                for r in rows("wp_tracker", scene=scene, model="overdamped", method=m)
-                if "wall_s" in r
-            ]
-            out.append(rs[0]["wall_s"])
-    return out
-
-
 def _dopri5_inertial_rhs():
     return [tr("jeffery", "inertial", "dopri5", r)["rhs"] for r in (1e-2, 1e-4, 1e-6)]
 
@@ -313,13 +299,13 @@ NUMBERS = [
     ),
     ("moves the orbit 0.0099 deg off", "0.0099", lambda: tr_meta("inertial_ref_vs_jeffery_deg")),
     (
-        "reaches 2e-6 deg in 1.5 ms",
+        "reaches 2e-6 deg in 1.4 ms",
         "2e-6",
         lambda: tr("jeffery", "overdamped", "dopri5", 1e-10)["err_deg"],
     ),
     (
-        "reaches 2e-6 deg in 1.5 ms",
-        "1.5",
+        "reaches 2e-6 deg in 1.4 ms",
+        "1.4",
         lambda: 1e3 * tr("jeffery", "overdamped", "dopri5", 1e-10)["wall_s"],
     ),
     (
@@ -359,20 +345,20 @@ NUMBERS = [
     ("(4678 against", "4678", lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["steps"]),
     ("against 4514 at rtol", "4514", lambda: tr("jeffery", "overdamped", "rodas4", 1e-10)["steps"]),
     (
-        "reaches 5e-7 deg at rtol 1e-10 in 0.08 s",
+        "reaches 5e-7 deg at rtol 1e-10 in 0.03 s",
         "5e-7",
         lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["err_deg"],
     ),
     (
-        "at rtol 1e-10 in 0.08 s",
-        "0.08",
+        "at rtol 1e-10 in 0.03 s",
+        "0.03",
         lambda: tr("jeffery", "inertial", "rodas4", 1e-10)["wall_s"],
     ),
     ("it takes 3-76 % more steps", "3", lambda: min(_ros_extra_steps())),
     ("it takes 3-76 % more steps", "76", lambda: max(_ros_extra_steps())),
     (
-        "it takes 2.0x longer",
-        "2.0",
+        "it takes 1.9x longer",
+        "1.9",
         lambda: (
             tr("jeffery", "inertial", "ros_nr", 1e-12)["wall_s"]
             / tr("jeffery", "inertial", "rodas4", 1e-12)["wall_s"]
@@ -399,34 +385,34 @@ NUMBERS = [
     ("(1e-8 to 3e-8 deg", "3e-8", lambda: max(_rk4_inertial("err_deg"))),
     ("1.8e6-4.9e6 steps", "1.8e6", lambda: min(_rk4_inertial("steps"))),
     ("1.8e6-4.9e6 steps", "4.9e6", lambda: max(_rk4_inertial("steps"))),
-    ("23-260 us per right-hand side", "23", lambda: min(_scipy_us_per_rhs())),
-    ("23-260 us per right-hand side", "260", lambda: max(_scipy_us_per_rhs())),
+    ("18-98 us per right-hand side", "18", lambda: min(_scipy_us_per_rhs())),
+    ("18-98 us per right-hand side", "98", lambda: max(_scipy_us_per_rhs())),
     (
-        "Radau takes 0.70 s for",
-        "0.70",
+        "Radau takes 0.32 s for",
+        "0.32",
         lambda: tr("jeffery", "overdamped", "radau", 1e-6)["wall_s"],
     ),
-    ("0.70 s for 2e-4 deg", "2e-4", lambda: tr("jeffery", "overdamped", "radau", 1e-6)["err_deg"]),
+    ("0.32 s for 2e-4 deg", "2e-4", lambda: tr("jeffery", "overdamped", "radau", 1e-6)["err_deg"]),
     (
-        "DOPRI5 1.1 ms (660x)",
-        "1.1",
+        "DOPRI5 1.0 ms (320x)",
+        "1.0",
         lambda: 1e3 * tr("jeffery", "overdamped", "dopri5", 1e-8)["wall_s"],
     ),
     (
-        "DOPRI5 1.1 ms (660x)",
-        "660",
+        "DOPRI5 1.0 ms (320x)",
+        "320",
         lambda: (
             tr("jeffery", "overdamped", "radau", 1e-6)["wall_s"]
             / tr("jeffery", "overdamped", "dopri5", 1e-8)["wall_s"]
         ),
     ),
-    ("Radau takes 24 s for", "24", lambda: tr("fem", "overdamped", "radau", 1e-8)["wall_s"]),
-    ("24 s for 3e-7 um", "3e-7", lambda: tr("fem", "overdamped", "radau", 1e-8)["err_um"]),
-    ("RODAS4 0.62 s for", "0.62", lambda: tr("fem", "overdamped", "rodas4", 1e-10)["wall_s"]),
-    ("0.62 s for 2e-7 um", "2e-7", lambda: tr("fem", "overdamped", "rodas4", 1e-10)["err_um"]),
+    ("Radau takes 12 s for", "12", lambda: tr("fem", "overdamped", "radau", 1e-8)["wall_s"]),
+    ("12 s for 3e-7 um", "3e-7", lambda: tr("fem", "overdamped", "radau", 1e-8)["err_um"]),
+    ("RODAS4 0.31 s for", "0.31", lambda: tr("fem", "overdamped", "rodas4", 1e-10)["wall_s"]),
+    ("0.31 s for 2e-7 um", "2e-7", lambda: tr("fem", "overdamped", "rodas4", 1e-10)["err_um"]),
     (
-        "for 2e-7 um (39x)",
-        "39",
+        "for 2e-7 um (38x)",
+        "38",
         lambda: (
             tr("fem", "overdamped", "radau", 1e-8)["wall_s"]
             / tr("fem", "overdamped", "rodas4", 1e-10)["wall_s"]
@@ -480,8 +466,6 @@ NUMBERS = [
         "1.35",
         lambda: tr("fem_walls", "overdamped", "euler", 1.5625e-6)["err_um"],
     ),
-    ("took 10-86 s", "10", lambda: min(_first_points())),
-    ("took 10-86 s", "86", lambda: max(_first_points())),
     # 2. Stability maps
     ("= 2.0 and 2.1 (Euler)", "2.0", lambda: _explicit_edge("euler")[0]),
     ("= 2.0 and 2.1 (Euler)", "2.1", lambda: _explicit_edge("euler")[1]),
