@@ -156,3 +156,29 @@ def test_capture_back_trace_ends_a_streamline_that_leaves_the_flow():
     end = back_trace(_HalfSpace(), [[0.1 * UM, 0.0, 0.0], [-1 * UM, 0.0, 0.0]], 1 * UM)
     assert np.all(np.isnan(end[0]))
     assert end[1, 1] >= 1 * UM and end[1, 0] < -1 * UM
+
+
+def test_sphere_critical_diameter_at_one_lattice_point_matches_the_stored_grid(tmp_path):
+    """G = 4 um, eps = 0.2, H = 10 um on the stored grid's mesh (G / 6.7 at the post): a
+    1.9 um sphere zigzags and a 2.4 um one bumps over periods 2-3 (4 spheres each over one
+    lateral period), so the critical diameter lies between them, where the stored grid
+    (``docs/charts/lattice_sorting.json``: 9 diameters x 16 spheres x 6 periods) puts it.
+    The resolution of this reduced run is its bracket, 0.5 um."""
+    import json
+    from pathlib import Path
+
+    from paper_figures.lattice_sorting import lattice_of, sphere_runs, summarise
+
+    stored = json.loads(
+        (Path(__file__).parents[1] / "docs" / "charts" / "lattice_sorting.json").read_text()
+    )
+    (point,) = [
+        g for g in stored["grid"] if (g["gap_um"], g["eps"], g["height_um"]) == (4.0, 0.2, 10.0)
+    ]
+    field, _ = lattice_of(4.0, 0.2, 10.0, elements_across_gap=6.7, cache_dir=tmp_path)
+    runs = sphere_runs(field, [1.9, 2.4], 4, 3)
+    s = summarise(runs, slice(1, 3))
+    f_small, f_big = s["bump_fraction"]
+    assert f_small < 0.1 and f_big > 0.9, s  # zigzag and bump, not mixed
+    assert 1.9 <= s["dc_sim_um"] <= 2.4
+    assert 1.9 <= point["locked"]["dc_sim_um"] <= 2.4, point["locked"]["dc_sim_um"]
