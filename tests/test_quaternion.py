@@ -139,7 +139,14 @@ def test_orientation_round_trip(p):
     assert q[1] == 0.0 and q[3] >= 0.0
     angle = 2 * math.atan2(math.hypot(q[0], q[2]), q[3])
     assert abs(angle - math.atan2(math.hypot(n[0], n[2]), n[1])) < 4e-15
-    assert same_rotation(Q.quat_from_orientation(Q.orientation(q)), q, 4e-15)
+    img = Q.orientation(q)
+    q2 = Q.quat_from_orientation(img)
+    if img[0] != 0.0 or img[2] != 0.0 or (n[0] == 0.0 and n[2] == 0.0):
+        assert same_rotation(q2, q, 4e-15)
+    else:  # the image lost an underflowing transverse part: at -e2 exactly the minimal
+        # rotation's axis (any _|_ e2) is a convention: p = (5e-324, -1, 0) turns about -z,
+        # its image (0, -1, 0) about x; both carry e2 to the same direction
+        np.testing.assert_allclose(Q.orientation(q2), img, atol=4e-15)
 
 
 def test_orientation_of_minus_e2():
