@@ -11,7 +11,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: test test-all reproduce lattice trust repro-fields repro-kernels bench charts lint format syslibs clean clean-numba
+.PHONY: test test-all reproduce lattice trust finite-sorting repro-fields repro-kernels repro-check repro-figures bench charts lint format syslibs clean clean-numba
 
 syslibs:
 	@missing=""; for lib in libGLU.so.1 libGL.so.1 libXcursor.so.1 libXft.so.2 libXinerama.so.1 libgomp.so.1; do \
@@ -42,16 +42,32 @@ test-all: $(STAMP)
 PRESET ?= default
 FIGS := outputs/figures
 REPORT := outputs/report
+# Two chains on the two cores: Stokes solves | kernel compilation and field-free figures,
+# then the mesh check (the finer fields and the probes) | the figures and statistics
 reproduce: $(STAMP)
-	@# two chains on the two cores: Stokes solves | kernel compilation and field-free figures
 	$(MAKE) --no-print-directory -j2 repro-fields repro-kernels
+	$(MAKE) --no-print-directory -j2 repro-check repro-figures
+	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
+	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
+
+# the paths on each statistics mesh against the 2x finer mesh (paper_figures.mesh_check)
+repro-check: $(STAMP)
+	$(PY) -m paper_figures.mesh_check --out $(REPORT) --preset $(PRESET) --count 4 --rows 30 \
+	  --case sieve_trap --case lattice_circular --case lattice_oval_tilted \
+	  --case lattice_oval_rotated --groups "beta = 1"
+
+# the paper's figures from the finite devices; the sorting statistics from the lattices
+repro-figures: $(STAMP)
 	$(PY) -m paper_figures.fig4_posts --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.movies --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET) --count 24
 	$(PY) -m paper_figures.trapping --out $(REPORT) --preset $(PRESET)
+	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only designs tilt
+
+# the finite arrays' sorting (designs, tilt sweep, critical diameter; their side walls bend
+# the flow: the lattice runs are the sorting answer), into the report's data folder
+finite-sorting: $(STAMP)
 	$(PY) -m paper_figures.sorting --out $(REPORT) --preset $(PRESET)
-	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
-	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
 
 # DLD lattices (issue 16): critical diameters, the designs and the tilt sweep as periodic
 # cells, into the report's data folder (about 10 min on 2 cores), then the report

@@ -23,10 +23,10 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from flowfem.errors import ParameterError
+from flowfem.errors import ParameterError, check_range
 from flowfem.field import FlowField
 from flowfem.geometry import UM, post_array, sieve_trap, straight_channel
-from flowfem.mesh import MeshSizes, build_mesh, default_cache_dir
+from flowfem.mesh import MeshSizes, build_mesh, default_cache_dir, refined
 from flowfem.stokes import solve_stokes
 
 from .lattice_case import LatticeLayout, dld_lattice
@@ -185,7 +185,8 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) 
     if isinstance(layout, LatticeLayout):
         return lattice_case_field(case, layout, cache_dir=cache_dir, force=force)
     t0 = time.perf_counter()
-    dm = build_mesh(layout, mesh_sizes(case), cache_dir=cache_dir, force=force)
+    mesh_layout, sizes = refined(layout, mesh_sizes(case), case.get("mesh", {}).get("refine", 1.0))
+    dm = build_mesh(mesh_layout, sizes, cache_dir=cache_dir, force=force)
     t_mesh = time.perf_counter() - t0
     key = field_key(dm.key, case)
     path, info_path = _field_paths(cache_dir, key)
@@ -249,16 +250,20 @@ def lattice_case_field(
     ``forcing_pa_m``, ``direction_error_deg``, ``dofs``, ``iterations``, ``solve_s``,
     ``mesh_s``, ``tets``, ``section_flux_imbalance_rms``."""
     from flowfem.lattice_field import from_cell_field
-    from flowfem.lattice_mesh import build_lattice_mesh
+    from flowfem.lattice_mesh import build_lattice_mesh, resolve_sizes
     from flowfem.periodic_stokes import solve_lattice
 
     m, um = _mesh_um(case)
     t0 = time.perf_counter()
+    sizes = resolve_sizes(
+        layout.lattice, um("h_max_um"), um("h_obstacle_um"), m.get("grading", 0.4)
+    )
+    factor = check_range("[mesh].refine", m.get("refine", 1.0), 1.0, 8.0)
     lm = build_lattice_mesh(
         layout.lattice,
-        h_max=um("h_max_um"),
-        h_post=um("h_obstacle_um"),
-        grading=m.get("grading", 0.4),
+        h_max=sizes.h_max / factor if factor != 1.0 else um("h_max_um"),
+        h_post=sizes.h_post / factor if factor != 1.0 else um("h_obstacle_um"),
+        grading=sizes.grading,
         cache_dir=cache_dir,
         use_cache=not force,
     )

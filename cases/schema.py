@@ -12,7 +12,9 @@ dimensional key names its unit too (``flow_rate_ul_min``, ``t_end_s``):
                   ``height_um``, the layer map ``outline``, ``obstacles = {family = layer}``,
                   ``inlets``, ``outlets``, ``wall_bumps``, and ``units``, ``merge_tol_um``,
                   ``chord_tol_um``, ``fit_curves``, ``cell`` (see :mod:`flowfem.cad`)
-``[mesh]``        ``h_max_um``, ``h_obstacle_um``, ``grading``
+``[mesh]``        ``h_max_um``, ``h_obstacle_um``, ``grading``, ``refine`` (divides every
+                  size, defaulted ones and the layout's refinement zones included: 2 is the
+                  2x finer mesh of a mesh check, :mod:`paper_figures.mesh_check`)
 ``[flow]``        ``flow_rate_ul_min`` (every builder but ``dld_lattice``), ``viscosity_pa_s``,
                   ``solver_rtol``; for ``dld_lattice`` instead ``mean_velocity_um_s`` (the
                   superficial mean speed, required) and ``direction_deg`` (the mean flow's
@@ -55,6 +57,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "h_max_um": (NUM, (0.05, 100.0), False),
         "h_obstacle_um": (NUM, (0.02, 100.0), False),
         "grading": (NUM, (0.01, 2.0), False),
+        "refine": (NUM, (1.0, 8.0), False),
     },
     "flow": {
         # required for every builder but dld_lattice, refused there (validate)

@@ -13,7 +13,7 @@ import json
 import logging
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +67,29 @@ class MeshSizes:
             )
         grading = check_range("grading", self.grading, 0.0, 2.0, lo_open=True)
         return MeshSizes(h_max=h_max, h_obstacle=max(h_obs, h_min), h_min=h_min, grading=grading)
+
+
+def refined(layout: Layout, sizes: MeshSizes, factor: float) -> tuple[Layout, MeshSizes]:
+    """The layout and sizes of the mesh ``factor`` times finer: every size divided by
+    ``factor``, the defaulted ones (resolved first) and the layout's refinement zones
+    (:class:`~flowfem.geometry.layout.RefineZone`) included, the grading kept.
+
+    A mesh check compares a field with the one on ``refined(layout, sizes, 2)``; halving only
+    ``h_max`` would leave a sieve aperture's 0.2 um zone as it was. ``factor = 1`` returns
+    the inputs unchanged (the same mesh key)."""
+    factor = check_range("refine", factor, 1.0, 8.0)
+    if factor == 1.0:
+        return layout, sizes
+    r = sizes.resolve(layout)
+    zones = tuple(replace(z, size=z.size / factor) for z in layout.refine)
+    obstacle = None if layout.obstacle_size is None else layout.obstacle_size / factor
+    finer = replace(layout, refine=zones, obstacle_size=obstacle)
+    return finer, MeshSizes(
+        h_max=r.h_max / factor,
+        h_obstacle=r.h_obstacle / factor,
+        h_min=r.h_min / factor,
+        grading=r.grading,
+    )
 
 
 @dataclass(frozen=True)

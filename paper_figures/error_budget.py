@@ -6,7 +6,7 @@ budget, measured in the run itself on the same cells and seeds:
 
 * **statistical**: the 95 % t interval of the mean over the cells (half-width), and the
   Wilson interval of the bumping fraction;
-* **mesh**: the same run on a 2x finer mesh (``h_max`` and ``h_obstacle`` halved; the fixed
+* **mesh**: the same run on a 2x finer mesh (``[mesh].refine = 2``: every size halved; the fixed
   step is lowered to the finer field's wall-rule cap where that is below the case's,
   recorded as ``dt_s``);
 * **tolerance**: the step tightened 10x (``dt / 10`` for the fixed-step Euler-Maruyama runs,
@@ -58,11 +58,9 @@ HEADS = {
 
 def _variant(name: str, case) -> tuple[dict, dict]:
     """``(case overrides, run overrides)`` of a budget variant."""
-    mesh = case.spec.get("mesh", {})
     track = case.spec["track"]
     if name == "mesh":
-        keys = ("h_max_um", "h_obstacle_um")
-        return {"mesh": {k: mesh[k] / 2 for k in keys if k in mesh}}, {}
+        return {"mesh": {"refine": 2.0}}, {}
     if name == "tolerance":
         if track.get("dt_s") is not None and track.get("integrator") in (None, "euler_maruyama"):
             return {}, {"dt": track["dt_s"] / 10}

@@ -359,16 +359,22 @@ def _field_info(cf):
     return {k: v for k, v in cf.info.items() if k in keep} | {"cached": cf.from_cache}
 
 
+def tilt_case(preset, angle_deg):
+    """Design B's lattice case with its oval at ``angle_deg``, deterministic cells."""
+    from cases import load_case
+
+    over = {"layout": {"post_angle_deg": float(angle_deg)}, "track": {"brownian": False}}
+    return load_case("lattice_oval_tilted", preset, over)
+
+
 def tilt(preset, count, angles=TILT_ANGLES):
     """Design B's oval at each tilt: its own lattice cell, deterministic cells."""
-    from cases import load_case
 
     out = {"commit": git_hash(), "preset": preset, "count": count}
     out |= {"angles_deg": list(angles), "runs": {}}
     t0 = time.perf_counter()
     for ang in angles:
-        over = {"layout": {"post_angle_deg": float(ang)}, "track": {"brownian": False}}
-        case = load_case("lattice_oval_tilted", preset, over)
+        case = tilt_case(preset, ang)
         cf = case.field()
         runs = case.run(count=count, progress=False, integrator="dopri5", dt=None, rtol=1e-6)
         row = {"field": _field_info(cf)}

@@ -155,16 +155,6 @@ def critical_case(preset, eps):
     )
 
 
-def all_cases(preset):
-    """Every case this module and the figures solve (for precomputing the fields)."""
-    names = ("sieve_trap", *DESIGNS)
-    return (
-        [load_case(n, preset) for n in names]
-        + [tilt_case(preset, a) for a in TILT_ANGLES]
-        + [critical_case(preset, e) for e in CRITICAL_EPS]
-    )
-
-
 def tilt_sweep(preset, angles, count):
     out = {"angles_deg": list(angles), "runs": {}}
     for ang in angles:

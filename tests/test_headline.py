@@ -1,6 +1,7 @@
 """Headline results under test (issue 17, item 4): the critical-diameter estimator including
-its no-bracket case, a sweep that changes a layout parameter (a new mesh per variant), and
-trapped cells counted through the ensemble path."""
+its no-bracket case, a sweep that changes a layout parameter (a new mesh per variant),
+trapped cells counted through the ensemble path, a sphere critical diameter at one lattice
+point and the designs' ordering for rods."""
 
 import math
 
@@ -182,3 +183,32 @@ def test_sphere_critical_diameter_at_one_lattice_point_matches_the_stored_grid(t
     assert f_small < 0.1 and f_big > 0.9, s  # zigzag and bump, not mixed
     assert 1.9 <= s["dc_sim_um"] <= 2.4
     assert 1.9 <= point["locked"]["dc_sim_um"] <= 2.4, point["locked"]["dc_sim_um"]
+
+
+def test_rods_bump_in_design_a_and_zigzag_in_b_and_c_as_the_stored_ensembles_show():
+    """The designs' ordering for beta = 4 rods with Brownian motion (8 per design over 30
+    rows, rows 10-30 counted): design A (circular posts) moves them a bump per row, the
+    tilted (B) and rotated (C) ovals let them zigzag, as the stored 32-cell, 100-row
+    ensembles (``docs/charts/lattice_designs.json``) give. Rule: A's 95 % interval of the
+    displacement per row lies above B's and C's, and A's mean is at least half a bump."""
+    import json
+    from pathlib import Path
+
+    from paper_figures.lattice_sorting import LATTICE_DESIGNS, group_summary
+
+    stored = json.loads(
+        (Path(__file__).parents[1] / "docs" / "charts" / "lattice_designs.json").read_text()
+    )
+    got = {}
+    for name in LATTICE_DESIGNS:
+        case = load_case(name, overrides={"layout": {"rows": 30}, "seeding": {"seed": 3}})
+        cf = case.field()
+        (run,) = case.run(groups=["beta = 4"], count=8, progress=False).values()
+        got[name] = group_summary(run.result, cf.layout)["disp_per_row_um"]
+    a, b, c = (got[n] for n in LATTICE_DESIGNS)
+    bump = load_case(LATTICE_DESIGNS[0]).layout().spec.bump / UM
+    assert a["mean"] >= 0.5 * bump, got
+    assert a["lo"] > b["hi"] and a["lo"] > c["hi"], got
+    # the stored ensembles order the designs the same way
+    sa, sb, sc = (stored[n]["beta = 4"]["disp_per_row_um"] for n in LATTICE_DESIGNS)
+    assert sa["lo"] > sb["hi"] and sa["lo"] > sc["hi"]

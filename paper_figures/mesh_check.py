@@ -1,0 +1,241 @@
+"""Mesh check: do cells follow the same paths on a case's mesh and on the 2x finer one?
+
+A field error of 1 % can move a cell to the other side of a dividing streamline, so the mesh
+the statistics use is checked on trajectories, in the run itself (issue 17, item 2):
+
+* the case's field and the field on the mesh with every size halved (``[mesh].refine = 2``,
+  :func:`flowfem.mesh.refined`: the defaulted sizes and the layout's refinement zones
+  included) are solved (or loaded from the cache);
+* a subset of the case's cells, seeded as the case seeds them, is tracked deterministically
+  from the same starts on both (the case's own ``[track]`` settings; a Brownian case's probes
+  use adaptive Dormand-Prince at ``rtol`` 1e-6, whose error is far below the target);
+* per probe, the **path distance**: the symmetric Hausdorff distance between the two
+  polylines of saved positions (each saved point's distance to the other path's segments),
+  so a timing error along the same path does not count; the arrival time's relative change
+  and the two end statuses are recorded beside it.
+
+**Rule:** the mesh *passes* when every probe's path distance is at most ``target_um``
+(0.1 um) and every probe ends with the same status on both meshes.
+
+Rod paths among posts are chaotic (a 1e-18 m change of the start grows to 0.4 um within 30
+rows, ``docs/dld_lattices.md``): no mesh makes them pointwise reproducible, so a lattice's
+probes are its spheres (``groups``), and the mesh's effect on rod statistics is the error
+budget's paired mesh term (:mod:`paper_figures.error_budget`).
+
+Usage: ``python -m paper_figures.mesh_check --out outputs/report [--case sieve_trap
+--count 4] [--case lattice_circular --groups "beta = 1" --rows 30]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cases import load_case
+from cases.plan import plan_run
+from flowfem.geometry import UM
+from flowfem.provenance import git_hash
+
+log = logging.getLogger("paper_figures.mesh_check")
+TARGET_UM = 0.1
+FACTOR = 2.0
+# deterministic probes of a Brownian case: adaptive, error far below the target
+PROBE_TRACK = {"integrator": "dopri5", "dt": None, "rtol": 1e-6, "brownian": False}
+
+
+def point_segment_distance(points: np.ndarray, path: np.ndarray, chunk: int = 512) -> np.ndarray:
+    """The distance of each of ``points`` (P, 3) to the polyline ``path`` (M, 3), M >= 1."""
+    if len(path) == 1:
+        return np.linalg.norm(points - path[0], axis=1)
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    ab2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    out = np.empty(len(points))
+    for lo in range(0, len(points), chunk):
+        q = points[lo : lo + chunk, None, :]
+        s = np.clip(np.einsum("pmj,mj->pm", q - a, ab) / ab2, 0.0, 1.0)
+        d = q - (a + s[..., None] * ab)
+        out[lo : lo + chunk] = np.sqrt(np.einsum("pmj,pmj->pm", d, d).min(axis=1))
+    return out
+
+
+def path_distance(x: np.ndarray, y: np.ndarray) -> float:
+    """Symmetric Hausdorff distance (m) between two saved paths (T, 3), NaN saves dropped."""
+    x = x[np.isfinite(x).all(axis=1)]
+    y = y[np.isfinite(y).all(axis=1)]
+    if len(x) == 0 or len(y) == 0:
+        return float("nan")
+    return float(max(point_segment_distance(x, y).max(), point_segment_distance(y, x).max()))
+
+
+def _field_record(cf) -> dict:
+    keep = ("dofs", "tets", "solve_s", "mesh_s")
+    return {k: cf.info[k] for k in keep if k in cf.info} | {"cached": cf.from_cache}
+
+
+def _path(res, c: int) -> np.ndarray:
+    """Cell ``c``'s saved positions and its final one: a cell that left is saved as NaN
+    after its last save inside, and its final position (the last point inside, at the port)
+    closes the path, so two paths that leave through the same port end together rather than
+    at their last saves, a timing error apart."""
+    end = res.final_position[c] if res.final_position is not None else res.position[c, -1]
+    return np.vstack([res.position[c], end[None]])
+
+
+def compare(base, fine, target_um: float = TARGET_UM) -> list[dict]:
+    """Per probe: path distance (um), arrival-time change and both statuses; ``base`` and
+    ``fine`` are the two :class:`tracker.Result` of the same cells."""
+    rows = []
+    names_b, names_f = base.status_names, fine.status_names
+    for c in range(base.n_cells):
+        d = path_distance(_path(base, c), _path(fine, c)) / UM
+        tb, tf = float(base.t_final[c]), float(fine.t_final[c])
+        rows.append(
+            {
+                "path_distance_um": d,
+                "start_distance_um": float(
+                    np.linalg.norm(base.position[c, 0] - fine.position[c, 0]) / UM
+                ),
+                "t_final_rel_change": (tf - tb) / tb if tb > 0 else float("nan"),
+                "status": [names_b[c], names_f[c]],
+                "passed": bool(d <= target_um and names_b[c] == names_f[c]),
+            }
+        )
+    return rows
+
+
+def check_case(
+    name: str,
+    *,
+    preset=None,
+    count: int = 4,
+    groups=None,
+    rows: int | None = None,
+    factor: float = FACTOR,
+    target_um: float = TARGET_UM,
+    overrides: dict | None = None,
+) -> dict:
+    """The mesh check of case ``name`` (a bundled name or a path; see the module docstring):
+    ``count`` probes per group in ``groups`` (default all), a lattice tracked for ``rows`` rows
+    (default the case's), ``overrides`` merged over the case."""
+    t0 = time.perf_counter()
+    over = dict(overrides or {})
+    if rows is not None:
+        over["layout"] = over.get("layout", {}) | {"rows": int(rows)}
+    case = load_case(name, preset, over)
+    track = case.spec["track"]
+    probe_kw = PROBE_TRACK if track.get("brownian", False) else {}
+    finer = case.with_overrides({"mesh": {"refine": float(factor)}})
+    plan = plan_run(case, count=count, groups=groups, overrides=probe_kw)
+    fine_cf = finer.field()
+    out = {
+        "case": case.name,
+        "preset": case.preset,
+        "factor": factor,
+        "target_um": target_um,
+        "rule": "passed when every probe's path distance is <= target_um and its status agrees",
+        "track": {k: v for k, v in probe_kw.items() if v is not None} or "the case's [track]",
+        "base_field": _field_record(plan.field),
+        "fine_field": _field_record(fine_cf),
+        "groups": {},
+    }
+    for g in plan.groups:
+        probes = []
+        for chunk in g.chunks:
+            run = plan.chunk_run(g, chunk)
+            probes += compare(
+                run.simulate(plan.field.field), run.simulate(fine_cf.field), target_um
+            )
+        out["groups"][g.label] = probes
+        worst = max(p["path_distance_um"] for p in probes)
+        log.info(
+            "%s / %s: %d probes, largest path distance %.3g um", name, g.label, len(probes), worst
+        )
+    every = [p for ps in out["groups"].values() for p in ps]
+    out["max_path_distance_um"] = max(p["path_distance_um"] for p in every)
+    out["passed"] = all(p["passed"] for p in every)
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def section(data: dict) -> list[str]:
+    """The report's mesh-check section, every number and verdict from ``data``."""
+    checks = data["checks"]
+    target = {c["target_um"] for c in checks}
+    lines = [
+        "## Mesh check: the paths on each case's mesh against the 2x finer mesh",
+        "",
+        f"Data: `mesh_check.json` (commit {data['commit']}). Probes are seeded as the case "
+        "seeds its cells and tracked deterministically on both meshes; the path distance is "
+        "the symmetric Hausdorff distance of the two saved paths. Rule: a mesh passes when "
+        f"every probe's path distance is at most {', '.join(f'{t:g}' for t in sorted(target))} "
+        "um and every probe ends with the same status on both.",
+        "",
+        "| case | groups | probes | DOFs (case / finer) | largest path distance (um) | "
+        "statuses differ | verdict |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for c in checks:
+        probes = [p for ps in c["groups"].values() for p in ps]
+        differ = sum(p["status"][0] != p["status"][1] for p in probes)
+        dofs = f"{c['base_field'].get('dofs', '?')} / {c['fine_field'].get('dofs', '?')}"
+        verdict = "passes" if c["passed"] else "fails"
+        lines.append(
+            f"| `{c['case']}` | {', '.join(c['groups'])} | {len(probes)} | {dofs} | "
+            f"{c['max_path_distance_um']:.3g} | {differ} | {verdict} |"
+        )
+    failed = [c["case"] for c in checks if not c["passed"]]
+    lines += [""]
+    if failed:
+        lines += [
+            "The statistics of "
+            + ", ".join(f"`{n}`" for n in failed)
+            + " come from a mesh that fails the check: their trajectories are not converged "
+            "to the target, and their numbers carry that error beside the statistical one.",
+            "",
+        ]
+    else:
+        lines += ["Every checked mesh passes.", ""]
+    return lines
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--out", default="outputs/report")
+    ap.add_argument("--case", action="append", help="a case to check (repeatable)")
+    ap.add_argument("--groups", action="append", help="the groups of the lattice cases")
+    ap.add_argument("--preset", default=None)
+    ap.add_argument("--count", type=int, default=4, help="probes per group")
+    ap.add_argument("--rows", type=int, default=None, help="rows a lattice case is tracked")
+    a = ap.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
+    logging.getLogger("skfem").setLevel(logging.WARNING)
+    checks = []
+    for name in a.case or ["sieve_trap"]:
+        lattice = load_case(name, a.preset).spec["layout"]["builder"] == "dld_lattice"
+        checks.append(
+            check_case(
+                name,
+                preset=a.preset,
+                count=a.count,
+                groups=a.groups if lattice else None,
+                rows=a.rows if lattice else None,
+            )
+        )
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    data = {"commit": git_hash(), "preset": a.preset, "checks": checks}
+    data["wall_s"] = sum(c["wall_s"] for c in checks)
+    (out / "mesh_check.json").write_text(json.dumps(data, indent=1))
+    for c in checks:
+        print(f"{c['case']}: largest path distance {c['max_path_distance_um']:.3g} um, "
+              f"{'passes' if c['passed'] else 'fails'}")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()

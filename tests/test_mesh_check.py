@@ -1,0 +1,126 @@
+"""The mesh check (paper_figures.mesh_check): the 2x finer mesh, the path distance, the rule
+and the report text."""
+
+import copy
+
+import numpy as np
+import pytest
+from helpers import small_sieve
+
+from flowfem.errors import ParameterError
+from flowfem.geometry import UM
+from flowfem.mesh import MeshSizes, mesh_key, refined
+from paper_figures import mesh_check as mc
+
+
+def test_refined_halves_every_size_the_zones_and_defaults_included():
+    """The sieve's aperture zone (its own size) and the defaulted obstacle size are halved
+    with h_max: halving h_max alone would leave the aperture's mesh as it was."""
+    lay = small_sieve()
+    assert lay.refine, "the sieve has an aperture refinement zone"
+    base = MeshSizes(h_max=3 * UM).resolve(lay)
+    finer_lay, finer = refined(lay, MeshSizes(h_max=3 * UM), 2.0)
+    r = finer.resolve(finer_lay)
+    assert r.h_max == pytest.approx(base.h_max / 2, rel=1e-15)
+    assert r.h_obstacle == pytest.approx(base.h_obstacle / 2, rel=1e-15)
+    assert r.h_min == pytest.approx(base.h_min / 2, rel=1e-15)
+    for z, z2 in zip(lay.refine, finer_lay.refine, strict=True):
+        assert z2.size == pytest.approx(z.size / 2, rel=1e-15)
+        assert (z2.x, z2.y, z2.radius) == (z.x, z.y, z.radius)
+    # the geometry is the same; only the mesh key changes
+    assert (finer_lay.outline, finer_lay.obstacles) == (lay.outline, lay.obstacles)
+    assert mesh_key(finer_lay, finer) != mesh_key(lay, MeshSizes(h_max=3 * UM))
+    same_lay, same = refined(lay, MeshSizes(h_max=3 * UM), 1.0)
+    assert same_lay is lay and same == MeshSizes(h_max=3 * UM)
+
+
+@pytest.mark.parametrize("factor", [0.5, 9.0, float("nan")])
+def test_refined_refuses_a_factor_outside_its_range(factor):
+    with pytest.raises(ParameterError, match="refine"):
+        refined(small_sieve(), MeshSizes(), factor)
+
+
+def test_case_schema_refuses_a_bad_refine():
+    from cases import load_case
+
+    with pytest.raises(ParameterError, match="refine"):
+        load_case("sieve_trap", overrides={"mesh": {"refine": 0.5}})
+
+
+def test_path_distance_is_the_hausdorff_distance_of_the_polylines():
+    t = np.linspace(0.0, 1.0, 11)
+    line = np.column_stack([t, 0 * t, 0 * t])
+    # the same path sampled at other times (a timing error) is at distance 0
+    resampled = np.column_stack([t**2, 0 * t, 0 * t])
+    assert mc.path_distance(line, resampled) == pytest.approx(0.0, abs=1e-15)
+    # a parallel path 0.3 away, shifted along: 0.3 (point to segment, not point to point)
+    shifted = line + [0.05, 0.3, 0.0]
+    assert mc.path_distance(line, shifted) == pytest.approx(np.hypot(0.05, 0.3), rel=1e-12)
+    inner = line[1:-1] + [0.0, 0.3, 0.0]
+    assert mc.path_distance(line[1:-1], inner) == pytest.approx(0.3, rel=1e-12)
+    # a path that stops early: its missing end counts from the longer one (symmetric)
+    half = line[:6]
+    assert mc.path_distance(line, half) == pytest.approx(0.5, rel=1e-12)
+    assert mc.path_distance(half, line) == pytest.approx(0.5, rel=1e-12)
+    # NaN saves (after a cell left) are dropped; a bump of 0.2 in the middle is found
+    bumped = line.copy()
+    bumped[5, 2] = 0.2
+    withnan = np.vstack([bumped, np.full((3, 3), np.nan)])
+    assert mc.path_distance(line, withnan) == pytest.approx(0.2, rel=1e-12)
+
+
+def _probe(d, status=("exited", "exited")):
+    return {"path_distance_um": d, "t_final_rel_change": 0.0, "status": list(status),
+            "passed": d <= 0.1 and status[0] == status[1]}  # fmt: skip
+
+
+def _data(groups):
+    return {
+        "commit": "abc",
+        "checks": [
+            {
+                "case": "sieve_trap",
+                "target_um": 0.1,
+                "groups": groups,
+                "base_field": {"dofs": 10},
+                "fine_field": {"dofs": 80},
+                "max_path_distance_um": max(p["path_distance_um"] for p in groups["g"]),
+                "passed": all(p["passed"] for p in groups["g"]),
+            }
+        ],
+    }
+
+
+def test_the_report_verdict_follows_the_data():
+    ok = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.07)]})))
+    assert "| 0.07 | 0 | passes |" in ok and "Every checked mesh passes." in ok
+    far = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.31)]})))
+    assert "| 0.31 | 0 | fails |" in far and "fails the check" in far
+    flip = "\n".join(mc.section(_data({"g": [_probe(0.02, ("deposited", "exited"))]})))
+    assert "| 0.02 | 1 | fails |" in flip and "fails the check" in flip
+
+
+COARSE = {"mesh": {"h_max_um": 2.5, "h_obstacle_um": 1.25}}  # as paper_figures.warmup's
+
+
+def test_check_case_tracks_the_same_starts_on_the_finer_mesh():
+    """Two sphere probes through 5 rows of a coarse design-A lattice cell (a Brownian case:
+    the probes are deterministic): the finer field has several times the DOFs, both runs
+    start from the same seeds, and the verdict is the stated rule applied to what was
+    measured."""
+    out = mc.check_case(
+        "lattice_circular", count=2, groups=["beta = 1"], rows=5, overrides=copy.deepcopy(COARSE)
+    )
+    assert out["track"] == {"integrator": "dopri5", "rtol": 1e-6, "brownian": False}
+    base, fine = out["base_field"], out["fine_field"]
+    # every size halved: ~8x the elements where the mesh is uniform, less where graded
+    assert fine["dofs"] > 3 * base["dofs"], (base, fine)
+    (probes,) = out["groups"].values()
+    assert len(probes) == 2
+    for p in probes:
+        assert p["start_distance_um"] == 0.0  # the same start, not a reseeding
+        assert np.isfinite(p["path_distance_um"]) and p["path_distance_um"] > 0.0
+        assert p["status"] == ["exited", "exited"], p  # through the 5 rows on both
+        assert p["passed"] == (p["path_distance_um"] <= 0.1 and p["status"][0] == p["status"][1])
+    assert out["passed"] == all(p["passed"] for p in probes)
+    assert out["max_path_distance_um"] == max(p["path_distance_um"] for p in probes)
