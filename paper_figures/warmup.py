@@ -30,7 +30,7 @@ def main():
     # check's deterministic probes (Dormand-Prince), on a coarse cell of design A
     coarse = {"layout": {"rows": 2}, "mesh": {"h_max_um": 2.5, "h_obstacle_um": 1.25}}
     case = load_case("lattice_circular", overrides=coarse | {"track": {"t_end_s": 2e-3}})
-    case.run(groups=["beta = 4"], count=1, progress=False)
+    case.run(groups=["beta = 4"], count=1, progress=False, dt=2e-6)  # below its wall cap
     det = dict(integrator="dopri5", dt=None, rtol=1e-6, brownian=False)
     case.run(groups=["beta = 4"], count=1, progress=False, **det)
     print(f"tracker kernels for FEM and lattice fields ready in {time.perf_counter() - t0:.0f} s")

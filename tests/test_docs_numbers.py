@@ -1,4 +1,5 @@
-"""The numbers quoted in docs/speed_accuracy.md are the numbers in its charts' stored data.
+"""The numbers quoted in docs/speed_accuracy.md (and the README's, at the end) are the numbers
+in the charts' stored data or computed by the code.
 
 ``NUMBERS`` maps each quoted number to the JSON it comes from: (a short phrase of the doc's
 sentence that contains the number, the number as printed, how it is computed from
@@ -992,3 +993,48 @@ def test_doc_statuses_are_the_data():
         assert ratios == pytest.approx([2.0] * len(rows_))
     # the rotated ovals at beta = 2 exceed the angle estimate without a drift warning
     assert _exceeded() - set(_drift_warned()) == {("posts_oval_rotated", "beta = 2")}
+
+
+# -- README -----------------------------------------------------------------------------------
+README = ROOT / "README.md"
+
+
+def _spin_relaxation():
+    from tracker import CellShape
+    from tracker.stability import fastest_relaxation
+
+    return fastest_relaxation(CellShape(a=0.5e-6, beta=4.0))
+
+
+def _stokes(f):
+    return f(r["stokes"] for r in chart("model_selection")["rows"])
+
+
+def _sphere_stiffness():
+    """6 pi a mu / m_p (1/s) of the paper's a = 0.5 um sphere at the default viscosity."""
+    import math
+
+    from tracker import CellShape, Fluid
+
+    shape = CellShape(a=0.5e-6, beta=1.0)
+    m_p = 4 / 3 * math.pi * shape.a**3 * shape.density
+    return 6 * math.pi * shape.a * Fluid().viscosity / m_p
+
+
+README_NUMBERS = [
+    ("du/dt = -1.54e7 u for a sphere", "1.54e7", _sphere_stiffness),
+    ("Stokes numbers of the bundled cases are 3.1e-4..1.8e-3", "3.1e-4", lambda: _stokes(min)),
+    ("Stokes numbers of the bundled cases are 3.1e-4..1.8e-3", "1.8e-3", lambda: _stokes(max)),
+    ("symmetry axis, relaxes in ~3e-8 s", "3e-8", _spin_relaxation),
+]
+
+
+@pytest.mark.parametrize(
+    "phrase, printed, value", README_NUMBERS, ids=[_id(e) for e in README_NUMBERS]
+)
+def test_readme_number_is_the_data(phrase, printed, value):
+    """The README's quoted numbers, by the rule of :func:`test_doc_number_is_the_data`."""
+    doc, phrase = _fold(README.read_text()), _fold(phrase)
+    assert doc.count(phrase) == 1, f"phrase not found once in the README: {phrase!r}"
+    v = float(value())
+    assert rounds_to(v, printed), f"README prints {printed} in {phrase!r}; the data give {v:.6g}"

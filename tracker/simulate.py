@@ -330,7 +330,7 @@ def _wall_step_cap(sh, fluid, physics, con, U, rate, flow, fixed, brownian, dt, 
         raise ParameterError(
             "dt",
             dt,
-            f"<= {h_wall:.3g} s with walls: a step may move a cell toward a wall by at most "
+            f"<= {h_wall:.6g} s with walls: a step may move a cell toward a wall by at most "
             f"{lim:.3g} m (tracker.step_guard)",
         )
     if not fixed and not brownian:
