@@ -12,7 +12,11 @@ the statistics use is checked on trajectories, in the run itself (issue 17, item
 * per probe, the **path distance**: the symmetric Hausdorff distance between the two
   polylines of saved positions (each saved point's distance to the other path's segments),
   so a timing error along the same path does not count; the arrival time's relative change
-  and the two end statuses are recorded beside it.
+  and the two end statuses are recorded beside it. The probes save every ``CHORD_UM / U_max``
+  (``U_max`` the field's largest node speed): a chord c of a path curving at radius R
+  departs from it by c^2 / (8 R), 0.008 um at c = 0.25 um and R = 1 um, where the case's own
+  save interval (a quarter row, 2 ms in the sieve) would let chords of several um, and
+  their sagitta, pass for path differences.
 
 **Rule:** the mesh *passes* when every probe's path distance is at most ``target_um``
 (0.1 um) and every probe ends with the same status on both meshes.
@@ -44,23 +48,41 @@ from flowfem.provenance import git_hash
 log = logging.getLogger("paper_figures.mesh_check")
 TARGET_UM = 0.1
 FACTOR = 2.0
+CHORD_UM = 0.25  # the probes' largest distance between saves
 # deterministic probes of a Brownian case: adaptive, error far below the target
 PROBE_TRACK = {"integrator": "dopri5", "dt": None, "rtol": 1e-6, "brownian": False}
 
 
-def point_segment_distance(points: np.ndarray, path: np.ndarray, chunk: int = 512) -> np.ndarray:
-    """The distance of each of ``points`` (P, 3) to the polyline ``path`` (M, 3), M >= 1."""
-    if len(path) == 1:
-        return np.linalg.norm(points - path[0], axis=1)
-    a, b = path[:-1], path[1:]
+def _segment_distance(q: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances of the points ``q`` to the segments ``[a, b]`` (row by row)."""
     ab = b - a
     ab2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    out = np.empty(len(points))
-    for lo in range(0, len(points), chunk):
-        q = points[lo : lo + chunk, None, :]
-        s = np.clip(np.einsum("pmj,mj->pm", q - a, ab) / ab2, 0.0, 1.0)
-        d = q - (a + s[..., None] * ab)
-        out[lo : lo + chunk] = np.sqrt(np.einsum("pmj,pmj->pm", d, d).min(axis=1))
+    s = np.clip(np.einsum("ij,ij->i", q - a, ab) / ab2, 0.0, 1.0)
+    return np.linalg.norm(q - (a + s[:, None] * ab), axis=1)
+
+
+def point_segment_distance(points: np.ndarray, path: np.ndarray) -> np.ndarray:
+    """The distance of each of ``points`` (P, 3) to the polyline ``path`` (M, 3), M >= 1.
+
+    Exact, by a k-d tree of the path's vertices: a segment of length ``l`` whose nearest
+    point lies at ``D`` from ``p`` has an end within ``D + l / 2`` of ``p``, and ``D`` is at
+    most the distance ``d0`` to the nearest vertex; so the segments at the vertices within
+    ``d0 + l_max / 2`` hold the nearest point."""
+    from scipy.spatial import cKDTree
+
+    d0, _ = cKDTree(path).query(points)
+    if len(path) == 1:
+        return d0
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    tree = cKDTree(path)
+    near = tree.query_ball_point(points, d0 + 0.5 * seg.max())
+    out = d0.copy()
+    last = len(path) - 2
+    for k, verts in enumerate(near):
+        v = np.asarray(verts)
+        segs = np.unique(np.concatenate([v[v <= last], v[v > 0] - 1]))
+        q = np.broadcast_to(points[k], (len(segs), 3))
+        out[k] = min(out[k], _segment_distance(q, path[segs], path[segs + 1]).min())
     return out
 
 
@@ -109,6 +131,19 @@ def compare(base, fine, target_um: float = TARGET_UM) -> list[dict]:
     return rows
 
 
+def probe_save_interval(case) -> float:
+    """The probes' save interval (s): at most ``CHORD_UM`` of travel at the field's largest
+    speed, and at most the case's own interval."""
+    from tracker.step_guard import device_speeds
+
+    own = case.spec["track"].get("save_every_s") or np.inf
+    field = case.field().field
+    speeds = device_speeds(getattr(field, "cell_field", field))
+    if speeds is None:
+        raise ValueError(f"{case.name}: the field has no node velocities to bound the chords")
+    return float(min(own, CHORD_UM * UM / speeds[0]))
+
+
 def check_case(
     name: str,
     *,
@@ -131,7 +166,8 @@ def check_case(
     track = case.spec["track"]
     probe_kw = PROBE_TRACK if track.get("brownian", False) else {}
     finer = case.with_overrides({"mesh": {"refine": float(factor)}})
-    plan = plan_run(case, count=count, groups=groups, overrides=probe_kw)
+    save = probe_save_interval(case)
+    plan = plan_run(case, count=count, groups=groups, overrides=probe_kw | {"save_every": save})
     fine_cf = finer.field()
     out = {
         "case": case.name,
@@ -140,6 +176,7 @@ def check_case(
         "target_um": target_um,
         "rule": "passed when every probe's path distance is <= target_um and its status agrees",
         "track": {k: v for k, v in probe_kw.items() if v is not None} or "the case's [track]",
+        "save_every_s": save,
         "base_field": _field_record(plan.field),
         "fine_field": _field_record(fine_cf),
         "groups": {},
@@ -189,14 +226,15 @@ def section(data: dict) -> list[str]:
             f"| `{c['case']}` | {', '.join(c['groups'])} | {len(probes)} | {dofs} | "
             f"{c['max_path_distance_um']:.3g} | {differ} | {verdict} |"
         )
-    failed = [c["case"] for c in checks if not c["passed"]]
+    failed = [c for c in checks if not c["passed"]]
     lines += [""]
     if failed:
         lines += [
-            "The statistics of "
-            + ", ".join(f"`{n}`" for n in failed)
-            + " come from a mesh that fails the check: their trajectories are not converged "
-            "to the target, and their numbers carry that error beside the statistical one.",
+            "Failing: "
+            + ", ".join(f"`{c['case']}` ({c['max_path_distance_um']:.3g} um)" for c in failed)
+            + ". Their statistics come from a mesh on which a probe's path moved by more than "
+            "the target when the mesh was refined, or ended otherwise: an error the "
+            "statistical intervals above do not include.",
             "",
         ]
     else:

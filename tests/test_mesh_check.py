@@ -69,6 +69,25 @@ def test_path_distance_is_the_hausdorff_distance_of_the_polylines():
     assert mc.path_distance(line, withnan) == pytest.approx(0.2, rel=1e-12)
 
 
+def test_point_segment_distance_equals_the_brute_force_over_every_segment():
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 40):
+        path = np.cumsum(rng.normal(size=(n, 3)) * [1.0, 0.3, 0.1], axis=0)
+        pts = path[0] + rng.normal(size=(200, 3)) * 3.0
+        if n == 1:
+            brute = np.linalg.norm(pts - path[0], axis=1)
+        else:
+            a, b = path[:-1], path[1:]
+            s = np.clip(
+                np.einsum("pmj,mj->pm", pts[:, None] - a, b - a)
+                / np.einsum("ij,ij->i", b - a, b - a),
+                0.0,
+                1.0,
+            )
+            brute = np.linalg.norm(pts[:, None] - (a + s[..., None] * (b - a)), axis=2).min(1)
+        np.testing.assert_allclose(mc.point_segment_distance(pts, path), brute, rtol=1e-12)
+
+
 def _probe(d, status=("exited", "exited")):
     return {"path_distance_um": d, "t_final_rel_change": 0.0, "status": list(status),
             "passed": d <= 0.1 and status[0] == status[1]}  # fmt: skip
@@ -95,9 +114,9 @@ def test_the_report_verdict_follows_the_data():
     ok = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.07)]})))
     assert "| 0.07 | 0 | passes |" in ok and "Every checked mesh passes." in ok
     far = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.31)]})))
-    assert "| 0.31 | 0 | fails |" in far and "fails the check" in far
+    assert "| 0.31 | 0 | fails |" in far and "Failing: `sieve_trap` (0.31 um)." in far
     flip = "\n".join(mc.section(_data({"g": [_probe(0.02, ("deposited", "exited"))]})))
-    assert "| 0.02 | 1 | fails |" in flip and "fails the check" in flip
+    assert "| 0.02 | 1 | fails |" in flip and "Failing: `sieve_trap` (0.02 um)." in flip
 
 
 COARSE = {"mesh": {"h_max_um": 2.5, "h_obstacle_um": 1.25}}  # as paper_figures.warmup's
