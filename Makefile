@@ -43,8 +43,8 @@ PRESET ?= default
 FIGS := outputs/figures
 REPORT := outputs/report
 # Two chains on the two cores: Stokes solves | kernel compilation and field-free figures,
-# then the mesh check (the finer fields and the probes) and the sieve's trapping statistics
-# | the figures and the lattices' sorting statistics
+# then the mesh check (the finer fields and the probes) and the lattice designs | the
+# figures, the sieve's trapping statistics and the lattice tilt sweep
 reproduce: $(STAMP)
 	$(MAKE) --no-print-directory -j2 repro-fields repro-kernels
 	$(MAKE) --no-print-directory -j2 repro-check repro-figures
@@ -52,19 +52,21 @@ reproduce: $(STAMP)
 	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
 
 # the paths on each statistics mesh against the 2x finer mesh (paper_figures.mesh_check),
-# and the sieve's trapping statistics
+# then the designs' sorting statistics in their lattices
 repro-check: $(STAMP)
 	$(PY) -m paper_figures.mesh_check --out $(REPORT) --preset $(PRESET) --count 4 --rows 30 \
 	  --case sieve_trap --case lattice_circular --case lattice_oval_tilted \
 	  --case lattice_oval_rotated --groups "beta = 1"
-	$(PY) -m paper_figures.trapping --out $(REPORT) --preset $(PRESET)
+	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only designs
 
-# the paper's figures from the finite devices; the sorting statistics from the lattices
+# the paper's figures from the finite devices, the sieve's trapping statistics and the
+# oval's tilt sweep in its lattice
 repro-figures: $(STAMP)
 	$(PY) -m paper_figures.fig4_posts --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.movies --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET) --count 24
-	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only designs tilt
+	$(PY) -m paper_figures.trapping --out $(REPORT) --preset $(PRESET)
+	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only tilt
 
 # the finite arrays' sorting (designs, tilt sweep, critical diameter; their side walls bend
 # the flow: the lattice runs are the sorting answer), into the report's data folder

@@ -144,6 +144,23 @@ def probe_save_interval(case) -> float:
     return float(min(own, CHORD_UM * UM / speeds[0]))
 
 
+def field_numbers(case, base, fine) -> dict:
+    """Headline numbers of the field itself on both meshes, ``name -> [case mesh, finer]``:
+    a sieve's aperture flux share (:func:`cases.sieve.aperture_flux_fraction`), a lattice's
+    pure-gradient flow angle (deg)."""
+    builder = case.spec["layout"]["builder"]
+    if builder == "sieve_trap":
+        from cases.sieve import aperture_flux_fraction
+
+        share = [aperture_flux_fraction(cf.field, cf.layout) for cf in (base, fine)]
+        return {"aperture_flux_fraction": share}
+    if builder == "dld_lattice":
+        return {
+            "pure_gradient_angle_deg": [cf.info["pure_gradient_angle_deg"] for cf in (base, fine)]
+        }
+    return {}
+
+
 def check_case(
     name: str,
     *,
@@ -193,6 +210,7 @@ def check_case(
         log.info(
             "%s / %s: %d probes, largest path distance %.3g um", name, g.label, len(probes), worst
         )
+    out["field_numbers"] = field_numbers(case, plan.field, fine_cf)
     every = [p for ps in out["groups"].values() for p in ps]
     out["max_path_distance_um"] = max(p["path_distance_um"] for p in every)
     out["passed"] = all(p["passed"] for p in every)
@@ -226,6 +244,16 @@ def section(data: dict) -> list[str]:
             f"| `{c['case']}` | {', '.join(c['groups'])} | {len(probes)} | {dofs} | "
             f"{c['max_path_distance_um']:.3g} | {differ} | {verdict} |"
         )
+    numbers = [(c["case"], k, v) for c in checks for k, v in c.get("field_numbers", {}).items()]
+    if numbers:
+        lines += [
+            "",
+            "| case | field number | case mesh | finer mesh | change on refining (of the finer) |",
+        ]
+        lines += ["|---|---|---|---|---|"]
+        for case, k, (a, b) in numbers:
+            name = k.replace("_", " ")
+            lines.append(f"| `{case}` | {name} | {a:.4g} | {b:.4g} | {(b - a) / b:+.2%} |")
     failed = [c for c in checks if not c["passed"]]
     lines += [""]
     if failed:

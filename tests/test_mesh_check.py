@@ -103,6 +103,7 @@ def _data(groups):
                 "groups": groups,
                 "base_field": {"dofs": 10},
                 "fine_field": {"dofs": 80},
+                "field_numbers": {"aperture_flux_fraction": [2.62e-4, 2.70e-4]},
                 "max_path_distance_um": max(p["path_distance_um"] for p in groups["g"]),
                 "passed": all(p["passed"] for p in groups["g"]),
             }
@@ -113,6 +114,8 @@ def _data(groups):
 def test_the_report_verdict_follows_the_data():
     ok = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.07)]})))
     assert "| 0.07 | 0 | passes |" in ok and "Every checked mesh passes." in ok
+    # the field's own headline number on both meshes, the change relative to the finer
+    assert "| `sieve_trap` | aperture flux fraction | 0.000262 | 0.00027 | +2.96% |" in ok
     far = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.31)]})))
     assert "| 0.31 | 0 | fails |" in far and "Failing: `sieve_trap` (0.31 um)." in far
     flip = "\n".join(mc.section(_data({"g": [_probe(0.02, ("deposited", "exited"))]})))
@@ -142,4 +145,6 @@ def test_check_case_tracks_the_same_starts_on_the_finer_mesh():
         assert p["status"] == ["exited", "exited"], p  # through the 5 rows on both
         assert p["passed"] == (p["path_distance_um"] <= 0.1 and p["status"][0] == p["status"][1])
     assert out["passed"] == all(p["passed"] for p in probes)
+    (angle,) = out["field_numbers"].values()
+    assert len(angle) == 2 and angle[0] != angle[1] and abs(angle[0] - angle[1]) < 1.0, angle
     assert out["max_path_distance_um"] == max(p["path_distance_um"] for p in probes)
