@@ -194,6 +194,7 @@ def check_case(
         "rule": "passed when every probe's path distance is <= target_um and its status agrees",
         "track": {k: v for k, v in probe_kw.items() if v is not None} or "the case's [track]",
         "save_every_s": save,
+        "rows": case.spec["layout"].get("rows"),
         "base_field": _field_record(plan.field),
         "fine_field": _field_record(fine_cf),
         "groups": {},

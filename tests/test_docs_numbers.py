@@ -995,6 +995,65 @@ def test_doc_statuses_are_the_data():
     assert _exceeded() - set(_drift_warned()) == {("posts_oval_rotated", "beta = 2")}
 
 
+# -- mesh check (make reproduce's, stored from a clean commit) ----------------------------------
+
+
+def mesh_check(case: str) -> dict:
+    (c,) = [c for c in chart("mesh_check")["checks"] if c["case"] == case]
+    return c
+
+
+def _probes(case):
+    return [p for ps in mesh_check(case)["groups"].values() for p in ps]
+
+
+def _share_change_percent():
+    base, fine = mesh_check("sieve_trap")["field_numbers"]["aperture_flux_fraction"]
+    return 100 * abs(fine - base) / fine
+
+
+MESH_CHECK_NUMBERS = [
+    ("At 625214 DOFs against 3637292", "625214",
+     lambda: mesh_check("sieve_trap")["base_field"]["dofs"]),
+    ("At 625214 DOFs against 3637292", "3637292",
+     lambda: mesh_check("sieve_trap")["fine_field"]["dofs"]),
+    ("its largest path distance is 1.7 um", "1.7",
+     lambda: mesh_check("sieve_trap")["max_path_distance_um"]),
+    ("and 1 of the 4 probes is within the target", "1",
+     lambda: sum(p["passed"] for p in _probes("sieve_trap"))),
+    ("and 1 of the 4 probes is within the target", "4", lambda: len(_probes("sieve_trap"))),
+    ("changes by only 0.02 % when the mesh is refined", "0.02",
+     lambda: _share_change_percent()),
+    ("tracks: 0.091 um (A)", "0.091",
+     lambda: mesh_check("lattice_circular")["max_path_distance_um"]),
+    ("0.020 um (B, on the finer", "0.020",
+     lambda: mesh_check("lattice_oval_tilted")["max_path_distance_um"]),
+    ("and 0.087 um (C)", "0.087",
+     lambda: mesh_check("lattice_oval_rotated")["max_path_distance_um"]),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "phrase, printed, value", MESH_CHECK_NUMBERS, ids=[_id(e) for e in MESH_CHECK_NUMBERS]
+)
+def test_doc_mesh_check_number_is_the_data(phrase, printed, value):
+    test_doc_number_is_the_data(phrase, printed, value)
+
+
+def test_mesh_check_data_come_from_a_clean_commit_and_pass_as_the_doc_says():
+    assert re.fullmatch(r"[0-9a-f]{40}", chart("mesh_check")["commit"])
+    verdicts = {c["case"]: c["passed"] for c in chart("mesh_check")["checks"]}
+    assert verdicts == {
+        "sieve_trap": False,
+        "lattice_circular": True,
+        "lattice_oval_tilted": True,
+        "lattice_oval_rotated": True,
+    }
+    # each lattice probe crossed the rows tracked and left through the outlet, on both meshes
+    for case in ("lattice_circular", "lattice_oval_tilted", "lattice_oval_rotated"):
+        assert all(p["status"] == ["exited", "exited"] for p in _probes(case))
+
+
 # -- README -----------------------------------------------------------------------------------
 README = ROOT / "README.md"
 

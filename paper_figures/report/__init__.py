@@ -2,11 +2,13 @@
 side with the paper's claims; every number is read from the JSON files of this run or computed
 here from them.
 
-Inputs (``--data``): ``trapping.json`` (:mod:`paper_figures.trapping`) and
+Inputs (``--data``): ``trapping.json`` (:mod:`paper_figures.trapping`),
 ``sorting_designs.json``, ``sorting_tilt.json``, ``sorting_critical.json``
-(:mod:`paper_figures.sorting`); with ``--figures``, the figure scripts' ``fig3_sieve.json``
-/ ``.npz`` and ``fig4_<case>.json`` / ``.npz``. Outputs: ``report.md`` and the charts
-``tilt_sweep.png``, ``critical_diameter.png`` next to it.
+(:mod:`paper_figures.sorting`), the lattice files of :mod:`paper_figures.lattice_sorting`,
+``mesh_check.json`` (:mod:`paper_figures.mesh_check`), ``error_budget.json`` and
+``model_outcomes.json``, each where present; with ``--figures``, the figure scripts'
+``fig3_sieve.json`` / ``.npz`` and ``fig4_<case>.json`` / ``.npz``. Outputs: ``report.md``
+and the charts ``tilt_sweep.png``, ``critical_diameter.png`` next to it.
 
 Derived numbers: the diffusivity and relaxation time from the recorded cell and fluid
 (:class:`tracker.CellShape`, :class:`tracker.Fluid`), the aperture from the recorded layout
@@ -34,7 +36,9 @@ verdict follows a rule stated next to it in the text:
   cell's semi-minor axis ``a``; a stream is **displaced** when its mean bump fraction
   exceeds ``BUMP_HALF``; C's beta = 4 is **displaced further** when its mean bump fraction
   exceeds both others';
-* sorting: the verdicts of :func:`claims` (95 % intervals; a correlation's t test).
+* sorting: the verdicts of :func:`claims` (95 % intervals; a correlation's t test);
+* a case's mesh **passes** the mesh check when every probe's path on the 2x finer mesh is
+  within ``target_um`` of its path on the case's mesh and ends with the same status.
 
 Usage: ``python -m paper_figures.report [--data outputs/report]``
 """
