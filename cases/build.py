@@ -128,6 +128,11 @@ def _field_paths(cache_dir, key: str) -> tuple[Path, Path]:
     return path, path.with_suffix(".json")
 
 
+def clearance_path(field_path: Path) -> Path:
+    """Where a cached field's clearance voxels are kept (:meth:`CaseField.store_clearance`)."""
+    return field_path.with_name(field_path.stem + ".clearance.npz")
+
+
 def _cached_info(path: Path, info_path: Path, t_mesh: float, mesh_from_cache: bool) -> dict:
     """The stored info of a cached field, with this load's mesh time and source."""
     info = json.loads(info_path.read_text()) if info_path.exists() else {}
@@ -161,6 +166,17 @@ class CaseField:
     from_cache: bool
     info: dict
 
+    def store_clearance(self) -> bool:
+        """Build the field's wall-clearance voxels (one wall query per voxel) and keep them
+        next to the cached field, so that every later load has them; True when written. A
+        lattice field builds its own small grid and is left alone (False)."""
+        if isinstance(self.field, FlowField) and self.field.has_walls and "path" in self.info:
+            target = clearance_path(Path(self.info["path"]))
+            if not target.exists():
+                self.field.save_clearance(target)
+            return True
+        return False
+
     def __repr__(self):
         src = "cached" if self.from_cache else f"solved in {self.info.get('solve_s', 0):.1f} s"
         n = getattr(self.field, "cell_field", self.field).n_elements
@@ -192,6 +208,7 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) 
     path, info_path = _field_paths(cache_dir, key)
     if path.exists() and not force:
         field = FlowField.load(path)
+        field.load_clearance(clearance_path(path))
         log.info("field %s loaded from cache %s", layout.name, path)
         info = _cached_info(path, info_path, t_mesh, dm.from_cache)
         return CaseField(layout, field, key, True, info)

@@ -8,6 +8,7 @@ exact for the P2 field (see :mod:`flowfem.p2eval`), and points outside the mesh 
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
@@ -160,6 +161,25 @@ class FlowField:
 
             self._clearance = clearance_grid(self)
         return self._clearance
+
+    def save_clearance(self, path) -> Path:
+        """Write the clearance voxels (:attr:`wall_clearance_args`, built here if needed) to
+        ``path`` (``.npz``, atomically): a later process reads them with
+        :meth:`load_clearance` instead of one wall query per voxel (about 1e6 queries: ~50 s
+        for a 6e5-DOF sieve field, ~160 s at 3.6e6 DOFs)."""
+        from .provenance import atomic_savez
+
+        dist, lo, inv_h = self.wall_clearance_args
+        return atomic_savez(path, dist=dist, lo=lo, inv_spacing=inv_h)
+
+    def load_clearance(self, path) -> bool:
+        """Use the clearance voxels :meth:`save_clearance` wrote for this field, if ``path``
+        exists; True when loaded. The arrays are the ones built, bit for bit."""
+        if self._walls is None or not Path(path).exists():
+            return False
+        with np.load(path) as d:
+            self._clearance = (d["dist"], d["lo"], d["inv_spacing"])
+        return True
 
     def kernel(self) -> FemKernel:
         """The record of the tracker's compiled flow protocol (:mod:`tracker.flow_protocol`)."""

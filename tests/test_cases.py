@@ -158,3 +158,25 @@ def test_intervals_and_dld_correlations():
     assert davis_dc(10.0, 0.1) == pytest.approx(4.636, abs=1e-3)
     with pytest.raises(ParameterError, match="eps"):
         inglis_dc(4.0, 1.5)
+
+
+def test_a_stored_clearance_grid_is_loaded_with_the_cached_field(tmp_path, monkeypatch):
+    """``CaseField.store_clearance`` keeps the wall-clearance voxels next to the cached field;
+    the next ``case.field()`` has them before any wall query, the same arrays, and a run in
+    it gives the same trajectories bit for bit."""
+    monkeypatch.setenv("BACTOSIM_CACHE", str(tmp_path / "cache"))
+    path = tmp_path / "case.toml"
+    path.write_text(SMALL.format(q=0.01))
+    case = load_case(path, overrides={"track": {"t_end_s": 0.01}})
+    first = case.field()
+    assert getattr(first.field, "_clearance", None) is None  # built on first use only
+    ref = case.run(progress=False)["rod"].result
+    assert first.store_clearance()
+    built = first.field.wall_clearance_args
+    case = load_case(path, overrides={"track": {"t_end_s": 0.01}})  # a fresh Case: no memo
+    again = case.field()
+    assert again.from_cache and again.field._clearance is not None
+    for a, b in zip(built, again.field.wall_clearance_args, strict=True):
+        assert np.array_equal(a, b)
+    res = case.run(progress=False)["rod"].result
+    assert np.array_equal(res.position, ref.position, equal_nan=True)

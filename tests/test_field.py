@@ -504,3 +504,18 @@ def test_field_owns_its_arrays_and_needs_walls_for_wall_queries(box):
     assert info.value.name == "wall_facets"
     with pytest.raises(ValueError):
         f2.arrays()["node_velocity"][0, 0] = 1.0  # read-only views
+
+
+def test_stored_clearance_voxels_are_the_built_ones_bit_for_bit(box, tmp_path):
+    """A field read back from its file with the stored clearance voxels has the arrays the
+    first process built, so a tracker run in it takes the same culling decisions."""
+    _, _, field, _, _ = box
+    path = tmp_path / "field.npz"
+    field.save(path)
+    built = field.wall_clearance_args
+    field.save_clearance(tmp_path / "field.clearance.npz")
+    again = FlowField.load(path)
+    assert not again.load_clearance(tmp_path / "missing.npz")
+    assert again.load_clearance(tmp_path / "field.clearance.npz")
+    for a, b in zip(built, again.wall_clearance_args, strict=True):
+        assert a.dtype == b.dtype and np.array_equal(a, b)
