@@ -21,8 +21,9 @@ the statistics use is checked on trajectories, in the run itself (issue 17, item
 **Rule:** the mesh *passes* when every probe's path distance is at most ``target_um``
 (0.1 um) and every probe ends with the same status on both meshes.
 
-Rod paths among posts are chaotic (a 1e-18 m change of the start grows to 0.4 um within 30
-rows, ``docs/dld_lattices.md``): no mesh makes them pointwise reproducible, so a lattice's
+Rod paths among posts are chaotic (``docs/dld_lattices.md``; in issue 16's check run a
+1e-18 m change of the start grew to 0.38 um within 30 rows): no mesh makes them pointwise
+reproducible, so a lattice's
 probes are its spheres (``groups``), and the mesh's effect on rod statistics is the error
 budget's paired mesh term (:mod:`paper_figures.error_budget`).
 
@@ -43,7 +44,7 @@ import numpy as np
 from cases import load_case
 from cases.plan import plan_run
 from flowfem.geometry import UM
-from flowfem.provenance import git_hash
+from flowfem.provenance import atomic_write_text, git_hash
 
 log = logging.getLogger("paper_figures.mesh_check")
 TARGET_UM = 0.1
@@ -70,11 +71,11 @@ def point_segment_distance(points: np.ndarray, path: np.ndarray) -> np.ndarray:
     ``d0 + l_max / 2`` hold the nearest point."""
     from scipy.spatial import cKDTree
 
-    d0, _ = cKDTree(path).query(points)
+    tree = cKDTree(path)
+    d0, _ = tree.query(points)
     if len(path) == 1:
         return d0
     seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
-    tree = cKDTree(path)
     near = tree.query_ball_point(points, d0 + 0.5 * seg.max())
     out = d0.copy()
     last = len(path) - 2
@@ -276,13 +277,19 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--out", default="outputs/report")
     ap.add_argument("--case", action="append", help="a case to check (repeatable)")
-    ap.add_argument("--groups", action="append", help="the groups of the lattice cases")
+    ap.add_argument(
+        "--groups", action="append", help="the probes' groups in the dld_lattice cases only"
+    )
     ap.add_argument("--preset", default=None)
     ap.add_argument("--count", type=int, default=4, help="probes per group")
-    ap.add_argument("--rows", type=int, default=None, help="rows a lattice case is tracked")
+    ap.add_argument(
+        "--rows", type=int, default=None, help="rows tracked, in the dld_lattice cases only"
+    )
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
     logging.getLogger("skfem").setLevel(logging.WARNING)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
     checks = []
     for name in a.case or ["sieve_trap"]:
         lattice = load_case(name, a.preset).spec["layout"]["builder"] == "dld_lattice"
@@ -295,11 +302,10 @@ def main(argv=None):
                 rows=a.rows if lattice else None,
             )
         )
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
-    data = {"commit": git_hash(), "preset": a.preset, "checks": checks}
-    data["wall_s"] = sum(c["wall_s"] for c in checks)
-    (out / "mesh_check.json").write_text(json.dumps(data, indent=1))
+        # written after every case: a failure later does not lose the checks done
+        data = {"commit": git_hash(), "preset": a.preset, "checks": checks}
+        data["wall_s"] = sum(c["wall_s"] for c in checks)
+        atomic_write_text(out / "mesh_check.json", json.dumps(data, indent=1))
     for c in checks:
         print(f"{c['case']}: largest path distance {c['max_path_distance_um']:.3g} um, "
               f"{'passes' if c['passed'] else 'fails'}")  # fmt: skip
