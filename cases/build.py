@@ -201,7 +201,8 @@ def case_field(case: dict, *, cache_dir=None, force: bool = False, layout=None) 
     if isinstance(layout, LatticeLayout):
         return lattice_case_field(case, layout, cache_dir=cache_dir, force=force)
     t0 = time.perf_counter()
-    mesh_layout, sizes = refined(layout, mesh_sizes(case), case.get("mesh", {}).get("refine", 1.0))
+    m, _ = _mesh_um(case)
+    mesh_layout, sizes = refined(layout, mesh_sizes(case), m.get("refine", 1.0))
     dm = build_mesh(mesh_layout, sizes, cache_dir=cache_dir, force=force)
     t_mesh = time.perf_counter() - t0
     key = field_key(dm.key, case)
@@ -272,14 +273,15 @@ def lattice_case_field(
 
     m, um = _mesh_um(case)
     t0 = time.perf_counter()
+    # [mesh].refine divides the resolved sizes (refine = 1: the same sizes, the same key)
+    factor = check_range("[mesh].refine", m.get("refine", 1.0), 1.0, 8.0)
     sizes = resolve_sizes(
         layout.lattice, um("h_max_um"), um("h_obstacle_um"), m.get("grading", 0.4)
     )
-    factor = check_range("[mesh].refine", m.get("refine", 1.0), 1.0, 8.0)
     lm = build_lattice_mesh(
         layout.lattice,
-        h_max=sizes.h_max / factor if factor != 1.0 else um("h_max_um"),
-        h_post=sizes.h_post / factor if factor != 1.0 else um("h_obstacle_um"),
+        h_max=sizes.h_max / factor,
+        h_post=sizes.h_post / factor,
         grading=sizes.grading,
         cache_dir=cache_dir,
         use_cache=not force,

@@ -126,7 +126,7 @@ def _finished(summary) -> int:
     return int(sum(v for k, v in summary["modes"].items() if k != "unfinished"))
 
 
-REDUCED_SIEVE = {  # the sieve of tests/test_cases_physics.py: a 25 um chamber, 8 um high
+REDUCED_SIEVE = {  # a 25 um chamber, 8 um high: also the tests' reduced sieve
     "layout": {
         "chamber_radius_um": 25.0,
         "height_um": 8.0,

@@ -10,22 +10,12 @@ from cases import concat_results, load_case
 from cases.analysis import bump_fraction, davis_dc, displacement_per_row, inglis_dc
 from cases.sieve import aperture, aperture_flux_fraction, capture_seeds
 from flowfem.geometry import UM
+from paper_figures.model_outcomes import REDUCED_SIEVE
 from paper_figures.sorting import period_starts, track
 from tracker import Cells, CellShape, simulate
 
-SMALL_SIEVE = {
-    "layout": {
-        "chamber_radius_um": 25.0,
-        "height_um": 8.0,
-        "channel_width_um": 10.0,
-        "channel_length_um": 15.0,
-        "sieve_width_um": 12.0,
-        "sieve_depth_um": 7.0,
-        "wall_thickness_um": 2.0,
-    },
-    "mesh": {"h_max_um": 3.0},
-    "flow": {"flow_rate_ul_min": 0.02, "solver_rtol": 1e-8},
-}
+# the reduced sieve of paper_figures.model_outcomes: one mesh key, cached once per run
+SMALL_SIEVE = REDUCED_SIEVE
 
 
 # The aperture's share of the flow in SMALL_SIEVE on a finer mesh at the aperture:

@@ -13,6 +13,7 @@ from cases.analysis import critical_diameter
 from cases.ensemble import run_ensemble, run_sweep
 from cases.sieve import aperture
 from flowfem.geometry import UM
+from paper_figures.model_outcomes import REDUCED_SIEVE
 
 
 def test_critical_diameter_interpolates_the_first_crossing_of_one_half():
@@ -92,19 +93,8 @@ def test_a_sweep_over_a_layout_parameter_meshes_each_variant(tmp_path):
     assert 0.35 < travel[1] / travel[0] < 0.65, travel
 
 
-SMALL_SIEVE = {  # as tests/test_cases_physics.py: the same mesh key, cached once per run
-    "layout": {
-        "chamber_radius_um": 25.0,
-        "height_um": 8.0,
-        "channel_width_um": 10.0,
-        "channel_length_um": 15.0,
-        "sieve_width_um": 12.0,
-        "sieve_depth_um": 7.0,
-        "wall_thickness_um": 2.0,
-    },
-    "mesh": {"h_max_um": 3.0},
-    "flow": {"flow_rate_ul_min": 0.02, "solver_rtol": 1e-8},
-}
+# the reduced sieve of paper_figures.model_outcomes: one mesh key, cached once per run
+SMALL_SIEVE = REDUCED_SIEVE
 
 
 def test_trapped_cells_are_counted_through_the_ensemble_path():
