@@ -266,7 +266,9 @@ def lattice_case_field(
     rows is another field to the ensemble's workers); ``info``: ``permeability_m2`` K (2x2),
     ``pure_gradient_angle_deg`` (the flow angle of a pressure gradient along x),
     ``forcing_pa_m``, ``direction_error_deg``, ``dofs``, ``iterations``, ``solve_s``,
-    ``mesh_s``, ``tets``, ``section_flux_imbalance_rms``."""
+    ``mesh_s``, ``tets``, ``section_flux_imbalance_rms`` (plane integrals: the mesh's
+    weak-divergence error), ``conservative_flux_imbalance`` (the conservative fluxes through
+    the gaps and faces: the solver's residual; :mod:`flowfem.lattice_flux`)."""
     from flowfem.lattice_field import from_cell_field
     from flowfem.lattice_mesh import build_lattice_mesh, resolve_sizes
     from flowfem.periodic_stokes import solve_lattice
@@ -321,6 +323,7 @@ def lattice_case_field(
         "forcing_pa_m": sol.forcing.tolist(),
         "direction_error_deg": math.degrees(sol.direction_error),
         "section_flux_imbalance_rms": d.get("section_flux_imbalance_rms"),
+        "conservative_flux_imbalance": d["conservative_flux_imbalance"],
         "path": str(path),
     }
     info = _store(cell_field, path, info_path, info, lm.from_cache)

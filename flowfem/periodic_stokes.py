@@ -44,6 +44,7 @@ import scipy.sparse as sp
 import skfem
 from scipy.sparse.csgraph import connected_components, reverse_cuthill_mckee
 
+from . import lattice_flux
 from . import stokes_forms as forms
 from . import stokes_solvers as solvers
 from .errors import ParameterError, check_positive
@@ -104,6 +105,7 @@ class PeriodicSystem:
     load: np.ndarray  # int phi_i dV per full velocity DOF (um^3)
     Mp: sp.csr_matrix  # full P1 mass (um^3)
     basis_u: skfem.CellBasis
+    basis_p: skfem.CellBasis
     smesh: skfem.MeshTet
     n_full: int
 
@@ -148,7 +150,9 @@ def periodic_system(lmesh: LatticeMesh) -> PeriodicSystem:
     B = [(Pp.T @ b @ Pu).tocsr()[pfree][:, free].tocsr() for b in blocks.B]
     system = solvers.CondensedSystem(A[free][:, free].tocsr(), B, Mp_r[pfree][:, pfree].tocsr())
     load = _unit_load.assemble(bu)
-    return PeriodicSystem(system, Pu, Pp, free, pfree, load, blocks.Mp, bu, smesh, blocks.n_dofs)
+    return PeriodicSystem(
+        system, Pu, Pp, free, pfree, load, blocks.Mp, bu, bp, smesh, blocks.n_dofs
+    )
 
 
 @dataclass
@@ -232,40 +236,20 @@ def face_fluxes(ps: PeriodicSystem, U: np.ndarray) -> dict:
     return out
 
 
-def _plane_cut(vertices: np.ndarray, tets: np.ndarray, x0: float):
-    """Triangles of the section of the tets by the plane ``x = x0``.
-
-    Returns ``(corners (T, 3, 3), element (T,))``: each cut tet gives one triangle (three
-    cut edges) or two (four). A vertex on the plane counts as ``x >= x0``, so a face lying in
-    the plane belongs to the tet on its ``x < x0`` side only."""
-    side = vertices[tets, 0] >= x0  # (E, 4)
-    cut = np.flatnonzero(side.any(axis=1) & ~side.all(axis=1))
-    tris, elems = [], []
-    for e in cut:
-        v = vertices[tets[e]]
-        neg, pos = np.flatnonzero(~side[e]), np.flatnonzero(side[e])
-        pts = []
-        for a in neg:
-            for b in pos:
-                t = (x0 - v[a, 0]) / (v[b, 0] - v[a, 0])
-                pts.append(v[a] + t * (v[b] - v[a]))
-        pts = np.array(pts)
-        c = pts.mean(axis=0)
-        pts = pts[np.argsort(np.arctan2(pts[:, 2] - c[2], pts[:, 1] - c[1]))]
-        for k in range(1, len(pts) - 1):
-            tris.append(pts[[0, k, k + 1]])
-            elems.append(e)
-    return np.array(tris).reshape(-1, 3, 3), np.array(elems, dtype=np.int64)
-
-
-def gap_flux(fieldobj, vertices: np.ndarray, tets: np.ndarray, x0: float = 0.0) -> float:
-    """``int u_x dA`` (m^3/s) over the cell's section ``x = x0``: exact for the P2 field
-    (the 3-point edge-midpoint rule integrates quadratics exactly on each cut triangle)."""
-    tri, elem = _plane_cut(vertices, tets, x0)
-    mids = np.concatenate([0.5 * (tri[:, i] + tri[:, (i + 1) % 3]) for i in range(3)])
-    area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
-    ux = fieldobj.velocity(mids, np.tile(elem, 3))[:, 0].reshape(3, -1)
-    return float((area * ux.mean(axis=0)).sum())
+def _conservative(ps: PeriodicSystem, cell, vertices: np.ndarray, U: np.ndarray, q_left) -> dict:
+    """The conservative fluxes of ``U`` (m^3/s) through the sections of both families and
+    their largest imbalance (see :func:`solve_lattice`'s diagnostics)."""
+    b = lattice_flux.flux_moments(ps.basis_u, ps.basis_p, U) * L_SOLVER**2
+    s1, s2 = cell.fractional(vertices)
+    levels = lattice_flux.section_levels(SECTION_PLANES)
+    f1 = lattice_flux.conservative_fluxes(b, s1, levels)
+    f2 = lattice_flux.conservative_fluxes(b, s2, levels)
+    spread = max(np.ptp(f1), np.ptp(f2)) / abs(f1[0])
+    return {
+        "conservative_fluxes": f1.tolist(),
+        "conservative_flux_imbalance": float(spread),
+        "conservative_face_difference": float(f1[0] / q_left - 1),
+    }
 
 
 def _solve_unit_forcings(ps, solver, rtol, maxiter, restart):
@@ -323,22 +307,31 @@ def solve_lattice(
     rtol, maxiter, restart : float, int, int
         GMRES settings (``amg``).
     gap_section : bool
-        Also integrate the flux through the section ``x = 0`` (post to its lateral image);
-        see ``diagnostics["gap_flux_imbalance"]``.
+        Also integrate the flux over the planes ``x = const`` (the plane ``x = 0`` runs from
+        the post to its lateral image); see ``diagnostics["gap_flux_imbalance"]``.
 
     Returns
     -------
     LatticeSolution
         ``diagnostics``: ``n_dofs`` (full), ``n_free`` (condensed unknowns), solver, iterations,
         residuals, timings (s), ``fluxes`` (outward, m^3/s, per face for the solution),
-        ``flux_sum`` (all faces, relative to the left-face flux), ``gap_flux`` and
-        ``gap_flux_imbalance = (Q_gap - Q_left) / Q_left`` with ``Q_left`` the inflow through
-        ``left``: zero for an exactly divergence-free field, ``int_{x<0} div u dV`` for
-        Taylor-Hood (which conserves mass only against P1 test functions);
-        ``section_flux_imbalance_rms`` the RMS of that over ``SECTION_PLANES`` sections
-        ``x = const`` spread across the cell (the single plane ``x = 0`` changes sign from
-        mesh to mesh; the RMS falls about as h^3: 5.2e-3, 2.5e-3, 3.6e-4, 2.4e-4 at
-        ``h_post`` = 1.6, 1.1, 0.8, 0.55 um on the D = 8 um, G = 4 um, eps = 0.1 cell).
+        ``flux_sum`` (all faces, relative to the left-face flux);
+        ``conservative_fluxes`` the conservative (variational) fluxes of
+        :mod:`flowfem.lattice_flux` (m^3/s) through the left face's section, ``SECTION_PLANES``
+        sections ``x = const`` across the cell (each through the post and one gap) and the
+        right face's, and ``conservative_flux_imbalance`` the largest difference among them
+        and among the lateral sections (constant ``s2``), relative to the first: zero up to
+        the solver's residual (direct: round-off; AMG at rtol 1e-8: about 1e-9);
+        ``conservative_face_difference`` the left face's conservative flux against its plane
+        integral, relative (a discretisation error). With ``gap_section``: ``gap_flux`` and
+        ``gap_flux_imbalance = (Q_gap - Q_left) / Q_left`` for the plane integral through
+        ``x = 0`` with ``Q_left`` the plane integral over ``left``: zero for an exactly
+        divergence-free field, ``int_{x<0} div u dV`` for Taylor-Hood (which conserves mass
+        only against P1 test functions); ``section_flux_imbalance_rms`` the RMS of that over
+        ``SECTION_PLANES`` sections ``x = const`` spread across the cell (the single plane
+        ``x = 0`` changes sign from mesh to mesh; the RMS falls about as h^3: 5.2e-3, 2.5e-3,
+        3.6e-4, 2.4e-4 at ``h_post`` = 1.6, 1.1, 0.8, 0.55 um on the D = 8 um, G = 4 um,
+        eps = 0.1 cell).
     """
     if not isinstance(lmesh, LatticeMesh):
         raise ParameterError("lmesh", type(lmesh).__name__, "a LatticeMesh from build_lattice_mesh")
@@ -376,6 +369,7 @@ def solve_lattice(
         "flux_sum": sum(fluxes.values()) / q_left,
         "left_right_mismatch": (fluxes["left"] + fluxes["right"]) / q_left,
         "front_back_mismatch": (fluxes["front"] + fluxes["back"]) / q_left,
+        **_conservative(ps, cell, lmesh.mesh.p.T, vel, q_left),
     }
     sol = LatticeSolution(
         cell,
@@ -396,11 +390,12 @@ def solve_lattice(
     if gap_section:
         t1 = time.perf_counter()
         fobj = sol.field()
-        q_gap = gap_flux(fobj, lmesh.mesh.p.T, lmesh.mesh.t.T, 0.0)
+        q_gap = lattice_flux.plane_flux(fobj, lmesh.mesh.p.T, lmesh.mesh.t.T, 0.0)
         diag["gap_flux"] = q_gap
         diag["gap_flux_imbalance"] = (q_gap - q_left) / q_left
+        plane = lattice_flux.plane_flux
         planes = np.linspace(-0.5, 0.5, SECTION_PLANES + 2)[1:-1] * cell.row_period
-        imb = [gap_flux(fobj, lmesh.mesh.p.T, lmesh.mesh.t.T, x) / q_left - 1 for x in planes]
+        imb = [plane(fobj, lmesh.mesh.p.T, lmesh.mesh.t.T, x) / q_left - 1 for x in planes]
         diag["section_flux_imbalance_rms"] = float(np.sqrt(np.mean(np.square(imb))))
         diag["timings"]["gap_flux_s"] = time.perf_counter() - t1
     diag["timings"]["total_s"] = time.perf_counter() - t0

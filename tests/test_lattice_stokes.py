@@ -18,8 +18,9 @@ import skfem
 from flowfem.errors import ParameterError
 from flowfem.geometry.shapes import Circle, Ellipse
 from flowfem.lattice import LatticeCell, circular_post_cell
+from flowfem.lattice_flux import plane_flux
 from flowfem.lattice_mesh import MATCH_RTOL, build_lattice_mesh, periodic_vertex_pairs
-from flowfem.periodic_stokes import gap_flux, solve_lattice, tie_classes
+from flowfem.periodic_stokes import solve_lattice, tie_classes
 
 H = 10e-6
 DLD = circular_post_cell(post_diameter=8e-6, gap=4e-6, row_shift=0.1, height=H)
@@ -116,8 +117,27 @@ def test_section_flux_integrator(dld):
     m = dld.lattice_mesh.mesh
     q_left = -dld.diagnostics["fluxes"]["left"]
     x = -DLD.row_period * (0.5 - 1e-9)
-    assert gap_flux(dld.field(), m.p.T, m.t.T, x) == pytest.approx(q_left, rel=1e-6)
+    assert plane_flux(dld.field(), m.p.T, m.t.T, x) == pytest.approx(q_left, rel=1e-6)
     assert 0 < dld.diagnostics["section_flux_imbalance_rms"] < 2e-2
+
+
+def test_conservative_flux_balances_to_the_solver_residual(dld, cache):
+    """Issue 16's flux balance: the conservative fluxes through the faces and through every
+    gap section agree to round-off for a direct solve, and to below the solver's rtol for
+    AMG-GMRES (they differ by sums of the continuity equations' residuals, which GMRES
+    bounds by rtol times the right-hand side), while the plane integrals over the same
+    sections differ at the Taylor-Hood discretisation level. The conservative face flux
+    itself agrees with the face's plane integral to that level too."""
+    d = dld.diagnostics
+    assert len(d["conservative_fluxes"]) == 11 + 2
+    assert d["conservative_flux_imbalance"] < 1e-12
+    assert d["section_flux_imbalance_rms"] > 1e3 * 1e-8  # the planes do not balance
+    assert 0 < abs(d["conservative_face_difference"]) < 2e-2
+    rtol = 1e-8
+    amg = solve_lattice(mesh(DLD, 1.6e-6, cache), solver="amg", rtol=rtol, gap_section=False)
+    assert amg.diagnostics["conservative_flux_imbalance"] < rtol
+    q = np.asarray(d["conservative_fluxes"])
+    assert np.allclose(amg.diagnostics["conservative_fluxes"], q, rtol=10 * rtol, atol=0)
 
 
 def test_onsager_symmetry_and_conservation(dld):
