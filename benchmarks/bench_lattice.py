@@ -11,7 +11,9 @@ the errors (um), and the coarsest ``h`` within ``--target`` (default 0.1 um).
 ``spin``: the 3 um sphere from four initial orientations on one mesh (the bead envelope the
 walls see turns with the sphere: the spread is the contact model's own error).
 
-``finite``: the periodic cell's velocity against a finite array's interior cell.
+``finite``: the periodic cell's velocity against a finite array's interior cell, the lattice
+driven along x, by a pure axial gradient, and matched to the interior's mean velocity; the
+widths in ``--fine`` also on the 2x finer meshes (the finite array's own mesh error).
 
 ``ensemble``: Brownian cells (Euler-Maruyama, walls on) through 100 rows of a lattice case on
 a local Dask cluster of ``--workers`` processes; prints the wall time and the cell-step rate.
@@ -20,7 +22,7 @@ Usage::
 
     python benchmarks/bench_lattice.py mesh [--sizes 1.2 0.85 0.6] [--json out.json]
     python benchmarks/bench_lattice.py spin [--h 0.6] [--json out.json]
-    python benchmarks/bench_lattice.py finite [--h 1.2] [--json out.json]
+    python benchmarks/bench_lattice.py finite [--h 1.2] [--posts 5 9 13] [--fine 5] [--json o.json]
     python benchmarks/bench_lattice.py ensemble [--cells 1000] [--workers 2] [--json out.json]
 """
 
@@ -162,6 +164,7 @@ def main(argv=None):
     f = sub.add_parser("finite")
     f.add_argument("--h", type=float, default=1.2)
     f.add_argument("--posts", type=int, nargs="+", default=[5, 9, 13])
+    f.add_argument("--fine", type=int, nargs="*", default=[5], help="widths also at h/2")
     f.add_argument("--json")
     e = sub.add_parser("ensemble")
     e.add_argument("--cells", type=int, default=1000)
@@ -175,7 +178,7 @@ def main(argv=None):
     elif args.what == "spin":
         out = spin(args.h)
     elif args.what == "finite":
-        out = finite_widths(args.h, args.posts)
+        out = finite_widths(args.h, args.posts, fine=args.fine)
     else:
         out = ensemble(args.case, args.cells, args.workers)
     if args.json:
@@ -217,13 +220,15 @@ def _finite_md(d) -> str:
         f"eps {w0['eps']}, {w0['n_rows']} rows, post mesh {w0['h_post_um']} um; the interior "
         "cell (middle row, middle post) of finite arrays of growing width against the lattice "
         "at the same mean speed, with the mean flow along the array (as long side walls impose "
-        "it) and driven by a pure axial pressure gradient (as in the middle of a wide, short "
-        "array). Differences relative to the lattice's max |u|.",
+        "it), driven by a pure axial pressure gradient (as in the middle of a wide, short "
+        "array), and matched: the combination of the two with the interior cell's own mean "
+        "velocity (u_x, u_y). Differences relative to the lattice's max |u|.",
         "",
         "| posts per row | DOFs | rms / max difference | interior flow / lattice flow | "
         "mean u_y / U (finite, lattice) | rms difference, lattice driven by a pure axial "
-        "gradient (its mean u_y / U) | lattice mesh error rms / max (h vs h/2) |",
-        "|---|---|---|---|---|---|---|",
+        "gradient (its mean u_y / U) | rms / max difference, matched lattice | "
+        "lattice mesh error rms / max (h vs h/2) |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for w in d["widths"]:
         lines.append(
@@ -232,8 +237,27 @@ def _finite_md(d) -> str:
             f"{w['interior_mean_uy_over_U']:+.3f}, {w['lattice_mean_uy_over_U']:+.3f} | "
             f"{w['finite_vs_gradient_lattice_rms']:.2e} "
             f"({w['gradient_lattice_mean_uy_over_U']:+.3f}) | "
+            f"{w['finite_vs_matched_lattice_rms']:.2e} / "
+            f"{w['finite_vs_matched_lattice_max']:.2e} | "
             f"{w['lattice_h_vs_h2_rms']:.2e} / {w['lattice_h_vs_h2_max']:.2e} |"
         )
+    fine = [w for w in d["widths"] if "finite_h2_dofs" in w]
+    if fine:
+        lines += [
+            "",
+            "The finite array's own mesh error, and the comparison on the finer meshes:",
+            "",
+            "| posts per row | DOFs at h/2 | finite h vs h/2, rms / max | finite h/2 against "
+            "the matched lattice h/2, rms / max |",
+            "|---|---|---|---|",
+        ]
+        for w in fine:
+            lines.append(
+                f"| {w['n_posts']} | {w['finite_h2_dofs']} | {w['finite_h_vs_h2_rms']:.2e} / "
+                f"{w['finite_h_vs_h2_max']:.2e} | "
+                f"{w['finite_h2_vs_matched_lattice_h2_rms']:.2e} / "
+                f"{w['finite_h2_vs_matched_lattice_h2_max']:.2e} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -285,11 +309,15 @@ def interior_points(cell, n, rng):
     return np.column_stack([xy, rng.uniform(1 * UM, cell.height - 1 * UM, n)])
 
 
-def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5):
+def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5, fine=False):
     """The periodic cell's flow against a finite array's interior cell (row ``n_rows // 2``,
     post ``n_posts // 2``: 2 lateral periods from a side wall, ``1/eps`` rows from either
-    end), both at the mean speed of the finite array, on meshes of post size ``h`` (and the
-    lattice at ``h / 2``, to state its own mesh error)."""
+    end), on meshes of post size ``h`` (and the lattice at ``h / 2``, to state its own mesh
+    error). The lattice is driven three ways: at the finite array's mean speed along x, by a
+    pure axial pressure gradient, and *matched*: the combination of those two whose mean
+    velocity over the sample points equals the interior cell's (two numbers, the local mean
+    flow of homogenisation, not a fit of the field). With ``fine`` the finite array is also
+    solved at ``h / 2``: its own mesh error, and the matched lattice against it there."""
     from flowfem.geometry import post_array
     from flowfem.mesh import MeshSizes, build_mesh
     from flowfem.stokes import solve_stokes
@@ -302,10 +330,15 @@ def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5):
     )  # fmt: skip
     p = lay.spec
     U = Q / (p.width * p.height)
-    t0 = time.perf_counter()
-    dm = build_mesh(lay, MeshSizes(h_max=3 * h, h_obstacle=h), use_cache=False, write_msh=False)
-    fin = solve_stokes(dm, flow_rate=Q, solver="amg", rtol=1e-8)
-    t_fin = time.perf_counter() - t0
+
+    def finite(hh):
+        t0 = time.perf_counter()
+        sizes = MeshSizes(h_max=3 * hh, h_obstacle=hh)
+        dm = build_mesh(lay, sizes, use_cache=False, write_msh=False)
+        sol = solve_stokes(dm, flow_rate=Q, solver="amg", rtol=1e-8)
+        return sol.field(), int(sol.diagnostics.n_dofs), time.perf_counter() - t0
+
+    fin, fin_dofs, t_fin = finite(h)
     cell = circular_post_cell(post_diameter=8 * UM, gap=4 * UM, row_shift=eps, height=10 * UM)
     lat = {}
     with tempfile.TemporaryDirectory() as cache:
@@ -313,23 +346,32 @@ def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5):
             lm = build_lattice_mesh(cell, h_post=hh, h_max=3 * hh, cache_dir=cache)
             sol = solve_lattice(lm, mean_velocity=U, solver="amg", gap_section=False)
             lat[k] = sol.field()
-            if k == "h":  # the same mean u_x driven by a pure axial pressure gradient
-                th = sol.pure_gradient_angle
-                lat["gradient"] = solve_lattice(
-                    lm, mean_velocity=U / np.cos(th), direction=(np.cos(th), np.sin(th)),
-                    solver="amg", gap_section=False,
-                ).field()  # fmt: skip
+            # the same mean u_x driven by a pure axial pressure gradient
+            th = sol.pure_gradient_angle
+            lat["gradient " + k] = solve_lattice(
+                lm, mean_velocity=U / np.cos(th), direction=(np.cos(th), np.sin(th)),
+                solver="amg", gap_section=False,
+            ).field()  # fmt: skip
     i0, j0 = n_rows // 2, n_posts // 2
     lam = p.lateral_period
     cy = (j0 + 0.5) * lam + (i0 * eps * lam) % lam  # as post_array places them
     centre = np.array([p.inlet_length + (i0 + 0.5) * p.row_period, cy, 0.0])
     pts = interior_points(cell, 20000, np.random.default_rng(0))
-    u_f = fin.field().velocity(pts + centre)
+    u_f = fin.velocity(pts + centre)
     u_l, u_l2 = lat["h"].velocity(pts), lat["h/2"].velocity(pts)
-    u_g = lat["gradient"].velocity(pts)
+    u_g, u_g2 = lat["gradient h"].velocity(pts), lat["gradient h/2"].velocity(pts)
     ok = np.isfinite(u_f[:, 0]) & np.isfinite(u_l[:, 0]) & np.isfinite(u_l2[:, 0])
     umax = np.linalg.norm(u_l2[ok], axis=1).max()
     rms = lambda d: float(np.sqrt(np.mean(np.sum(d**2, axis=1))) / umax)  # noqa: E731
+
+    def matched(u_fin, u_a, u_b, m):
+        """``alpha u_a + beta u_b`` with the mean (u_x, u_y) of ``u_fin`` over the points
+        ``m``."""
+        A = np.column_stack([u_a[m, :2].mean(axis=0), u_b[m, :2].mean(axis=0)])
+        c = np.linalg.solve(A, u_fin[m, :2].mean(axis=0))
+        return c[0] * u_a + c[1] * u_b
+
+    u_m = matched(u_f, u_l, u_g, ok)
     flux_ratio = float(np.sum(u_f[ok, 0]) / np.sum(u_l[ok, 0]))  # the cell's flow share
     out = {
         "h_post_um": h_um, "eps": eps, "n_rows": n_rows, "n_posts": n_posts,
@@ -338,27 +380,49 @@ def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5):
         "gradient_lattice_mean_uy_over_U": float(np.mean(u_g[ok, 1]) / U),
         "interior_mean_uy_over_U": float(np.mean(u_f[ok, 1]) / U),
         "lattice_mean_uy_over_U": float(np.mean(u_l[ok, 1]) / U),
-        "finite_dofs": int(fin.diagnostics.n_dofs), "finite_solve_s": t_fin,
+        "finite_dofs": fin_dofs, "finite_solve_s": t_fin,
         "mean_speed_m_s": U, "points": int(ok.sum()),
         "finite_vs_lattice_rms": rms(u_f[ok] - u_l[ok]),
         "finite_vs_lattice_max": float(np.abs(u_f[ok] - u_l[ok]).max() / umax),
+        "finite_vs_matched_lattice_rms": rms(u_f[ok] - u_m[ok]),
+        "finite_vs_matched_lattice_max": float(np.abs(u_f[ok] - u_m[ok]).max() / umax),
         "lattice_h_vs_h2_rms": rms(u_l[ok] - u_l2[ok]),
         "lattice_h_vs_h2_max": float(np.abs(u_l[ok] - u_l2[ok]).max() / umax),
     }  # fmt: skip
-    print(
-        f"eps {eps}, {n_rows} rows x {n_posts} posts, h {h_um} um ({out['finite_dofs']} DOFs, "
+    msg = (
+        f"eps {eps}, {n_rows} rows x {n_posts} posts, h {h_um} um ({fin_dofs} DOFs, "
         f"{t_fin:.0f} s): interior cell vs lattice: rms {out['finite_vs_lattice_rms']:.2e}, "
-        f"max {out['finite_vs_lattice_max']:.2e} of max |u|; the lattice's own mesh error "
+        f"max {out['finite_vs_lattice_max']:.2e} of max |u|; vs the matched lattice: rms "
+        f"{out['finite_vs_matched_lattice_rms']:.2e}; the lattice's own mesh error "
         f"(h vs h/2): rms {out['lattice_h_vs_h2_rms']:.2e}, max {out['lattice_h_vs_h2_max']:.2e}; "
         f"the interior cell carries {flux_ratio:.3f} of the lattice's flow"
     )
+    if fine:
+        fin2, dofs2, t2 = finite(h / 2)
+        u_f2 = fin2.velocity(pts + centre)
+        good = ok & np.isfinite(u_f2[:, 0]) & np.isfinite(u_g2[:, 0])
+        u_m2 = matched(u_f2, u_l2, u_g2, good)
+        d_mesh, d_lat = (u_f - u_f2)[good], (u_f2 - u_m2)[good]
+        out |= {
+            "finite_h2_dofs": dofs2, "finite_h2_solve_s": t2,
+            "finite_h_vs_h2_rms": rms(d_mesh),
+            "finite_h_vs_h2_max": float(np.abs(d_mesh).max() / umax),
+            "finite_h2_vs_matched_lattice_h2_rms": rms(d_lat),
+            "finite_h2_vs_matched_lattice_h2_max": float(np.abs(d_lat).max() / umax),
+        }  # fmt: skip
+        msg += (
+            f"; the finite array's own mesh error (h vs h/2, {dofs2} DOFs, {t2:.0f} s): rms "
+            f"{out['finite_h_vs_h2_rms']:.2e}; at h/2 against the matched lattice at h/2: rms "
+            f"{out['finite_h2_vs_matched_lattice_h2_rms']:.2e}"
+        )
+    print(msg, flush=True)
     return out
 
 
-def finite_widths(h_um, widths, eps=0.25, n_rows=9):
+def finite_widths(h_um, widths, eps=0.25, n_rows=9, fine=()):
     """:func:`finite_vs_lattice` for finite arrays of growing width: the side walls' effect
-    on the interior cell as they move away."""
-    return {"widths": [finite_vs_lattice(h_um, eps, n_rows, n) for n in widths]}
+    on the interior cell as they move away (``fine``: the widths also solved at ``h / 2``)."""
+    return {"widths": [finite_vs_lattice(h_um, eps, n_rows, n, n in fine) for n in widths]}
 
 
 def ensemble(case_name, n_cells, workers, group="beta = 4"):
