@@ -1097,3 +1097,57 @@ def test_readme_number_is_the_data(phrase, printed, value):
     assert doc.count(phrase) == 1, f"phrase not found once in the README: {phrase!r}"
     v = float(value())
     assert rounds_to(v, printed), f"README prints {printed} in {phrase!r}; the data give {v:.6g}"
+
+
+# -- docs/dld_lattices.md ---------------------------------------------------------------------
+DLD_DOC = ROOT / "docs" / "dld_lattices.md"
+
+
+def _finite(n_posts: int, key: str) -> float:
+    (w,) = [w for w in chart("lattice_finite")["widths"] if w["n_posts"] == n_posts]
+    return w[key]
+
+
+def _pct(n_posts, key):
+    return lambda: 100 * _finite(n_posts, key)
+
+
+def _ens(key, name="lattice_ensemble"):
+    return lambda: chart(name)[key]
+
+
+DLD_NUMBERS = [
+    ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "6.6", _pct(5, "finite_vs_lattice_rms")),
+    ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "2.8", _pct(9, "finite_vs_lattice_rms")),
+    ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "2.5", _pct(13, "finite_vs_lattice_rms")),
+    ("the lattice differs by 1.31 %, 0.69 % and 0.70 %", "1.31",
+     _pct(5, "finite_vs_matched_lattice_rms")),
+    ("the lattice differs by 1.31 %, 0.69 % and 0.70 %", "0.69",
+     _pct(9, "finite_vs_matched_lattice_rms")),
+    ("the lattice differs by 1.31 %, 0.69 % and 0.70 %", "0.70",
+     _pct(13, "finite_vs_matched_lattice_rms")),
+    ("are 0.58 % for the finite array", "0.58", _pct(5, "finite_h_vs_h2_rms")),
+    ("posts, 3099499 DOFs)", "3099499", lambda: _finite(5, "finite_h2_dofs")),
+    ("and 0.61 % for the lattice", "0.61", _pct(5, "lattice_h_vs_h2_rms")),
+    ("on the finer meshes it stays at 1.09 %", "1.09",
+     _pct(5, "finite_h2_vs_matched_lattice_h2_rms")),
+    ("took 1636 s of tracking", "1636", _ens("wall_s")),
+    ("for 101388381 steps", "101388381", _ens("steps")),
+    ("6.2e+04 cell-steps/s", "6.2e+04", _ens("cell_steps_per_s")),
+    ("issue 15, took 293 s", "293", _ens("wall_s", "lattice_ensemble_beads")),
+    ("makes about 1000 steps per row", "1000",
+     lambda: chart("lattice_ensemble")["steps"] / (chart("lattice_ensemble")["cells"]
+                                                   * chart("lattice_ensemble")["rows"])),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("phrase, printed, value", DLD_NUMBERS, ids=[_id(e) for e in DLD_NUMBERS])
+def test_dld_doc_number_is_the_data(phrase, printed, value):
+    """docs/dld_lattices.md's quoted numbers, by the rule of
+    :func:`test_doc_number_is_the_data`, from data of clean commits."""
+    doc, phrase = _fold(DLD_DOC.read_text()), _fold(phrase)
+    assert doc.count(phrase) == 1, f"phrase not found once in dld_lattices.md: {phrase!r}"
+    v = float(value())
+    assert rounds_to(v, printed), f"the doc prints {printed} in {phrase!r}; the data give {v:.6g}"
+    for name in ("lattice_finite", "lattice_ensemble"):
+        assert re.fullmatch(r"[0-9a-f]{40}", chart(name)["commit"])
