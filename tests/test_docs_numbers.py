@@ -1116,6 +1116,11 @@ def _ens(key, name="lattice_ensemble"):
     return lambda: chart(name)[key]
 
 
+def _walls_row(walls):
+    (r,) = [r for r in chart("lattice_walls")["rows"] if r["walls"] == walls]
+    return r
+
+
 DLD_NUMBERS = [
     ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "6.6", _pct(5, "finite_vs_lattice_rms")),
     ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "2.8", _pct(9, "finite_vs_lattice_rms")),
@@ -1135,6 +1140,10 @@ DLD_NUMBERS = [
     ("for 101388381 steps", "101388381", _ens("steps")),
     ("6.2e+04 cell-steps/s", "6.2e+04", _ens("cell_steps_per_s")),
     ("issue 15, took 293 s", "293", _ens("wall_s", "lattice_ensemble_beads")),
+    ("from row 0: 26 us with the walls", "26", lambda: _walls_row("spheroid")["us_per_step"]),
+    ("3.0x the bead envelope's", "3.0",
+     lambda: _walls_row("spheroid")["us_per_step"] / _walls_row("beads")["us_per_step"]),
+    ("and 12.8x a step without walls", "12.8", lambda: _walls_row("spheroid")["ratio"]),
     ("makes about 1000 steps per row", "1000",
      lambda: chart("lattice_ensemble")["steps"] / (chart("lattice_ensemble")["cells"]
                                                    * chart("lattice_ensemble")["rows"])),
@@ -1149,5 +1158,5 @@ def test_dld_doc_number_is_the_data(phrase, printed, value):
     assert doc.count(phrase) == 1, f"phrase not found once in dld_lattices.md: {phrase!r}"
     v = float(value())
     assert rounds_to(v, printed), f"the doc prints {printed} in {phrase!r}; the data give {v:.6g}"
-    for name in ("lattice_finite", "lattice_ensemble"):
+    for name in ("lattice_finite", "lattice_ensemble", "lattice_walls"):
         assert re.fullmatch(r"[0-9a-f]{40}", chart(name)["commit"])
