@@ -20,7 +20,8 @@ beta = 4, from row 0) with the walls seeing the spheroid, the bead envelope, and
 measured side by side (best of two after a warm-up), and the ratios to no walls.
 
 ``ensemble``: Brownian cells (Euler-Maruyama, walls on) through 100 rows of a lattice case on
-a local Dask cluster of ``--workers`` processes; prints the wall time and the cell-step rate.
+a local Dask cluster of ``--workers`` processes, after a warm-up ensemble that fills the
+kernel cache; prints the wall time and the cell-step rate.
 
 Usage::
 
@@ -490,6 +491,9 @@ def ensemble(case_name, n_cells, workers, group="beta = 4"):
 
     case = load_case(case_name)
     case.field()  # solved (or loaded) before the clock starts
+    # the kernels compiled into the on-disk cache before the clock starts: the timed run's
+    # workers load them (its wall time is the tracking, not a cold compile)
+    run_ensemble(case, n_cells=workers, groups=[group], n_workers=workers, chunk=1, progress=False)
     t0 = time.perf_counter()
     ens = run_ensemble(
         case, n_cells=n_cells, groups=[group], n_workers=workers, chunk=50, progress=False
