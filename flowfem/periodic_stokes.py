@@ -53,7 +53,8 @@ from .stokes import L_SOLVER, MU_WATER
 
 WALLS = ("post", "floor", "ceiling")
 SECTION_PLANES = 11
-"""Sections ``x = const`` across the cell over which the flux imbalance is averaged (RMS)."""
+"""Sections ``x = const`` across the cell: the plane integrals' imbalance is their RMS, and
+the conservative fluxes are reported at them (besides the two faces)."""
 
 
 @skfem.LinearForm
@@ -321,7 +322,7 @@ def solve_lattice(
         sections ``x = const`` across the cell (each through the post and one gap) and the
         right face's, and ``conservative_flux_imbalance`` the largest difference among them
         and among the lateral sections (constant ``s2``), relative to the first: zero up to
-        the solver's residual (direct: round-off; AMG at rtol 1e-8: about 1e-9);
+        the solver's residual (direct: round-off; AMG: below its rtol; both tested);
         ``conservative_face_difference`` the left face's conservative flux against its plane
         integral, relative (a discretisation error). With ``gap_section``: ``gap_flux`` and
         ``gap_flux_imbalance = (Q_gap - Q_left) / Q_left`` for the plane integral through
