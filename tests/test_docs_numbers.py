@@ -1136,9 +1136,10 @@ DLD_NUMBERS = [
     ("and 0.61 % for the lattice", "0.61", _pct(5, "lattice_h_vs_h2_rms")),
     ("on the finer meshes it stays at 1.09 %", "1.09",
      _pct(5, "finite_h2_vs_matched_lattice_h2_rms")),
-    ("took 1636 s of tracking", "1636", _ens("wall_s")),
+    ("took 1242 s of tracking", "1242", _ens("wall_s")),
     ("for 101388381 steps", "101388381", _ens("steps")),
-    ("6.2e+04 cell-steps/s", "6.2e+04", _ens("cell_steps_per_s")),
+    ("8.2e+04 cell-steps/s", "8.2e+04", _ens("cell_steps_per_s")),
+    ("existed took 1636 s", "1636", _ens("wall_s", "lattice_ensemble_cold")),
     ("issue 15, took 293 s", "293", _ens("wall_s", "lattice_ensemble_beads")),
     ("from row 0: 26 us with the walls", "26", lambda: _walls_row("spheroid")["us_per_step"]),
     ("3.0x the bead envelope's", "3.0",
@@ -1158,5 +1159,5 @@ def test_dld_doc_number_is_the_data(phrase, printed, value):
     assert doc.count(phrase) == 1, f"phrase not found once in dld_lattices.md: {phrase!r}"
     v = float(value())
     assert rounds_to(v, printed), f"the doc prints {printed} in {phrase!r}; the data give {v:.6g}"
-    for name in ("lattice_finite", "lattice_ensemble", "lattice_walls"):
+    for name in ("lattice_finite", "lattice_ensemble", "lattice_ensemble_cold", "lattice_walls"):
         assert re.fullmatch(r"[0-9a-f]{40}", chart(name)["commit"])
