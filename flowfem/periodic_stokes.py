@@ -391,12 +391,12 @@ def solve_lattice(
     if gap_section:
         t1 = time.perf_counter()
         fobj = sol.field()
-        q_gap = lattice_flux.plane_flux(fobj, lmesh.mesh.p.T, lmesh.mesh.t.T, 0.0)
+        verts, tets = lmesh.mesh.p.T, lmesh.mesh.t.T
+        q_gap = lattice_flux.plane_flux(fobj, verts, tets, 0.0)
         diag["gap_flux"] = q_gap
         diag["gap_flux_imbalance"] = (q_gap - q_left) / q_left
-        plane = lattice_flux.plane_flux
-        planes = np.linspace(-0.5, 0.5, SECTION_PLANES + 2)[1:-1] * cell.row_period
-        imb = [plane(fobj, lmesh.mesh.p.T, lmesh.mesh.t.T, x) / q_left - 1 for x in planes]
+        planes = lattice_flux.section_levels(SECTION_PLANES)[1:-1] * cell.row_period
+        imb = [lattice_flux.plane_flux(fobj, verts, tets, x) / q_left - 1 for x in planes]
         diag["section_flux_imbalance_rms"] = float(np.sqrt(np.mean(np.square(imb))))
         diag["timings"]["gap_flux_s"] = time.perf_counter() - t1
     diag["timings"]["total_s"] = time.perf_counter() - t0

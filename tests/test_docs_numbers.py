@@ -1093,10 +1093,16 @@ README_NUMBERS = [
 )
 def test_readme_number_is_the_data(phrase, printed, value):
     """The README's quoted numbers, by the rule of :func:`test_doc_number_is_the_data`."""
-    doc, phrase = _fold(README.read_text()), _fold(phrase)
-    assert doc.count(phrase) == 1, f"phrase not found once in the README: {phrase!r}"
+    _check_quoted(README, phrase, printed, value)
+
+
+def _check_quoted(path: Path, phrase: str, printed: str, value) -> None:
+    """``phrase`` is in the doc at ``path`` exactly once and ``printed`` is ``value()``
+    rounded by :func:`rounds_to`."""
+    doc, phrase = _fold(path.read_text()), _fold(phrase)
+    assert doc.count(phrase) == 1, f"phrase not found once in {path.name}: {phrase!r}"
     v = float(value())
-    assert rounds_to(v, printed), f"README prints {printed} in {phrase!r}; the data give {v:.6g}"
+    assert rounds_to(v, printed), f"{path.name} prints {printed} in {phrase!r}; data: {v:.6g}"
 
 
 # -- docs/dld_lattices.md ---------------------------------------------------------------------
@@ -1117,8 +1123,7 @@ def _ens(key, name="lattice_ensemble"):
 
 
 def _walls_row(walls):
-    (r,) = [r for r in chart("lattice_walls")["rows"] if r["walls"] == walls]
-    return r
+    return row("lattice_walls", walls=walls)
 
 
 DLD_NUMBERS = [
@@ -1154,10 +1159,12 @@ DLD_NUMBERS = [
 @pytest.mark.parametrize("phrase, printed, value", DLD_NUMBERS, ids=[_id(e) for e in DLD_NUMBERS])
 def test_dld_doc_number_is_the_data(phrase, printed, value):
     """docs/dld_lattices.md's quoted numbers, by the rule of
-    :func:`test_doc_number_is_the_data`, from data of clean commits."""
-    doc, phrase = _fold(DLD_DOC.read_text()), _fold(phrase)
-    assert doc.count(phrase) == 1, f"phrase not found once in dld_lattices.md: {phrase!r}"
-    v = float(value())
-    assert rounds_to(v, printed), f"the doc prints {printed} in {phrase!r}; the data give {v:.6g}"
-    for name in ("lattice_finite", "lattice_ensemble", "lattice_ensemble_cold", "lattice_walls"):
-        assert re.fullmatch(r"[0-9a-f]{40}", chart(name)["commit"])
+    :func:`test_doc_number_is_the_data`."""
+    _check_quoted(DLD_DOC, phrase, printed, value)
+
+
+@pytest.mark.parametrize(
+    "name", ["lattice_finite", "lattice_ensemble", "lattice_ensemble_cold", "lattice_walls"]
+)
+def test_dld_doc_data_come_from_a_clean_commit(name):
+    assert re.fullmatch(r"[0-9a-f]{40}", chart(name)["commit"])
