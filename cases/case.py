@@ -135,7 +135,10 @@ class Case:
             h = d.get("region_half_um", 3.0) * UM
             region = ((xa - h, ya - h, 0.0), (xa + h, ya + h, layout.height))
         return Deposition(
-            speed=d.get("speed_um_s", 1.0) * UM, duration=d.get("duration_s", 1e-3), region=region
+            speed=d.get("speed_um_s", 1.0) * UM,
+            duration=d.get("duration_s", 1e-3),
+            region=region,
+            contact_gap=d.get("contact_gap_um", 0.0) * UM,
         )
 
     def track_kwargs(self, layout) -> dict:

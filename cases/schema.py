@@ -27,7 +27,7 @@ dimensional key names its unit too (``flow_rate_ul_min``, ``t_end_s``):
                   ``brownian``, ``walls``, ``contact``, ``max_steps``
 ``[physics]``     ``pressure_gradient``, ``gravity``, ``near_wall``, ``overdamped_inertia``
 ``[deposition]``  ``speed_um_s``, ``duration_s``, ``region`` (``aperture`` or none),
-                  ``region_half_um``
+                  ``region_half_um``, ``contact_gap_um`` (``tracker.Deposition.contact_gap``)
 ``[preset.<name>]`` tables of the same shape, merged over the case when that preset is chosen
                   (``default`` is applied when no preset is named).
 
@@ -108,6 +108,7 @@ SCHEMA: dict[str, dict[str, tuple]] = {
         "duration_s": (NUM, (1e-9, 1e3), False),
         "region": (str, None, False),
         "region_half_um": (NUM, (0.1, 1000.0), False),
+        "contact_gap_um": (NUM, (0.0, 10.0), False),
     },
 }
 CHOICES = {

@@ -167,10 +167,10 @@ def sieve(count, seed, preset=None, t_end=1.0, above_um=5.0, overrides=REDUCED_S
     aperture, Brownian, each cell meeting the empty sieve alone, the held rule of
     :mod:`paper_figures.trapping`; the fraction held."""
     from cases import concat_results, load_case
-    from tracker import Cells, Deposition, simulate
+    from tracker import Cells, simulate
 
     from .sorting import brownian_dt
-    from .trapping import held_summary
+    from .trapping import brownian_hold, held_summary
 
     case = load_case("sieve_trap", preset, overrides)
     cf = case.field()
@@ -179,9 +179,9 @@ def sieve(count, seed, preset=None, t_end=1.0, above_um=5.0, overrides=REDUCED_S
     x = sieve_starts(fld, lay, count, np.random.default_rng(seed), above_um)
     p = np.tile([0.0, -1.0, 0.0], (len(x), 1))
     dt = brownian_dt(fld, shape)
-    dep = Deposition(speed=5e-6, duration=0.2, region=case.deposition(lay).region)
+    dep, rule = brownian_hold(case, lay, shape)
     kw = case.track_kwargs(lay) | dict(brownian=True, dt=dt, save_every=2e-3, deposition=dep)
-    out = {"dt_s": dt, "t_end_s": t_end, "held_rule": "net displacement < 1 um over 0.2 s"}
+    out = {"dt_s": dt, "t_end_s": t_end, "held_rule": rule}
     out |= {"start_above_um": above_um, "layout": case.spec["layout"]}
     for model, extra in (
         ("overdamped", {"integrator": "euler_maruyama"}),
@@ -209,9 +209,8 @@ def sieve(count, seed, preset=None, t_end=1.0, above_um=5.0, overrides=REDUCED_S
 
 def at_slit(res, lay, shape) -> int:
     """Cells at the aperture at the end (held or not): the centre within the slit's width of
-    its axis and less than ``a + b`` upstream of the bar. A Brownian cell pressed into the
-    slit keeps losing and regaining contact, so the held rule (continuous contact for
-    0.2 s) rarely fires for it."""
+    its axis and less than ``a + b`` upstream of the bar: the cells there, whether the held
+    rule (:func:`paper_figures.trapping.brownian_hold`) has stopped them yet or not."""
     from cases.sieve import aperture
 
     ap = aperture(lay)

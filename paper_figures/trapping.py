@@ -31,9 +31,14 @@ from cases.sieve import aperture, aperture_flux_fraction, capture_seeds
 from flowfem.geometry import UM, SieveTrapParams
 from paper_figures.sorting import brownian_dt
 from tracker import Cells, Deposition, Fluid, simulate
+from tracker.shape_projection import REACH
 
 log = logging.getLogger("paper_figures.trapping")
 APPROACH_UM = 5.0  # the approach: both cells more than this above the aperture's mouth (um)
+# a Brownian cell is held within this fraction of the contact rows' reach of a wall: a cell the
+# flow presses against the sieve sits a few nm off it with a tail of tens of nm (its gap falls
+# off like D / v_n), while a free cell diffuses out of it within milliseconds
+HELD_GAP = 0.9
 
 
 def cell_record(shape, fluid=None):
@@ -47,6 +52,17 @@ def cell_record(shape, fluid=None):
         "density_kg_m3": fluid.density,
         "temperature_k": fluid.temperature,
     }
+
+
+def brownian_hold(case, lay, shape):
+    """The held rule of Brownian cells at the sieve's aperture, and its description:
+    ``(Deposition, str)``. Within ``HELD_GAP`` of the contact rows' reach of a wall (the kicks
+    lift a cell pressed against the sieve off contact most steps), in the case's aperture
+    region, with a net displacement below 1 um over 0.2 s (free diffusion: ~0.35 um rms; the
+    drift inside the U ~0.2 um)."""
+    gap = HELD_GAP * REACH * min(shape.a, shape.b)
+    dep = Deposition(speed=5e-6, duration=0.2, region=case.deposition(lay).region, contact_gap=gap)
+    return dep, f"within {gap / UM:.2g} um of a wall, net displacement < 1 um over 0.2 s"
 
 
 def held_summary(res, t_end):
@@ -139,11 +155,8 @@ def compute(preset=None, n_capture=12, n_inertial=3, seed=2):
     U, _ = Cells.single(x[0], p[0], shape).flow_scales(fld)
     dt = brownian_dt(fld, shape)
     # Held, with Brownian motion: the 10 ms / 1 um/s rule of the case sits below the
-    # diffusive jitter of a held cell (sqrt(2 D t) ~ 0.08 um in 10 ms); held here means in
-    # contact at the aperture with a net displacement below 1 um over 0.2 s (free diffusion:
-    # ~0.35 um rms, the drift inside the U ~0.2 um)
-    dep = case.deposition(lay)
-    dep_b = Deposition(speed=5e-6, duration=0.2, region=dep.region)
+    # diffusive jitter of a held cell (sqrt(2 D t) ~ 0.08 um in 10 ms): brownian_hold
+    dep_b, held_rule = brownian_hold(case, lay, shape)
     kb = kw | {
         "brownian": True,
         "integrator": "euler_maruyama",
@@ -154,7 +167,7 @@ def compute(preset=None, n_capture=12, n_inertial=3, seed=2):
     br = each(x, p, T, seed=seed, **kb)
     out["capture"]["brownian"] = held_summary(br, T)
     out["capture"]["brownian"]["dt_s"] = dt
-    out["capture"]["brownian"]["held_rule"] = "net displacement < 1 um over 0.2 s in contact"
+    out["capture"]["brownian"]["held_rule"] = held_rule
     log.info(
         "capture: %d / %d held (deterministic), %d / %d (Brownian)",
         out["capture"]["deterministic"]["trapped"],

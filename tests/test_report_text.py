@@ -140,6 +140,19 @@ def test_diffusion_is_computed_from_the_cell_and_fluid_and_its_verdict_flips():
     assert f"D = {d / 2:.2g} um^2/s" in _text(report.trapping_section(thick))
 
 
+def test_the_brownian_held_count_is_reported_with_or_without_cells_left():
+    t = trapping()
+    t["capture"]["brownian"] = _run(12, 4, 12.0, held=[(0.0, 2.4, 9.0)] * 4)
+    text = _text(report.trapping_section(t))
+    assert "With Brownian motion 4 of 12 capture cells are held; none is still in" in text
+    assert "can move it off its capture streamline" in text  # 8 not held: judged
+    t["capture"]["brownian"] = _run(12, 12, 12.0, held=[(0.0, 2.4, 9.0)] * 12)
+    text = _text(report.trapping_section(t))
+    assert "With Brownian motion 12 of 12 capture cells are held" in text
+    # every cell held: no diffusion judgement of cells that are not held
+    assert "off its capture streamline" not in text and "does not explain" not in text
+
+
 def test_inertia_verdict_follows_its_rule_and_quotes_the_data():
     alike = _text(report.trapping_section(trapping(inertial=1.0)))
     apart = _text(report.trapping_section(trapping(inertial=1.05)))

@@ -60,6 +60,7 @@ class ContactParams(NamedTuple):
     step_motion: float  # largest motion of any point of the cell in one step (step_motion())
     motion_arm: float  # lever of the motion bound: b_half (beads), |b^2 - a^2| / b (spheroid)
     constrained: bool  # true shape, overdamped: the reachable walls constrain the step's rates
+    touch_gap: float  # Deposition.contact_gap: within it a cell is in contact for deposition
 
 
 class ShapeRule(NamedTuple):
@@ -107,12 +108,21 @@ class Deposition:
     ``((x0, y0, z0), (x1, y1, z1))`` (m) restricts deposition to cells whose centre is in
     that box (for example around a sieve's aperture, so that cells resting on the floor
     elsewhere keep moving); default everywhere.
+
+    ``contact_gap`` (m, default 0): with the true-shape walls, a cell whose least gap to a
+    wall is at most this counts as in contact for the rule (not for the contact statistics).
+    With Brownian motion a cell pressed against a wall by the flow is knocked off contact by
+    most kicks (a kick of ``sqrt(2 D dt)`` ~ nm against a contact tolerance of ``1e-4 a``),
+    so a window without a break is never completed however long the cell stays; a gap of a
+    fraction of ``a`` (below the contact rows' reach, ``0.2 min(a, b)``) counts the cell held
+    against the wall while a free cell diffuses out of it within milliseconds.
     """
 
     speed: float = 1e-6
     duration: float = 1e-3
     stiffness: float = K_P
     region: tuple | None = None
+    contact_gap: float = 0.0
 
     def __post_init__(self):
         from flowfem.errors import check_positive
@@ -120,6 +130,10 @@ class Deposition:
         check_positive("Deposition speed", self.speed, unit="m/s")
         check_positive("Deposition duration", self.duration, unit="s")
         check_positive("Deposition stiffness", self.stiffness, unit="N/m")
+        if not (np.isfinite(self.contact_gap) and self.contact_gap >= 0.0):
+            from flowfem.errors import ParameterError
+
+            raise ParameterError("Deposition contact_gap", self.contact_gap, ">= 0 m")
         if self.region is not None:
             from flowfem.errors import ParameterError
 
@@ -198,6 +212,7 @@ def contact_data(
             else abs(shape.b**2 - shape.a**2) / shape.b
         ),
         constrained=bool(constrained and wall_shape == "spheroid"),
+        touch_gap=0.0 if deposition is None else float(deposition.contact_gap),
     )
     rec = no_walls() if walls is None else walls
     aux = wall_aux(rec) if wall_shape == "spheroid" else np.zeros((1, 3), bool)

@@ -63,7 +63,7 @@ from .shape_projection import (
     shape_motion_bound,
     touch_mode,
 )
-from .state import FB_C, FB_CH, FB_CM, q_at, x_at
+from .state import FB_C, FB_CH, FB_CM, ST_ACC, ST_MIN, q_at, x_at
 from .steppers import exp_map
 from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
 from .walls import NoWalls
@@ -155,7 +155,8 @@ def _spheroid_step(model, y, P, con, ib, cws, fb, D, h):
         cp.cdrag,
         ib,
         cws,
-        cp.step_motion if constrained else 0.0,
+        # clear by more than the deposition's contact gap, or the walls are queried
+        max(cp.step_motion if constrained else 0.0, cp.touch_gap),
     )
     mode = pr.mode
     if mode == 0:  # touching without overlap (constrained rates) is contact too
@@ -263,9 +264,10 @@ def wall_step(model, y, P, con, ib, cws, fb, D, stats, h):
 
 
 @njit(cache=True)
-def deposition_step(model, y, P, con, dep, window, mode, t, h):
+def deposition_step(model, y, P, con, dep, window, mode, t, h, near=False):
     """The deposition rule after an accepted step of length ``h`` ending at ``t``: pushes by
-    deposited cells (eq. 7 springs), then True if the cell is held: in contact and inside the
+    deposited cells (eq. 7 springs), then True if the cell is held: in contact (``mode``, a
+    deposited cell, or ``near``: within ``Deposition.contact_gap`` of a wall) and inside the
     region for a window of ``Deposition.duration`` with a net displacement below
     ``Deposition.speed`` x window (a held cell may jitter between flow and wall every step).
     ``window`` = [elapsed time in contact (-1: not in contact), start position (3)]."""
@@ -286,7 +288,7 @@ def deposition_step(model, y, P, con, dep, window, mode, t, h):
         cp.cdrag,
         cp.h_stable,
     )
-    touching = mode != 0 or pairs > 0
+    touching = mode != 0 or pairs > 0 or near
     inside = True
     for i in range(3):
         if y[xo + i] < cp.box[i] or y[xo + i] > cp.box[3 + i]:
@@ -329,7 +331,11 @@ def _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
     mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, h)
     held = False
     if con.params.dep_duration > 0.0:
-        held = deposition_step(model, y, P, con, dep, window, mode, t, h)
+        # the true-shape rule leaves the least gap (exact after a query; a bound above
+        # its margin, which is at least the contact gap, when the walls were not queried)
+        gap = cws.st[ST_MIN] - cws.st[ST_ACC]
+        near = con.params.touch_gap > 0.0 and gap <= con.params.touch_gap
+        held = deposition_step(model, y, P, con, dep, window, mode, t, h, near)
     return mode, held
 
 

@@ -182,6 +182,7 @@ def simulate(
         m, physics, walls, deposition, contact, contact_tol, wall_shape
     )
     constrained = _contact_integration(contact_integration, m, wall_shape)
+    _check_contact_gap(deposition, wall_shape, cells.shape)
     settings = dict(
         model=model,
         integrator=integrator,
@@ -411,6 +412,24 @@ def _check_contact_options(m, physics, walls, deposition, contact, contact_tol, 
             "wall_shape", wall_shape, "'beads' with contact='paper' (eq. 18-22 act on beads)"
         )
     return wall_shape
+
+
+def _check_contact_gap(deposition, wall_shape, shape):
+    """``Deposition.contact_gap`` needs the true shape's exact gaps, and lies below the
+    contact rows' reach (``tracker.shape_projection.REACH x min(a, b)``), where they are
+    exact."""
+    gap = 0.0 if deposition is None else deposition.contact_gap
+    if gap == 0.0:
+        return
+    if wall_shape != "spheroid":
+        raise ParameterError(
+            "deposition.contact_gap", gap, "0 with wall_shape='beads' (a gap needs the spheroid)"
+        )
+    from .shape_projection import REACH
+
+    top = REACH * min(shape.a, shape.b)
+    if not gap < top:
+        raise ParameterError("deposition.contact_gap", gap, f"in [0, {top:.3g}) m for this cell")
 
 
 def _contact_integration(value, m, wall_shape):

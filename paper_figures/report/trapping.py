@@ -129,14 +129,17 @@ def _held_lines(t, ap, sc):
 def _brownian_lines(t, ap, sc):
     br = t["capture"]["brownian"]
     stay = np.asarray(br.get("still_in_device_at_um") or [], float).reshape(-1, 3)
-    if not len(stay):
-        return []
-    dist = np.hypot(stay[:, 0] - ap["x"], stay[:, 1] - ap["y_mouth"])
-    text = (
-        f"- With Brownian motion {br['trapped']} of {br['n']} capture cells are held; "
-        f"{len(stay)} are still in the chamber at {br['t_end_s']:g} s, {np.median(dist):.2g} um "
-        "(median) from the aperture's mouth."
-    )
+    text = f"- With Brownian motion {br['trapped']} of {br['n']} capture cells are held"
+    if len(stay):
+        dist = np.hypot(stay[:, 0] - ap["x"], stay[:, 1] - ap["y_mouth"])
+        text += (
+            f"; {len(stay)} are still in the chamber at {br['t_end_s']:g} s, "
+            f"{np.median(dist):.2g} um (median) from the aperture's mouth."
+        )
+    else:
+        text += f"; none is still in the chamber at {br['t_end_s']:g} s."
+    if br["trapped"] == br["n"]:
+        return [text]
     od = t["inertia"]["overdamped"]
     bands = od["bands_um"]
     v = float(np.nanmedian(np.asarray(od["median_speed_um_s"], float)[:, -1]))
