@@ -125,15 +125,12 @@ class Deposition:
     contact_gap: float = 0.0
 
     def __post_init__(self):
-        from flowfem.errors import check_positive
+        from flowfem.errors import check_positive, check_range
 
         check_positive("Deposition speed", self.speed, unit="m/s")
         check_positive("Deposition duration", self.duration, unit="s")
         check_positive("Deposition stiffness", self.stiffness, unit="N/m")
-        if not (np.isfinite(self.contact_gap) and self.contact_gap >= 0.0):
-            from flowfem.errors import ParameterError
-
-            raise ParameterError("Deposition contact_gap", self.contact_gap, ">= 0 m")
+        check_range("Deposition contact_gap", self.contact_gap, 0.0, np.inf, unit="m")
         if self.region is not None:
             from flowfem.errors import ParameterError
 

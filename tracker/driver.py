@@ -264,7 +264,7 @@ def wall_step(model, y, P, con, ib, cws, fb, D, stats, h):
 
 
 @njit(cache=True)
-def deposition_step(model, y, P, con, dep, window, mode, t, h, near=False):
+def deposition_step(model, y, P, con, dep, window, mode, t, h, near):
     """The deposition rule after an accepted step of length ``h`` ending at ``t``: pushes by
     deposited cells (eq. 7 springs), then True if the cell is held: in contact (``mode``, a
     deposited cell, or ``near``: within ``Deposition.contact_gap`` of a wall) and inside the
@@ -333,8 +333,8 @@ def _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
     if con.params.dep_duration > 0.0:
         # the true-shape rule leaves the least gap (exact after a query; a bound above
         # its margin, which is at least the contact gap, when the walls were not queried)
-        gap = cws.st[ST_MIN] - cws.st[ST_ACC]
-        near = con.params.touch_gap > 0.0 and gap <= con.params.touch_gap
+        tg = con.params.touch_gap
+        near = tg > 0.0 and cws.st[ST_MIN] - cws.st[ST_ACC] <= tg
         held = deposition_step(model, y, P, con, dep, window, mode, t, h, near)
     return mode, held
 

@@ -179,10 +179,9 @@ def simulate(
         w[0:3] = 0.0
         w[6:9] = 0.0
     wall_shape = _check_contact_options(
-        m, physics, walls, deposition, contact, contact_tol, wall_shape
+        m, physics, walls, deposition, contact, contact_tol, wall_shape, cells.shape
     )
     constrained = _contact_integration(contact_integration, m, wall_shape)
-    _check_contact_gap(deposition, wall_shape, cells.shape)
     settings = dict(
         model=model,
         integrator=integrator,
@@ -381,7 +380,7 @@ def _check_flow(flow):
         )
 
 
-def _check_contact_options(m, physics, walls, deposition, contact, contact_tol, wall_shape):
+def _check_contact_options(m, physics, walls, deposition, contact, contact_tol, wall_shape, shape):
     """Every wall and contact option, checked before a backend is chosen; returns the wall
     shape to use."""
     check_range("contact_tol", contact_tol, 0.0, 1.0, lo_open=True, hi_open=True)
@@ -404,32 +403,24 @@ def _check_contact_options(m, physics, walls, deposition, contact, contact_tol, 
             "'paper' only with model='inertial' and walls (eq. 18-22 act on the cell's velocity)",
         )
     if wall_shape is None:
-        return "beads" if contact == "paper" else "spheroid"
+        wall_shape = "beads" if contact == "paper" else "spheroid"
     if wall_shape not in WALL_SHAPES:
         raise ParameterError("wall_shape", wall_shape, "'spheroid', 'beads' or None")
     if contact == "paper" and wall_shape != "beads":
         raise ParameterError(
             "wall_shape", wall_shape, "'beads' with contact='paper' (eq. 18-22 act on beads)"
         )
-    return wall_shape
-
-
-def _check_contact_gap(deposition, wall_shape, shape):
-    """``Deposition.contact_gap`` needs the true shape's exact gaps, and lies below the
-    contact rows' reach (``tracker.shape_projection.REACH x min(a, b)``), where they are
-    exact."""
     gap = 0.0 if deposition is None else deposition.contact_gap
-    if gap == 0.0:
-        return
-    if wall_shape != "spheroid":
-        raise ParameterError(
-            "deposition.contact_gap", gap, "0 with wall_shape='beads' (a gap needs the spheroid)"
-        )
-    from .shape_projection import REACH
+    if gap > 0.0:  # the true shape's exact gaps, below the contact rows' reach
+        if wall_shape != "spheroid":
+            raise ParameterError(
+                "deposition.contact_gap", gap, "0 with wall_shape='beads' (it needs the spheroid)"
+            )
+        from .shape_projection import REACH
 
-    top = REACH * min(shape.a, shape.b)
-    if not gap < top:
-        raise ParameterError("deposition.contact_gap", gap, f"in [0, {top:.3g}) m for this cell")
+        check_range("deposition.contact_gap", gap, 0.0, REACH * min(shape.a, shape.b),
+                    hi_open=True, unit="m")  # fmt: skip
+    return wall_shape
 
 
 def _contact_integration(value, m, wall_shape):
