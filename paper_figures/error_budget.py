@@ -40,9 +40,10 @@ from pathlib import Path
 
 import numpy as np
 
-from cases.analysis import mean_interval, wilson_interval
+from cases.analysis import wilson_interval
 from flowfem.geometry import UM
 from flowfem.provenance import git_hash
+from paper_figures.budget_terms import cell_text, dominant, paired_mean_change
 from paper_figures.lattice_sorting import _json
 
 log = logging.getLogger("paper_figures.error_budget")
@@ -144,13 +145,6 @@ def compute(case_name="lattice_circular", *, count=32, rows=40, seed=4, preset=N
     return out
 
 
-def paired_difference(a, b) -> dict:
-    """Mean of ``a - b`` over the cells (the same start and seed in both runs) with its 95 %
-    t interval; cells unfinished in either run are dropped."""
-    m, lo, hi, n = mean_interval(np.asarray(a, float) - np.asarray(b, float))
-    return {"diff": m, "lo": lo, "hi": hi, "n": n}
-
-
 def budget_of(data: dict, group: str) -> dict:
     """The budget rows of one shape: each term's change and bound (um per row)."""
     base = data["base"][group]
@@ -158,17 +152,13 @@ def budget_of(data: dict, group: str) -> dict:
     rows = {"statistical": {"bound": float(max(m["hi"] - m["mean"], m["mean"] - m["lo"]))}}
     for term in data["measured"]:
         v = data["terms"][term][group]
-        d = paired_difference(v["disp_um"], base["disp_um"])
-        d["resolved"] = bool(np.isfinite(d["lo"]) and (d["lo"] > 0 or d["hi"] < 0))
-        d["bound"] = float(max(abs(d["lo"]), abs(d["hi"])))
-        rows[term] = d
+        rows[term] = paired_mean_change(v["disp_um"], base["disp_um"])
     rows["left_out"] = {"bound": float(data["left_out"][group]["disp_per_row_um"])}
-    dominant = max(rows, key=lambda k: rows[k]["bound"])
     k, n = base["modes"]["bumping"], base["n"]
     return {
         "mean_um": m["mean"],
         "terms": rows,
-        "dominant": dominant,
+        "dominant": dominant(rows),
         "bumping": {"k": k, "n": n, "ci95": list(wilson_interval(k, n))},
     }
 
@@ -194,10 +184,7 @@ def section(data: dict) -> str:
     for g, b in data["budget"].items():
         t = b["terms"]
         cells = [f"+/- {t['statistical']['bound']:.3f}"]
-        for term in data["measured"]:
-            d = t[term]
-            tag = "" if d["resolved"] else " (not resolved)"
-            cells.append(f"{d['diff']:+.3f} [{d['lo']:+.3f}, {d['hi']:+.3f}]{tag}")
+        cells += [cell_text(t[term]) for term in data["measured"]]
         cells.append(f"<= {t['left_out']['bound']:.2g}")
         lines.append(f"| {g} | {b['mean_um']:.3f} | " + " | ".join(cells) + f" | {b['dominant']} |")
     lines += ["", "Run times (s): base " + f"{data['base']['wall_s']:.0f}" + "".join(

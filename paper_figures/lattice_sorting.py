@@ -134,11 +134,14 @@ def period_fractions(res, cell, periods):
 
 
 def sphere_runs(
-    field, diameters_um, count, periods, *, speed=U0, brownian=False, seed=0, wall_shape="spheroid"
-):
+    field, diameters_um, count, periods, *, speed=U0, brownian=False, seed=0, wall_shape="spheroid",
+    rtol=1e-6, physics=None, **simulate_kw,
+):  # fmt: skip
     """Bump fractions per diameter (list of (cells, periods) arrays) and step counts;
-    deterministic (DOPRI5), or with Brownian translation and rotation (Euler-Maruyama);
-    ``wall_shape``: what the walls see (:func:`tracker.simulate`)."""
+    deterministic (DOPRI5 at ``rtol``), or with Brownian translation and rotation
+    (Euler-Maruyama); ``wall_shape``: what the walls see (:func:`tracker.simulate`);
+    ``physics`` (default: neither gravity nor the pressure-gradient force) and
+    ``simulate_kw`` (e.g. ``contact_tol``) go to :func:`tracker.simulate`."""
     cell = field.cell
     rows = periods * int(round(1 / cell.row_shift))
     tracked = field.tracked(rows + 1)
@@ -150,7 +153,7 @@ def sphere_runs(
         noise = (
             dict(brownian=True, dt=brownian_dt(field, shape, wall_shape), seed=[seed, k])
             if brownian
-            else dict(rtol=1e-6)
+            else dict(rtol=rtol)
         )
         res = simulate(
             tracked,
@@ -159,8 +162,9 @@ def sphere_runs(
             walls="field",
             wall_shape=wall_shape,
             save_every=cell.row_period / speed / 20,
-            physics=Physics(gravity=False, pressure_gradient=False),
+            physics=physics or Physics(gravity=False, pressure_gradient=False),
             **noise,
+            **simulate_kw,
         )
         frac, z_end = period_fractions(res, cell, periods)
         out.append(

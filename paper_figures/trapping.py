@@ -65,6 +65,39 @@ def brownian_hold(case, lay, shape):
     return dep, f"within {gap / UM:.2g} um of a wall, net displacement < 1 um over 0.2 s"
 
 
+def each_alone(fld, xs, ps, shape, T, seed=None, **kw):
+    """Every cell on its own: each meets the empty sieve (cells released together on one
+    capture streamline would arrive together; a real feed spaces them minutes apart). Cell
+    ``i`` is seeded ``[seed, i]``."""
+    parts = [
+        simulate(
+            fld,
+            Cells(xs[i : i + 1], ps[i : i + 1], shape),
+            T,
+            seed=None if seed is None else [seed, i],
+            **kw,
+        )
+        for i in range(len(xs))
+    ]
+    return concat_results(parts)
+
+
+def brownian_kwargs(case, lay, fld, shape, kw, dt=None):
+    """The capture cells' Brownian settings over the case's ``kw``: Euler-Maruyama at
+    :func:`paper_figures.sorting.brownian_dt` (or ``dt``), saves every 2 ms and the held rule
+    of :func:`brownian_hold` (the case's 10 ms / 1 um/s rule sits below the diffusive jitter of
+    a held cell, sqrt(2 D t) ~ 0.08 um in 10 ms); ``(kwargs, held rule text)``."""
+    dep_b, held_rule = brownian_hold(case, lay, shape)
+    kb = kw | {
+        "brownian": True,
+        "integrator": "euler_maruyama",
+        "dt": brownian_dt(fld, shape) if dt is None else dt,
+        "save_every": 2e-3,
+        "deposition": dep_b,
+    }
+    return kb, held_rule
+
+
 def held_summary(res, t_end):
     dep = res.status_names == np.array("deposited")
     k, n = int(dep.sum()), res.n_cells
@@ -136,37 +169,15 @@ def compute(preset=None, n_capture=12, n_inertial=3, seed=2):
     T = 12.0
 
     def each(xs, ps, T, seed=None, **kw):
-        """Every cell on its own: each meets the empty sieve (cells released together on one
-        capture streamline would arrive together; a real feed spaces them minutes apart)."""
-        parts = [
-            simulate(
-                fld,
-                Cells(xs[i : i + 1], ps[i : i + 1], shape),
-                T,
-                seed=None if seed is None else [seed, i],
-                **kw,
-            )
-            for i in range(len(xs))
-        ]
-        return concat_results(parts)
+        return each_alone(fld, xs, ps, shape, T, seed=seed, **kw)
 
     det = each(x, p, T, **kw)
     out["capture"] = {"deterministic": held_summary(det, T)}
     U, _ = Cells.single(x[0], p[0], shape).flow_scales(fld)
-    dt = brownian_dt(fld, shape)
-    # Held, with Brownian motion: the 10 ms / 1 um/s rule of the case sits below the
-    # diffusive jitter of a held cell (sqrt(2 D t) ~ 0.08 um in 10 ms): brownian_hold
-    dep_b, held_rule = brownian_hold(case, lay, shape)
-    kb = kw | {
-        "brownian": True,
-        "integrator": "euler_maruyama",
-        "dt": dt,
-        "save_every": 2e-3,
-        "deposition": dep_b,
-    }
+    kb, held_rule = brownian_kwargs(case, lay, fld, shape, kw)
     br = each(x, p, T, seed=seed, **kb)
     out["capture"]["brownian"] = held_summary(br, T)
-    out["capture"]["brownian"]["dt_s"] = dt
+    out["capture"]["brownian"]["dt_s"] = kb["dt"]
     out["capture"]["brownian"]["held_rule"] = held_rule
     log.info(
         "capture: %d / %d held (deterministic), %d / %d (Brownian)",

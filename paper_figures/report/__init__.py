@@ -5,10 +5,13 @@ here from them.
 Inputs (``--data``): ``trapping.json`` (:mod:`paper_figures.trapping`),
 ``sorting_designs.json``, ``sorting_tilt.json``, ``sorting_critical.json``
 (:mod:`paper_figures.sorting`), the lattice files of :mod:`paper_figures.lattice_sorting`,
-``mesh_check.json`` (:mod:`paper_figures.mesh_check`), ``error_budget.json`` and
-``model_outcomes.json``, each where present; with ``--figures``, the figure scripts'
-``fig3_sieve.json`` / ``.npz`` and ``fig4_<case>.json`` / ``.npz``. Outputs: ``report.md``
-and the charts ``tilt_sweep.png``, ``critical_diameter.png`` next to it.
+``mesh_check.json`` (:mod:`paper_figures.mesh_check`), ``trapping_budget.json``,
+``error_budget.json``, ``dc_budget.json`` (the error budgets of
+:mod:`paper_figures.trapping_budget`, :mod:`paper_figures.error_budget`,
+:mod:`paper_figures.dc_budget`) and ``model_outcomes.json``, each where present; with
+``--figures``, the figure scripts' ``fig3_sieve.json`` / ``.npz`` and ``fig4_<case>.json`` /
+``.npz``. Outputs: ``report.md`` and the charts ``tilt_sweep.png``, ``critical_diameter.png``
+next to it.
 
 Derived numbers: the diffusivity and relaxation time from the recorded cell and fluid
 (:class:`tracker.CellShape`, :class:`tracker.Fluid`), the aperture from the recorded layout

@@ -1,9 +1,9 @@
 """The whole report: :func:`build` reads the JSON files of a run, writes the sections it has
 data for in their order (trapping, sorting, tilt sweep, critical diameter, the lattice
 sections of :mod:`paper_figures.lattice_report`, the mesh check of
-:mod:`paper_figures.mesh_check`, the error budget of
-:mod:`paper_figures.error_budget`, the outcomes of :mod:`paper_figures.model_outcomes`, the
-figures) into ``report.md``, and
+:mod:`paper_figures.mesh_check`, the error budgets of :mod:`paper_figures.trapping_budget`,
+:mod:`paper_figures.error_budget` and :mod:`paper_figures.dc_budget`, the outcomes of
+:mod:`paper_figures.model_outcomes`, the figures) into ``report.md``, and
 :func:`main` is the command line."""
 
 from __future__ import annotations
@@ -34,15 +34,20 @@ def _lattice_parts(sources, data):
 
 
 def _trust_parts(sources):
-    """The mesh check, the error budget and the inertial-against-overdamped outcomes, where
+    """The mesh check, the error budgets and the inertial-against-overdamped outcomes, where
     run."""
-    from .. import error_budget, mesh_check, model_outcomes
+    from .. import dc_budget, error_budget, mesh_check, model_outcomes, trapping_budget
 
     parts = []
     if "mesh_check" in sources:
         parts += mesh_check.section(sources["mesh_check"])
-    if "error_budget" in sources:
-        parts += error_budget.section(sources["error_budget"]).splitlines() + [""]
+    for name, mod in (
+        ("trapping_budget", trapping_budget),
+        ("error_budget", error_budget),
+        ("dc_budget", dc_budget),
+    ):
+        if name in sources:
+            parts += mod.section(sources[name]).splitlines() + [""]
     if "model_outcomes" in sources:
         parts += model_outcomes.section(sources["model_outcomes"]).splitlines() + [""]
     return parts
@@ -55,7 +60,7 @@ def build(data: Path, figs: Path | None = None) -> Path:
     sources = {}
     names = ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical")
     names += ("lattice_sorting", "lattice_sorting_beads", "lattice_designs", "lattice_tilt")
-    names += ("error_budget", "model_outcomes", "mesh_check")
+    names += ("trapping_budget", "error_budget", "dc_budget", "model_outcomes", "mesh_check")
     for name in names:
         p = data / f"{name}.json"
         if p.exists():
