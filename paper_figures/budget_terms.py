@@ -7,17 +7,17 @@ measured cell by cell. Three kinds of headline number need three kinds of row:
 * a **mean over cells** (displacement per row, time to trap): :func:`paired_mean_change`,
   the mean of the per-cell differences with its 95 % t interval;
 * a **fraction of cells** (trapped fraction, bump fraction): :func:`outcome_change`, the
-  change ``(b - c) / n`` with ``b`` cells gained and ``c`` lost, bounded by the Wilson 95 %
-  upper limit of the discordant share ``(b + c) / n``: ``|change| <= (b + c) / n`` always, so
-  a variant that changes no cell's outcome is bounded by what ``n`` cells can exclude (0 of 12:
-  24 %), never by 0;
+  change ``(g - l) / n`` with ``g`` cells gained and ``l`` lost, with the joint interval of
+  the two shares' Wilson intervals: a variant that changes no cell's outcome is bounded by
+  what ``n`` cells can exclude (0 of 12: 30 %), never by 0;
 * a **statistic of all cells** (a critical diameter): :func:`paired_bootstrap`, the base and
   the variant recomputed on the same resampled cells, the 2.5-97.5 % percentiles of their
   difference (:func:`bootstrap_half_width`: the statistic's own interval).
 
 Every row is a dict ``{"diff", "lo", "hi", "resolved", "bound"}``: ``resolved`` when the
 interval excludes 0, ``bound`` the interval's larger magnitude (what the term may be, resolved
-or not). :func:`dominant` names the row with the largest bound.
+or not). :func:`dominant` names the row with the largest bound; a fraction's term that changed
+no cell's outcome is not ranked (its bound is the sample's resolution, the same for each).
 """
 
 from __future__ import annotations
@@ -25,8 +25,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy import stats
 
 from cases.analysis import mean_interval, wilson_interval
+
+# two intervals at 97.5 % each hold together with >= 95 % (Bonferroni)
+Z_JOINT = float(stats.norm.ppf(1 - 0.025 / 2))
 
 
 def row(diff: float, lo: float, hi: float) -> dict:
@@ -58,23 +62,25 @@ def paired_mean_change(variant, base) -> dict:
 def outcome_change(variant, base) -> dict:
     """The row of a fraction of cells: per-cell outcomes (bool) of the variant and the base.
 
-    ``diff`` is ``(b - c) / n`` (``b`` cells with the outcome only in the variant, ``c`` only in
-    the base); ``bound`` is the Wilson 95 % upper limit of ``(b + c) / n``, which bounds
-    ``|diff|``; the interval is ``[-bound, bound]`` and the change is resolved when every
-    discordant cell went one way and their count alone excludes 0 (``b`` or ``c`` is 0 and the
-    Wilson lower limit of the other is above 0)."""
+    ``diff = g / n - l / n``, with ``g`` cells that have the outcome only in the variant and
+    ``l`` only in the base. Its interval joins the two shares' Wilson intervals, each at
+    97.5 % (``Z_JOINT``), so that both hold together with at least 95 %: ``[lo(g) - hi(l),
+    hi(g) - lo(l)]``. An unchanged outcome (``g = l = 0``) is bounded by what ``n`` cells can
+    exclude (12 cells: 30 %), never by 0; a change is resolved only when enough cells moved
+    one way (of 12 or of 16 cells, at least 8 gained and none lost: the joint interval is
+    conservative)."""
     v, s = np.asarray(variant, bool), np.asarray(base, bool)
     if v.shape != s.shape:
         raise ValueError(f"outcome_change: {v.shape} variant cells against {s.shape} base")
     n = int(v.size)
     gained, lost = int(np.sum(v & ~s)), int(np.sum(s & ~v))
-    _, hi = wilson_interval(gained + lost, n)
-    diff = (gained - lost) / n
-    lo_one = wilson_interval(max(gained, lost), n)[0]
-    one_way = min(gained, lost) == 0 and lo_one > 0
-    out = row(diff, -hi, hi)
-    out["resolved"] = bool(one_way)
-    return out | {"gained": gained, "lost": lost, "n": n}
+    g_lo, g_hi = wilson_interval(gained, n, Z_JOINT)
+    l_lo, l_hi = wilson_interval(lost, n, Z_JOINT)
+    return row((gained - lost) / n, g_lo - l_hi, g_hi - l_lo) | {
+        "gained": gained,
+        "lost": lost,
+        "n": n,
+    }
 
 
 def paired_bootstrap(base, variant, n_cells: int, *, n_boot=2000, seed=0) -> dict:
@@ -113,11 +119,19 @@ def bootstrap_half_width(statistic, n_cells: int, *, n_boot=2000, seed=0) -> flo
     return float(max(hi - full, full - lo))
 
 
+def unchanged(r: dict) -> bool:
+    """An :func:`outcome_change` row in which no cell's outcome changed: its bound is the
+    sample's resolution, the same for every such term, not the term's effect."""
+    return r.get("gained") == 0 and r.get("lost") == 0
+
+
 def dominant(rows: dict) -> str:
-    """The name of the row with the largest ``bound``; ``"n/a"`` when no row is bounded."""
-    if not any(np.isfinite(r["bound"]) for r in rows.values()):
+    """The name of the row with the largest ``bound``, :func:`unchanged` rows not ranked;
+    ``"n/a"`` when no ranked row is bounded."""
+    ranked = {k: r for k, r in rows.items() if not unchanged(r)}
+    if not any(np.isfinite(r["bound"]) for r in ranked.values()):
         return "n/a"
-    return max(rows, key=lambda k: rows[k]["bound"])
+    return max(ranked, key=lambda k: ranked[k]["bound"])
 
 
 def cell_text(r: dict, digits: int = 3) -> str:

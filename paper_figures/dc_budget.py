@@ -219,7 +219,7 @@ def budget_of(data: dict) -> dict:
 
 def section(data: dict) -> str:
     """The budget as report text; every number from ``data``."""
-    b = data["budget"]
+    b = budget_of(data)  # from the per-start data, by the rules stated above
     t = b["terms"]
     base = data["base"]
     measured = data["measured"]

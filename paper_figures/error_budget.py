@@ -43,7 +43,7 @@ import numpy as np
 from cases.analysis import wilson_interval
 from flowfem.geometry import UM
 from flowfem.provenance import git_hash
-from paper_figures.budget_terms import cell_text, dominant, paired_mean_change
+from paper_figures.budget_terms import cell_text, dominant, outcome_change, paired_mean_change
 from paper_figures.lattice_sorting import _json
 
 log = logging.getLogger("paper_figures.error_budget")
@@ -159,8 +159,34 @@ def budget_of(data: dict, group: str) -> dict:
         "mean_um": m["mean"],
         "terms": rows,
         "dominant": dominant(rows),
-        "bumping": {"k": k, "n": n, "ci95": list(wilson_interval(k, n))},
+        "bumping": {"k": k, "n": n, "ci95": list(wilson_interval(k, n))}
+        | bumping_rows(data, group),
     }
+
+
+def bumping_rows(data: dict, group: str) -> dict:
+    """The budget of one shape's bumping fraction (cells whose bump fraction exceeds
+    :data:`paper_figures.lattice_sorting.MODES`'s bumping threshold): the Wilson half-width and
+    each term's :func:`paper_figures.budget_terms.outcome_change` over the cells finished in
+    both runs. ``{}`` where the data hold no per-cell bump fractions."""
+    from paper_figures.lattice_sorting import MODES
+
+    def bumping(v):
+        f = np.asarray(v["bump_fraction"], float)
+        return f > MODES["bumping"][0], np.isfinite(f)
+
+    base = data["base"][group]
+    if "bump_fraction" not in base:
+        return {}
+    b0, ok0 = bumping(base)
+    k, n = int(b0[ok0].sum()), int(ok0.sum())
+    lo, hi = wilson_interval(k, n)
+    rows = {"statistical": {"bound": float(max(hi - k / n, k / n - lo))}}
+    for term in data["measured"]:
+        b1, ok1 = bumping(data["terms"][term][group])
+        ok = ok0 & ok1
+        rows[term] = outcome_change(b1[ok], b0[ok])
+    return {"terms": rows, "dominant": dominant(rows)}
 
 
 def section(data: dict) -> str:
@@ -187,10 +213,38 @@ def section(data: dict) -> str:
         cells += [cell_text(t[term]) for term in data["measured"]]
         cells.append(f"<= {t['left_out']['bound']:.2g}")
         lines.append(f"| {g} | {b['mean_um']:.3f} | " + " | ".join(cells) + f" | {b['dominant']} |")
+    lines += _bumping_table(data)
     lines += ["", "Run times (s): base " + f"{data['base']['wall_s']:.0f}" + "".join(
         f", {k} {data['terms'][k]['wall_s']:.0f}" for k in data["measured"]
     ) + "."]  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _bumping_table(data: dict) -> list[str]:
+    """The bumping fractions' budget as table lines (none where the data lack them)."""
+    have = {g: b["bumping"] for g, b in data["budget"].items() if "terms" in b["bumping"]}
+    if not have:
+        return []
+    lines = [
+        "",
+        "Bumping fraction (cells with a bump fraction above the bumping threshold): a term is "
+        "the change in bumping cells with the joint 95 % interval of the shares gained and "
+        "lost (each share's Wilson interval at 97.5 %); statistical: the Wilson interval's "
+        "larger half-width; a term that changed no cell's mode is not ranked (its bound is the "
+        "sample's resolution), nor are the estimated terms (positions).",
+        "",
+        "| shape | bumping cells | statistical | "
+        + " | ".join(HEADS[t] for t in data["measured"]) + " | dominant |",
+        "|---|---|---|" + "---|" * len(data["measured"]) + "---|",
+    ]  # fmt: skip
+    for g, b in have.items():
+        t = b["terms"]
+        cells = [f"+/- {t['statistical']['bound']:.2f}"]
+        cells += [cell_text(t[term], 2) for term in data["measured"]]
+        lines.append(
+            f"| {g} | {b['k']} of {b['n']} | " + " | ".join(cells) + f" | {b['dominant']} |"
+        )
+    return lines
 
 
 def main(argv=None):

@@ -22,11 +22,12 @@ device's flow rate. Their budget, measured in the run on the same cells, starts 
   inertia and, where it is off, the fluid-acceleration term over the capture time. A position
   is not a fraction: the estimate is stated beside the held rule's gap, not ranked.
 
-The time to trap is compared on the cells held in both runs. A change of the held fraction is
-bounded by the share of cells whose outcome changed (Wilson upper limit), so a variant that
-changes no outcome among 12 cells is bounded by 24 %, not by 0: the fraction's budget is
-mostly its sample size, which is what a reader should know. The **dominant** term is the one
-with the largest bound.
+The time to trap is compared on the cells held in both runs. A change of the held fraction
+has the joint interval of the shares of cells gained and lost
+(:func:`paper_figures.budget_terms.outcome_change`), so a variant that changes no outcome
+among 12 cells is bounded by 30 %, not by 0: the fraction's budget is mostly its sample size,
+which is what a reader should know. The **dominant** term is the one with the largest bound;
+a term that changed no outcome is not ranked.
 
 Usage: ``python -m paper_figures.trapping_budget --out outputs/report [--count 12]``
 """
@@ -207,18 +208,19 @@ def section(data: dict) -> str:
         f"Data: `trapping_budget.json` (commit {data['commit']}): {data['count']} cells on "
         f"capture streamlines, tracked {data['t_end_s']:g} s each on its own, the same starts "
         f"and seeds in every variant; Brownian cells are held {data['held_rule']}. A held "
-        "fraction's term is the change in held cells, bounded by the Wilson 95 % upper limit "
-        "of the share of cells whose outcome changed (resolved when all changed one way and "
-        "their count excludes 0); a time to trap's term is the mean change over the cells held "
-        "in both runs with its paired 95 % t interval. Statistical: the 95 % interval's larger "
-        "half-width. Dominant: the largest bound.",
+        "fraction's term is the change in held cells with the joint 95 % interval of the "
+        "shares gained and lost (each share's Wilson interval at 97.5 %); a time to trap's "
+        "term is the mean change over the cells held in both runs with its paired 95 % t "
+        "interval; resolved when the interval excludes 0. Statistical: the 95 % interval's "
+        "larger half-width. Dominant: the largest bound; a term that changed no cell's outcome "
+        "is not ranked (its bound is the sample's resolution).",
         "",
         "| headline | value | statistical | "
         + " | ".join(HEADS[t] for t in terms)
         + " | dominant |",
         "|---|---|---|" + "---|" * len(terms) + "---|",
     ]
-    b = data["budget"]
+    b = budget_of(data)  # from the per-cell data, by the rules stated above
     for mode in MODES:
         h, t = b[mode]["held_fraction"], b[mode]["time_to_trap_s"]
         cells = [f"+/- {h['terms']['statistical']['bound']:.2f}"]

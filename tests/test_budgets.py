@@ -8,6 +8,7 @@ import pytest
 
 from cases.analysis import wilson_interval
 from paper_figures.budget_terms import (
+    Z_JOINT,
     bootstrap_half_width,
     outcome_change,
     paired_bootstrap,
@@ -19,8 +20,9 @@ def test_an_unchanged_outcome_is_bounded_by_the_sample_not_by_zero():
     held = np.array([True] * 4 + [False] * 8)
     r = outcome_change(held, held)
     assert r["diff"] == 0 and not r["resolved"]
-    assert r["bound"] == pytest.approx(wilson_interval(0, 12)[1])  # 0 of 12 changed: <= 24 %
-    assert 0.24 < r["bound"] < 0.25
+    # 0 of 12 changed: the joint interval's 97.5 % Wilson limit, about 30 %
+    assert r["bound"] == pytest.approx(wilson_interval(0, 12, Z_JOINT)[1])
+    assert 0.29 < r["bound"] < 0.30 and r["lo"] == -r["hi"]
 
 
 def test_an_outcome_change_all_one_way_is_resolved_and_a_mixed_one_is_not():
@@ -29,7 +31,17 @@ def test_an_outcome_change_all_one_way_is_resolved_and_a_mixed_one_is_not():
     assert r["resolved"] and r["diff"] == 1.0 and r["gained"] == 12
     mixed = np.array([True, False] * 6)
     r = outcome_change(mixed, ~mixed)  # 6 gained, 6 lost
-    assert r["diff"] == 0 and not r["resolved"] and r["bound"] == 1.0
+    assert r["diff"] == 0 and not r["resolved"] and 0.5 < r["bound"] < 1.0
+    one = base.copy()
+    one[0] = True  # one cell of 12 gained: no evidence of a change
+    r = outcome_change(one, base)
+    assert r["diff"] == pytest.approx(1 / 12) and r["lo"] < 0 < r["hi"] and not r["resolved"]
+    some = base.copy()
+    some[:8] = True  # 8 of 12 one way: the joint interval excludes 0
+    assert (
+        outcome_change(some, base)["resolved"]
+        and not outcome_change(some[1:], base[1:])["lo"] > 0.1
+    )
     with pytest.raises(ValueError, match="variant cells"):
         outcome_change(base[:3], base)
 
@@ -97,16 +109,15 @@ def test_the_trapping_budget_names_the_sample_or_the_mesh_as_the_data_say():
     b = budget_of(quiet)["brownian"]["held_fraction"]
     assert b["dominant"] == "statistical" and b["k"] == 4
     assert not b["terms"]["mesh"]["resolved"]
-    loud = _trapping_data(6)
+    loud = _trapping_data(8)  # 8 of 12 one way: resolved by the joint interval
     b = budget_of(loud)
     h = b["brownian"]["held_fraction"]
     assert h["dominant"] == "mesh" and h["terms"]["mesh"]["resolved"]
-    assert h["terms"]["mesh"]["diff"] == pytest.approx(0.5)
+    assert h["terms"]["mesh"]["diff"] == pytest.approx(8 / 12)
     tt = b["deterministic"]["time_to_trap_s"]
     assert tt["terms"]["mesh"]["diff"] == pytest.approx(0.5) and tt["terms"]["mesh"]["resolved"]
     assert b["flux_fraction"]["dominant"] == "mesh"
     assert b["flux_fraction"]["terms"]["mesh"]["diff"] == pytest.approx(2e-5)
-    loud["budget"], quiet["budget"] = b, budget_of(quiet)
     text, calm = section(loud), section(quiet)
     assert "| held fraction, brownian | 4 of 12 |" in text
     assert text.count("| mesh |") == 4 and calm.count("| mesh |") == 2  # times still shift
@@ -156,7 +167,6 @@ def test_the_dc_budget_finds_a_mesh_shift_and_otherwise_the_diameter_spacing():
     b2 = budget_of(moved)
     assert b2["dominant"] == "mesh" and b2["terms"]["mesh"]["resolved"]
     assert b2["terms"]["mesh"]["diff"] == pytest.approx(0.4, abs=0.13)  # the spacing, 0.125
-    moved["budget"], calm["budget"] = b2, b
     assert section(moved).rstrip().splitlines()[-3].endswith("| mesh |")
     assert not section(calm).rstrip().splitlines()[-3].endswith("| mesh |")
 
@@ -185,3 +195,23 @@ def test_locate_brackets_and_bisects_the_critical_diameter(monkeypatch):
         assert abs(dc - 1.5) <= 0.01
     never = dc_budget.locate(None, [1.0, 1.2], **(kw | {"d_max": 1.3}))
     assert dc_budget._bracket(never)[1] is None  # no sphere below d_max bumps: no bracket
+
+
+def test_the_bumping_fraction_budget_ranks_only_terms_that_changed_a_mode():
+    from paper_figures.error_budget import bumping_rows
+
+    def data(mesh):
+        run = {"g": {"bump_fraction": [1.0] * 8 + [0.0] * 8}}
+        return {
+            "measured": ["mesh", "contact"],
+            "base": run,
+            "terms": {"mesh": {"g": {"bump_fraction": mesh}}, "contact": run},
+        }
+
+    calm = bumping_rows(data([1.0] * 8 + [0.0] * 8), "g")
+    assert calm["dominant"] == "statistical" and not calm["terms"]["mesh"]["resolved"]
+    moved = bumping_rows(data([1.0] * 16), "g")  # the finer mesh bumps every cell
+    assert moved["dominant"] == "mesh" and moved["terms"]["mesh"]["resolved"]
+    assert moved["terms"]["mesh"]["diff"] == 0.5 and moved["terms"]["mesh"]["gained"] == 8
+    nan = bumping_rows(data([np.nan] * 8 + [0.0] * 8), "g")  # unfinished cells drop out
+    assert nan["terms"]["mesh"]["n"] == 8 and nan["terms"]["mesh"]["lost"] == 0
