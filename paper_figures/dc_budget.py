@@ -25,7 +25,12 @@ Each measured term is the change of ``Dc`` with a paired bootstrap interval (the
 resampled starts in the base and the variant); it is resolved when the interval excludes 0.
 The **dominant** term is the one with the largest bound.
 
-Usage: ``python -m paper_figures.dc_budget --out outputs/report [--gap 4 --eps 0.1]``
+:func:`compute_grid` repeats it at every point of the lattice grid and :func:`grid_section`
+states, per point, whether the difference from Davis's correlation exceeds the budget's total
+(the sum of the bounds).
+
+Usage: ``python -m paper_figures.dc_budget --out outputs/report [--gap 4 --eps 0.1]
+[--grid]``
 """
 
 from __future__ import annotations
@@ -251,6 +256,63 @@ def section(data: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+def compute_grid(points=None, **kw) -> dict:
+    """:func:`compute` at every point of :mod:`paper_figures.lattice_sorting`'s grid (G x eps
+    at H = 10 um and its height point), or at ``points`` ((gap, eps, height) in um)."""
+    from paper_figures.lattice_sorting import EPS, GAPS_UM, HEIGHT_POINT, HEIGHT_UM
+
+    if points is None:
+        points = [(g, e, HEIGHT_UM) for g in GAPS_UM for e in EPS]
+        points.append((HEIGHT_POINT["gap_um"], HEIGHT_POINT["eps"], HEIGHT_POINT["height_um"]))
+    t0 = time.perf_counter()
+    out = {"commit": git_hash(), "points": []}
+    for g, e, h in points:
+        out["points"].append(compute(gap=g, eps=e, height=h, **kw))
+        log.info("G %g eps %g H %g: %.0f s so far", g, e, h, time.perf_counter() - t0)
+    out["wall_s"] = time.perf_counter() - t0
+    return out
+
+
+def total_bound(budget: dict) -> float:
+    """The budget's total: the sum of every term's bound (a conservative bound on the total
+    error; the terms are not assumed independent)."""
+    return float(sum(r["bound"] for r in budget["terms"].values()))
+
+
+def grid_section(data: dict) -> str:
+    """The grid's budgets as report text; every number and verdict from ``data``."""
+    lines = [
+        "## Error budget: sphere critical diameters against Davis",
+        "",
+        f"Data: `dc_budget_grid.json` (commit {data['commit']}): at each grid point the budget "
+        "of the section above (bisected Dc, statistical, diameter spacing, mesh, tolerance, "
+        "contact, gravity, Brownian, estimated inertia). Total: the sum of the bounds. Rule: "
+        "the difference from Davis is **not numerical** when |Dc - Davis| exceeds the total.",
+        "",
+        "| G (um) | eps | H (um) | Dc (um) | Davis (um) | Dc / Davis | Inglis (um) | "
+        "total budget (um) | dominant | Dc - Davis |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    n_real = 0
+    for p in data["points"]:
+        b = budget_of(p)
+        tot, diff = total_bound(b), b["dc_um"] - p["dc_davis_um"]
+        real = bool(np.isfinite(tot) and abs(diff) > tot)
+        n_real += real
+        lines.append(
+            f"| {p['gap_um']:g} | {p['eps']:g} | {p['height_um']:g} | {b['dc_um']:.3f} | "
+            f"{p['dc_davis_um']:.3f} | {b['dc_um'] / p['dc_davis_um']:.3f} | "
+            f"{p['dc_inglis_um']:.3f} | {tot:.3f} | "
+            f"{b['dominant']} | {diff:+.3f}: {'not numerical' if real else 'within the budget'} |"
+        )
+    lines += [
+        "",
+        f"The difference from Davis exceeds the total budget at {n_real} of "
+        f"{len(data['points'])} points.",
+    ]
+    return "\n".join(lines) + "\n"
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path, default=Path("outputs/report"))
@@ -260,9 +322,16 @@ def main(argv=None):
     ap.add_argument("--count", type=int, default=16)
     ap.add_argument("--diameters", type=int, default=9)
     ap.add_argument("--terms", nargs="+", default=list(TERMS), choices=TERMS)
+    ap.add_argument("--grid", action="store_true", help="every point of lattice_sorting's grid")
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
     logging.getLogger("skfem").setLevel(logging.WARNING)
+    if a.grid:
+        data = compute_grid(count=a.count, n_diameters=a.diameters, terms=a.terms)
+        atomic_write_text(a.out / "dc_budget_grid.json", _json(data))
+        atomic_write_text(a.out / "dc_budget_grid.md", grid_section(data))
+        print(grid_section(data))
+        return
     data = compute(
         gap=a.gap, eps=a.eps, height=a.height, count=a.count, n_diameters=a.diameters,
         terms=a.terms,

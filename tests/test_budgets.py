@@ -215,3 +215,16 @@ def test_the_bumping_fraction_budget_ranks_only_terms_that_changed_a_mode():
     assert moved["terms"]["mesh"]["diff"] == 0.5 and moved["terms"]["mesh"]["gained"] == 8
     nan = bumping_rows(data([np.nan] * 8 + [0.0] * 8), "g")  # unfinished cells drop out
     assert nan["terms"]["mesh"]["n"] == 8 and nan["terms"]["mesh"]["lost"] == 0
+
+
+def test_the_grid_verdict_on_davis_follows_the_total_budget():
+    from paper_figures.dc_budget import budget_of, grid_section, total_bound
+
+    far = _dc_data(0.0) | {"dc_inglis_um": 1.6}
+    tot = total_bound(budget_of(far))
+    assert np.isfinite(tot) and tot > 0
+    dc = budget_of(far)["dc_um"]
+    near = far | {"dc_davis_um": dc + 0.5 * tot}
+    text = grid_section({"commit": "c0ffee", "points": [far, near]})
+    assert text.count("not numerical |") == 1 and text.count("within the budget |") == 1
+    assert "exceeds the total budget at 1 of 2 points" in text
