@@ -18,6 +18,13 @@ log = logging.getLogger(__name__)
 MAX_VOXELS = 1_000_000
 
 
+def no_clearance():
+    """A one-voxel grid that knows nothing (0 everywhere: :func:`clearance_bound` is ``-inf``),
+    of the types :func:`clearance_grid` returns: for wall rules that never read the voxels
+    (the spheroid's), so that none is built for them."""
+    return np.zeros((1, 1, 1), np.float32), np.zeros(3), np.ones(3)
+
+
 def clearance_grid(field, spacing=None, max_voxels=MAX_VOXELS):
     """``(dist (nx, ny, nz) float32, lo (3,), inv_spacing (3,))`` for ``field``'s walls.
 

@@ -190,13 +190,19 @@ class FlowField:
         """True if the field knows its wall triangles (``wall_distance`` works)."""
         return self._walls is not None
 
-    def wall_kernel(self) -> FemWalls | None:
+    def wall_kernel(self, voxels: bool = True) -> FemWalls | None:
         """The record of the tracker's compiled wall protocol (:mod:`tracker.wall_protocol`),
-        or None without wall triangles. Builds the clearance voxels on first use."""
+        or None without wall triangles. With ``voxels`` it carries the clearance voxels,
+        built on first use (one wall query per voxel); without, the voxels built or loaded
+        so far, else :func:`flowfem.clearance.no_clearance` (only the bead rule reads them)."""
         args = self.wall_kernel_args
         if args is None:
             return None
-        return FemWalls(*args, *self.wall_clearance_args, self._args)
+        if voxels or getattr(self, "_clearance", None) is not None:
+            return FemWalls(*args, *self.wall_clearance_args, self._args)
+        from .clearance import no_clearance
+
+        return FemWalls(*args, *no_clearance(), self._args)
 
     @property
     def kernel_args(self):

@@ -195,14 +195,16 @@ class LatticeField:
         ix = self._images.index
         return (ix.tp, ix.normals, *ix.grid, ix._stamp, ix._counter)
 
-    def wall_kernel(self) -> LatticeWalls:
+    def wall_kernel(self, voxels: bool = True) -> LatticeWalls:
         """The record of the tracker's compiled wall protocol (:mod:`tracker.wall_protocol`);
-        builds the clearance voxels of the cell on first use."""
-        if self._clearance is None:
-            from .clearance import clearance_grid
+        ``voxels`` as for :meth:`FlowField.wall_kernel` (the cell's voxels built on first
+        use)."""
+        from .clearance import clearance_grid, no_clearance
 
+        if self._clearance is None and voxels:
             self._clearance = clearance_grid(self)
-        walls = FemWalls(*self.wall_kernel_args, *self._clearance, self.cell_field.kernel_args)
+        vox = no_clearance() if self._clearance is None else self._clearance
+        walls = FemWalls(*self.wall_kernel_args, *vox, self.cell_field.kernel_args)
         a1, a2 = self.cell.a1, self.cell.a2
         return LatticeWalls(walls, float(a1[0]), float(a1[1]), float(a2[1]))
 

@@ -39,8 +39,7 @@ def main(argv=None):
     t0 = time.perf_counter()
     cases = reproduce_cases(a.preset)
     for i, case in enumerate(cases, 1):
-        cf = case.field(force=a.force)
-        cf.store_clearance()  # the figures' processes load the wall-clearance voxels
+        cf = case.field(force=a.force)  # no clearance voxels: only the bead rule reads them
         log.info("field %d of %d: %r", i, len(cases), cf)
     log.info("%d fields in %.0f s", len(cases), time.perf_counter() - t0)
 

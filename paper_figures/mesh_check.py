@@ -212,7 +212,6 @@ def check_case(
         log.info(
             "%s / %s: %d probes, largest path distance %.3g um", name, g.label, len(probes), worst
         )
-    fine_cf.store_clearance()  # a rerun loads the finer field's voxels too
     out["field_numbers"] = field_numbers(case, plan.field, fine_cf)
     every = [p for ps in out["groups"].values() for p in ps]
     out["max_path_distance_um"] = max(p["path_distance_um"] for p in every)

@@ -273,7 +273,7 @@ def spheroid_gaps(centers, quaternions, walls, shape, reach=None):
     where no wall is within ``reach`` (default ``max(a, b)``), NaN for non-finite states."""
     from .spheroid_walls import wall_aux
 
-    rec = walls.wall_kernel() if hasattr(walls, "wall_kernel") else walls.kernel()
+    rec = walls.wall_kernel(voxels=False) if hasattr(walls, "wall_kernel") else walls.kernel()
     X = np.asarray(centers, dtype=float)
     Q = np.asarray(quaternions, dtype=float)
     lead = X.shape[:-1]

@@ -209,7 +209,7 @@ def simulate(
             "one of scipy's " + ", ".join(SCIPY_METHODS) + " for a flow without a compiled kernel",
         )
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
-    rec = _wall_record(walls, flow)
+    rec = _wall_record(walls, flow, voxels=wall_shape == "beads")
     if rec is not None and wall_shape == "spheroid" and not has_spheroid(rec):
         raise ParameterError(
             "wall_shape", wall_shape, f"'beads' for {type(rec).__name__} (no spheroid contacts)"
@@ -440,9 +440,10 @@ def _contact_integration(value, m, wall_shape):
     return value == "constrained"
 
 
-def _wall_record(walls, flow):
+def _wall_record(walls, flow, voxels=True):
     """The wall record (:mod:`tracker.wall_protocol`) of ``walls``: None, an analytic wall
-    set (``kernel()``), or ``"field"`` for a FlowField's own walls."""
+    set (``kernel()``), or ``"field"`` for a FlowField's own walls (with its clearance voxels
+    when ``voxels``: only the bead rule reads them)."""
     if walls is None:
         return None
     if isinstance(walls, str):
@@ -450,7 +451,7 @@ def _wall_record(walls, flow):
             raise ParameterError(
                 "walls", walls, "a tracker.walls wall set, or 'field' for a FlowField's own walls"
             )
-        rec = flow.wall_kernel()
+        rec = flow.wall_kernel(voxels=voxels)
         if rec is None:
             raise ParameterError("walls", "'field'", "a FlowField with wall triangles")
         return rec

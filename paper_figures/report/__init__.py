@@ -6,7 +6,7 @@ Inputs (``--data``): ``trapping.json`` (:mod:`paper_figures.trapping`),
 ``sorting_designs.json``, ``sorting_tilt.json``, ``sorting_critical.json``
 (:mod:`paper_figures.sorting`), the lattice files of :mod:`paper_figures.lattice_sorting`,
 ``mesh_check.json`` (:mod:`paper_figures.mesh_check`), ``trapping_budget.json``,
-``error_budget.json``, ``dc_budget.json`` (the error budgets of
+``error_budget.json``, ``dc_budget.json``, ``dc_budget_grid.json`` (the error budgets of
 :mod:`paper_figures.trapping_budget`, :mod:`paper_figures.error_budget`,
 :mod:`paper_figures.dc_budget`) and ``model_outcomes.json``, each where present; with
 ``--figures``, the figure scripts' ``fig3_sieve.json`` / ``.npz`` and ``fig4_<case>.json`` /

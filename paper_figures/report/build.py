@@ -48,6 +48,8 @@ def _trust_parts(sources):
     ):
         if name in sources:
             parts += mod.section(sources[name]).splitlines() + [""]
+    if "dc_budget_grid" in sources:
+        parts += dc_budget.grid_section(sources["dc_budget_grid"]).splitlines() + [""]
     if "model_outcomes" in sources:
         parts += model_outcomes.section(sources["model_outcomes"]).splitlines() + [""]
     return parts
@@ -60,7 +62,8 @@ def build(data: Path, figs: Path | None = None) -> Path:
     sources = {}
     names = ("trapping", "sorting_designs", "sorting_tilt", "sorting_critical")
     names += ("lattice_sorting", "lattice_sorting_beads", "lattice_designs", "lattice_tilt")
-    names += ("trapping_budget", "error_budget", "dc_budget", "model_outcomes", "mesh_check")
+    names += ("trapping_budget", "error_budget", "dc_budget", "dc_budget_grid")
+    names += ("model_outcomes", "mesh_check")
     for name in names:
         p = data / f"{name}.json"
         if p.exists():
