@@ -112,3 +112,18 @@ def test_clearance_voxels_bound_the_wall_distance(posts_field):
     assert np.all(lb <= d + 1e-15)
     inside = d > 0
     assert np.mean(lb[inside] > 0) > 0.3  # and it is informative
+
+
+def test_only_the_bead_rule_builds_the_clearance_voxels():
+    """The spheroid rule never reads the voxels, so a run with it builds none (a one-voxel
+    grid that knows nothing stands in); the bead rule builds them on first use."""
+    lay = post_array(n_rows=1, n_posts=1, height=6 * UM, inlet_length=8 * UM, outlet_length=8 * UM)
+    field = solve_stokes(build_mesh(lay, MeshSizes(h_max=3 * UM)), flow_rate=0.02e-9 / 60).field()
+    cells = Cells.single(
+        [4 * UM, 0.5 * lay.params["lateral_period"], 3 * UM], [1, 0, 0], CellShape()
+    )
+    assert field.wall_kernel(voxels=False).vox.shape == (1, 1, 1)
+    simulate(field, cells, 0.002, walls="field", wall_shape="spheroid")
+    assert field.wall_kernel(voxels=False).vox.shape == (1, 1, 1)
+    simulate(field, cells, 0.002, walls="field", wall_shape="beads")
+    assert field.wall_kernel(voxels=False).vox.size > 1  # built by the bead run, then kept
