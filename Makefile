@@ -80,12 +80,14 @@ lattice: $(STAMP)
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 
 # how far to trust the answers (issue 17): the error budgets of the sieve's trapping, a lattice
-# design's displacement per row and a sphere critical diameter, and inertial against overdamped
-# outcome statistics, into the report's data folder, then the report
+# design's displacement per row and a sphere critical diameter (one point in full, then the
+# grid against Davis), and inertial against overdamped outcome statistics, into the report's
+# data folder, then the report
 trust: $(STAMP)
 	$(PY) -m paper_figures.trapping_budget --out $(REPORT) --count 12
 	$(PY) -m paper_figures.error_budget --out $(REPORT) --count 16 --rows 30
 	$(PY) -m paper_figures.dc_budget --out $(REPORT)
+	$(PY) -m paper_figures.dc_budget --out $(REPORT) --grid
 	$(PY) -m paper_figures.model_outcomes --out $(REPORT) --sieve-count 12
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 

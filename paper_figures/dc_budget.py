@@ -290,8 +290,8 @@ def grid_section(data: dict) -> str:
         "the difference from Davis is **not numerical** when |Dc - Davis| exceeds the total.",
         "",
         "| G (um) | eps | H (um) | Dc (um) | Davis (um) | Dc / Davis | Inglis (um) | "
-        "total budget (um) | dominant | Dc - Davis |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "Dc / Inglis | total budget (um) | dominant | Dc - Davis |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     n_real = 0
     for p in data["points"]:
@@ -302,7 +302,7 @@ def grid_section(data: dict) -> str:
         lines.append(
             f"| {p['gap_um']:g} | {p['eps']:g} | {p['height_um']:g} | {b['dc_um']:.3f} | "
             f"{p['dc_davis_um']:.3f} | {b['dc_um'] / p['dc_davis_um']:.3f} | "
-            f"{p['dc_inglis_um']:.3f} | {tot:.3f} | "
+            f"{p['dc_inglis_um']:.3f} | {b['dc_um'] / p['dc_inglis_um']:.3f} | {tot:.3f} | "
             f"{b['dominant']} | {diff:+.3f}: {'not numerical' if real else 'within the budget'} |"
         )
     lines += [
