@@ -190,7 +190,9 @@ def bumping_rows(data: dict, group: str) -> dict:
 
 
 def section(data: dict) -> str:
-    """The budget as report text; every number from ``data``."""
+    """The budget as report text; every number from ``data`` (the budget derived from its
+    per-cell data by :func:`budget_of`)."""
+    budget = {g: budget_of(data, g) for g in data["left_out"]}
     lines = [
         f"## Error budget: displacement per row in `{data['case']}`",
         "",
@@ -207,22 +209,22 @@ def section(data: dict) -> str:
         + " | inertia, fluid acceleration (estimated) | dominant |",
         "|---|---|---|" + "---|" * len(data["measured"]) + "---|---|",
     ]
-    for g, b in data["budget"].items():
+    for g, b in budget.items():
         t = b["terms"]
         cells = [f"+/- {t['statistical']['bound']:.3f}"]
         cells += [cell_text(t[term]) for term in data["measured"]]
         cells.append(f"<= {t['left_out']['bound']:.2g}")
         lines.append(f"| {g} | {b['mean_um']:.3f} | " + " | ".join(cells) + f" | {b['dominant']} |")
-    lines += _bumping_table(data)
+    lines += _bumping_table(data, budget)
     lines += ["", "Run times (s): base " + f"{data['base']['wall_s']:.0f}" + "".join(
         f", {k} {data['terms'][k]['wall_s']:.0f}" for k in data["measured"]
     ) + "."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
-def _bumping_table(data: dict) -> list[str]:
+def _bumping_table(data: dict, budget: dict) -> list[str]:
     """The bumping fractions' budget as table lines (none where the data lack them)."""
-    have = {g: b["bumping"] for g, b in data["budget"].items() if "terms" in b["bumping"]}
+    have = {g: b["bumping"] for g, b in budget.items() if "terms" in b["bumping"]}
     if not have:
         return []
     lines = [

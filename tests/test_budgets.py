@@ -228,3 +228,27 @@ def test_the_grid_verdict_on_davis_follows_the_total_budget():
     text = grid_section({"commit": "c0ffee", "points": [far, near]})
     assert text.count("not numerical |") == 1 and text.count("within the budget |") == 1
     assert "exceeds the total budget at 1 of 2 points" in text
+
+
+@pytest.mark.parametrize(
+    "name, render",
+    [
+        ("error_budget", "section"),
+        ("dc_budget", "section"),
+        ("dc_budget_grid", "grid_section"),
+        ("trapping_budget", "section"),
+    ],
+)
+def test_the_stored_budget_tables_are_their_data(name, render):
+    """docs/charts/<name>.md is the section its JSON gives, and the data come from a clean
+    commit."""
+    import importlib
+    import json
+    import re
+    from pathlib import Path
+
+    charts = Path(__file__).resolve().parent.parent / "docs" / "charts"
+    data = json.loads((charts / f"{name}.json").read_text())
+    module = importlib.import_module(f"paper_figures.{name.removesuffix('_grid')}")
+    assert getattr(module, render)(data) == (charts / f"{name}.md").read_text()
+    assert re.fullmatch(r"[0-9a-f]{40}", data["commit"])
