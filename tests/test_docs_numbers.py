@@ -1168,3 +1168,70 @@ def test_dld_doc_number_is_the_data(phrase, printed, value):
 )
 def test_dld_doc_data_come_from_a_clean_commit(name):
     assert re.fullmatch(r"[0-9a-f]{40}", chart(name)["commit"])
+
+
+# -- docs/error_budgets.md --------------------------------------------------------------------
+BUDGET_DOC = ROOT / "docs" / "error_budgets.md"
+
+
+@cache
+def _dc_point():
+    from paper_figures.dc_budget import budget_of
+
+    return budget_of(chart("dc_budget"))
+
+
+@cache
+def _grid_budgets():
+    from paper_figures.dc_budget import budget_of
+
+    return [(p, budget_of(p)) for p in chart("dc_budget_grid")["points"]]
+
+
+def _grid_ratios(key):
+    return [b["dc_um"] / p[key] for p, b in _grid_budgets()]
+
+
+def _grid_not_numerical():
+    from paper_figures.dc_budget import total_bound
+
+    return sum(abs(b["dc_um"] - p["dc_davis_um"]) > total_bound(b) for p, b in _grid_budgets())
+
+
+def _grid_dc(gap, eps, height):
+    (g,) = [
+        g
+        for g in chart("lattice_sorting")["grid"]
+        if (g["gap_um"], g["eps"], g["height_um"]) == (gap, eps, height)
+    ]
+    return g["locked"]["dc_sim_um"]
+
+
+BUDGET_NUMBERS = [
+    ("the bisected Dc is 1.400 um", "1.400", lambda: _dc_point()["dc_um"]),
+    ("the grid's interpolation gave 1.332 um", "1.332", lambda: _grid_dc(4.0, 0.1, 10.0)),
+    ("raises Dc by 0.049 um", "0.049", lambda: _dc_point()["terms"]["brownian"]["diff"]),
+    ("the mesh moves it by 0.003 um", "0.003", lambda: _dc_point()["terms"]["mesh"]["diff"]),
+    ("`rtol / 10` by 0.006 um", "0.006", lambda: _dc_point()["terms"]["tolerance"]["diff"]),
+    ("Dc is 0.721-0.823 of Davis's", "0.721", lambda: min(_grid_ratios("dc_davis_um"))),
+    ("Dc is 0.721-0.823 of Davis's", "0.823", lambda: max(_grid_ratios("dc_davis_um"))),
+    ("0.853-0.942 of Inglis's", "0.853", lambda: min(_grid_ratios("dc_inglis_um"))),
+    ("0.853-0.942 of Inglis's", "0.942", lambda: max(_grid_ratios("dc_inglis_um"))),
+    ("bounds at 7 of 7 points", "7", _grid_not_numerical),
+    ("bounds at 7 of 7 points", "7", lambda: len(chart("dc_budget_grid")["points"])),
+]
+
+
+@pytest.mark.parametrize(
+    "phrase, printed, value", BUDGET_NUMBERS, ids=[_id(e) for e in BUDGET_NUMBERS]
+)
+def test_budget_doc_number_is_the_data(phrase, printed, value):
+    """docs/error_budgets.md's quoted numbers, by the rule of
+    :func:`test_doc_number_is_the_data`."""
+    _check_quoted(BUDGET_DOC, phrase, printed, value)
+
+
+def test_budget_doc_verdict_within_15_percent_of_inglis_is_the_data():
+    """The doc says the simulated Dc lies within 15 % of Inglis at every grid point."""
+    assert "lies within 15 % of Inglis's model" in _fold(BUDGET_DOC.read_text())
+    assert all(abs(r - 1) <= 0.15 for r in _grid_ratios("dc_inglis_um"))
