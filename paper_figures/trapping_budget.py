@@ -212,8 +212,9 @@ def section(data: dict) -> str:
         "shares gained and lost (each share's Wilson interval at 97.5 %); a time to trap's "
         "term is the mean change over the cells held in both runs with its paired 95 % t "
         "interval; resolved when the interval excludes 0. Statistical: the 95 % interval's "
-        "larger half-width. Dominant: the largest bound; a term that changed no cell's outcome "
-        "is not ranked (its bound is the sample's resolution).",
+        "larger half-width. Dominant: the largest bound (unbounded: fewer than 2 cells held in "
+        "both runs); a term that changed no cell's outcome is not ranked (its bound is the "
+        "sample's resolution).",
         "",
         "| headline | value | statistical | "
         + " | ".join(HEADS[t] for t in terms)
@@ -231,12 +232,16 @@ def section(data: dict) -> str:
         )  # fmt: skip
         cells = [f"+/- {_num(t['terms']['statistical']['bound'], 2)}"]
         cells += [
-            cell_text(t["terms"][k], 2) if np.isfinite(t["terms"][k]["bound"]) else "n/a"
+            cell_text(t["terms"][k], 2) if np.isfinite(t["terms"][k]["bound"])
+            else f"n/a ({t['terms'][k].get('n', 0)} held in both)"
             for k in terms
-        ]
+        ]  # fmt: skip
+        top = t["dominant"]
+        if top in t["terms"] and not np.isfinite(t["terms"][top]["bound"]):
+            top += " (unbounded)"
         lines.append(
             f"| time to trap (s), {mode} | {_num(t['value'])} (n = {t['n']}) | "
-            + " | ".join(cells) + f" | {t['dominant']} |"
+            + " | ".join(cells) + f" | {top} |"
         )  # fmt: skip
     f = b["flux_fraction"]
     lines += [

@@ -1235,3 +1235,104 @@ def test_budget_doc_verdict_within_15_percent_of_inglis_is_the_data():
     """The doc says the simulated Dc lies within 15 % of Inglis at every grid point."""
     assert "lies within 15 % of Inglis's model" in _fold(BUDGET_DOC.read_text())
     assert all(abs(r - 1) <= 0.15 for r in _grid_ratios("dc_inglis_um"))
+
+
+def _tb():
+    return chart("trapping_budget")
+
+
+def _held(mode, run="base"):
+    d = _tb()
+    rec = d["base"] if run == "base" else d["terms"][run]
+    return sum(rec[mode]["held"])
+
+
+def _tb_row(mode, term):
+    from paper_figures.trapping_budget import budget_of
+
+    return budget_of(_tb())[mode]["held_fraction"]["terms"][term]
+
+
+def _us_per_step(mode, run):
+    rec = _tb()["base"] if run == "base" else _tb()["terms"][run]
+    return 1e6 * rec[mode]["wall_s"] / rec[mode]["steps"]
+
+
+def _trust_hours():
+    """The stored runs of make trust: each budget's base and variants, and model_outcomes."""
+    total = chart("dc_budget_grid")["wall_s"] + chart("model_outcomes")["wall_s"]
+    for name in ("trapping_budget", "error_budget", "dc_budget"):
+        d = chart(name)
+        total += d["base"]["wall_s"] + sum(t["wall_s"] for t in d["terms"].values())
+    return total / 3600
+
+
+def _sieve_check():
+    (c,) = [c for c in chart("mesh_check")["checks"] if c["case"] == "sieve_trap"]
+    assert not c["passed"]  # the doc's "against a 0.1 um target" reports a failed check
+    return c
+
+
+def _flux_change(term):
+    f = _tb()["flux_fraction"]
+    return 100 * (f[term] - f["base"]) / f["base"]
+
+
+TRAPPING_NUMBERS = [
+    ("On the case's mesh 11 of 12 cells", "11", lambda: _held("deterministic")),
+    ("On the case's mesh 11 of 12 cells", "12", lambda: _tb()["count"]),
+    ("The 12 capture cells of", "12", lambda: _tb()["count"]),
+    ("each tracked 12 s on its own", "12", lambda: _tb()["t_end_s"]),
+    ("finer mesh 5 of 12 are (6 lost", "5", lambda: _held("deterministic", "mesh")),
+    ("finer mesh 5 of 12 are (6 lost", "6", lambda: _tb_row("deterministic", "mesh")["lost"]),
+    ("The change, -0.50 [-0.77, +0.07]", "-0.50",
+     lambda: _tb_row("deterministic", "mesh")["diff"]),
+    ("The change, -0.50 [-0.77, +0.07]", "-0.77", lambda: _tb_row("deterministic", "mesh")["lo"]),
+    ("The change, -0.50 [-0.77, +0.07]", "0.07", lambda: _tb_row("deterministic", "mesh")["hi"]),
+    ("4 of 12 cells are held with the case's", "4", lambda: _held("brownian")),
+    ("and 1 of 12 with `dt / 10` (3 lost)", "1", lambda: _held("brownian", "tolerance")),
+    ("and 1 of 12 with `dt / 10` (3 lost)", "3", lambda: _tb_row("brownian", "tolerance")["lost"]),
+    ("The aperture's share of the flow**, 2.623e-4", "2.623e-4",
+     lambda: _tb()["flux_fraction"]["base"]),
+    ("changes by -0.039 % with twice", "-0.039", lambda: _flux_change("quadrature")),
+    ("and by -0.017 % on the finer mesh", "-0.017", lambda: _flux_change("mesh")),
+    ("the held rule's 0.09 um gap", "0.09", lambda: _tb()["held_gap_um"]),
+    ("Brownian runs took 3300 s against 63 s", "3300",
+     lambda: _tb()["terms"]["mesh"]["brownian"]["wall_s"]),
+    ("Brownian runs took 3300 s against 63 s", "63", lambda: _tb()["base"]["brownian"]["wall_s"]),
+    ("about 656 us per step against 17 us", "656", lambda: _us_per_step("brownian", "mesh")),
+    ("about 656 us per step against 17 us", "17", lambda: _us_per_step("brownian", "base")),
+    ("cost about 39x a step", "39",
+     lambda: _us_per_step("brownian", "mesh") / _us_per_step("brownian", "base")),
+    ("Brownian motion and 12x without", "12",
+     lambda: _us_per_step("deterministic", "mesh") / _us_per_step("deterministic", "base")),
+    ("1700 for the critical-diameter grid", "1700", lambda: chart("dc_budget_grid")["wall_s"]),
+    ("paths part by up to 1.70 um between", "1.70", lambda: _sieve_check()["max_path_distance_um"]),
+    ("against a 0.1 um target", "0.1", lambda: _sieve_check()["target_um"]),
+    ("the stored runs add up to 1.7 h", "1.7", lambda: _trust_hours()),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "phrase, printed, value", TRAPPING_NUMBERS, ids=[_id(e) for e in TRAPPING_NUMBERS]
+)
+def test_budget_doc_trapping_number_is_the_data(phrase, printed, value):
+    """docs/error_budgets.md's trapping numbers, by the rule of
+    :func:`test_doc_number_is_the_data`."""
+    _check_quoted(BUDGET_DOC, phrase, printed, value)
+
+
+def test_budget_doc_trapping_verdicts_are_the_data():
+    """The doc's words: none gained on the finer mesh, the Brownian count kept there with one
+    gained and one lost, rtol and contact_tol changing no outcome, and the mesh change not
+    resolved; the left-out terms below the held gap."""
+    doc = _fold(BUDGET_DOC.read_text())
+    assert "(6 lost, none gained)" in doc and "(one gained, one lost)" in doc
+    mesh = _tb_row("deterministic", "mesh")
+    assert mesh["gained"] == 0 and not mesh["resolved"]
+    br = _tb_row("brownian", "mesh")
+    assert (br["gained"], br["lost"]) == (1, 1)
+    for term in ("tolerance", "contact"):
+        r = _tb_row("deterministic", term)
+        assert r["gained"] == r["lost"] == 0
+    assert all(v < _tb()["held_gap_um"] for v in _tb()["left_out"].values())
