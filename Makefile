@@ -42,31 +42,31 @@ test-all: $(STAMP)
 PRESET ?= default
 FIGS := outputs/figures
 REPORT := outputs/report
-# Two chains on the two cores: Stokes solves | kernel compilation and field-free figures,
-# then the mesh check (the finer fields and the probes) and the lattice designs | the
-# figures, the sieve's trapping statistics and the lattice tilt sweep
+# Two chains on the two cores: Stokes solves (the cases' fields, then the mesh check's finer
+# lattice fields) | kernel compilation and field-free figures; then the mesh check (the finer
+# sieve field and the probes) and the lattice tilt sweep | the figures, the sieve's trapping
+# statistics and the lattice designs
 reproduce: $(STAMP)
 	$(MAKE) --no-print-directory -j2 repro-fields repro-kernels
 	$(MAKE) --no-print-directory -j2 repro-check repro-figures
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
 
-# the paths on each statistics mesh against the 2x finer mesh (paper_figures.mesh_check),
-# then the designs' sorting statistics in their lattices
+# the paths on each statistics mesh against the 2x finer mesh (paper_figures.mesh_check; the
+# lattices' finer fields solved in repro-fields), then the oval's tilt sweep in its lattice
 repro-check: $(STAMP)
 	$(PY) -m paper_figures.mesh_check --out $(REPORT) --preset $(PRESET) --count 4 --rows 30 \
-	  --case sieve_trap --case lattice_circular --case lattice_oval_tilted \
-	  --case lattice_oval_rotated --groups "beta = 1"
-	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only designs
+	  --case sieve_trap $(LATTICE_CHECKS) --groups "beta = 1"
+	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only tilt
 
 # the paper's figures from the finite devices, the sieve's trapping statistics and the
-# oval's tilt sweep in its lattice
+# designs' sorting statistics in their lattices
 repro-figures: $(STAMP)
 	$(PY) -m paper_figures.fig4_posts --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.movies --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET) --count 24
 	$(PY) -m paper_figures.trapping --out $(REPORT) --preset $(PRESET)
-	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only tilt
+	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only designs
 
 # the finite arrays' sorting (designs, tilt sweep, critical diameter; their side walls bend
 # the flow: the lattice runs are the sorting answer), into the report's data folder
@@ -91,9 +91,11 @@ trust: $(STAMP)
 	$(PY) -m paper_figures.model_outcomes --out $(REPORT) --sieve-count 12
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 
+LATTICE_CHECKS := --case lattice_circular --case lattice_oval_tilted --case lattice_oval_rotated
 repro-fields: $(STAMP)
 	$(PY) -m paper_figures.fields --preset $(PRESET)
 	$(PY) -m flowfem.demo --out outputs/demo --quiet --rows 4 --posts 2 --h-max 3
+	$(PY) -m paper_figures.mesh_check --fields-only --preset $(PRESET) --rows 30 $(LATTICE_CHECKS)
 
 repro-kernels: $(STAMP)
 	$(PY) -m paper_figures.fig1c_beads --out $(FIGS)

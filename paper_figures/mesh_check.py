@@ -162,6 +162,15 @@ def field_numbers(case, base, fine) -> dict:
     return {}
 
 
+def cases_of(name, preset=None, rows=None, factor=FACTOR, overrides=None):
+    """The case :func:`check_case` checks and its finer version: ``(case, finer)``."""
+    over = dict(overrides or {})
+    if rows is not None:
+        over["layout"] = over.get("layout", {}) | {"rows": int(rows)}
+    case = load_case(name, preset, over)
+    return case, case.with_overrides({"mesh": {"refine": float(factor)}})
+
+
 def check_case(
     name: str,
     *,
@@ -177,13 +186,9 @@ def check_case(
     ``count`` probes per group in ``groups`` (default all), a lattice tracked for ``rows`` rows
     (default the case's), ``overrides`` merged over the case."""
     t0 = time.perf_counter()
-    over = dict(overrides or {})
-    if rows is not None:
-        over["layout"] = over.get("layout", {}) | {"rows": int(rows)}
-    case = load_case(name, preset, over)
+    case, finer = cases_of(name, preset, rows, factor, overrides)
     track = case.spec["track"]
     probe_kw = PROBE_TRACK if track.get("brownian", False) else {}
-    finer = case.with_overrides({"mesh": {"refine": float(factor)}})
     save = probe_save_interval(case)
     plan = plan_run(case, count=count, groups=groups, overrides=probe_kw | {"save_every": save})
     fine_cf = finer.field()
@@ -284,9 +289,21 @@ def main(argv=None):
     ap.add_argument(
         "--rows", type=int, default=None, help="rows tracked, in the dld_lattice cases only"
     )
+    ap.add_argument(
+        "--fields-only",
+        action="store_true",
+        help="only solve (or find in the cache) the finer fields, tracking nothing: make "
+        "reproduce does this for the lattices while the tracker compiles on the other core",
+    )
     a = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", datefmt="%H:%M:%S")
     logging.getLogger("skfem").setLevel(logging.WARNING)
+    if a.fields_only:
+        for name in a.case or ["sieve_trap"]:
+            lattice = load_case(name, a.preset).spec["layout"]["builder"] == "dld_lattice"
+            _, finer = cases_of(name, a.preset, a.rows if lattice else None)
+            log.info("finer field of %s: %r", name, finer.field())
+        return
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     checks = []
