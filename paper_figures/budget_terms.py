@@ -31,6 +31,30 @@ from cases.analysis import mean_interval, wilson_interval
 
 # two intervals at 97.5 % each hold together with >= 95 % (Bonferroni)
 Z_JOINT = float(stats.norm.ppf(1 - 0.025 / 2))
+TIGHTEN = 10.0  # the tolerance and contact terms tighten by this factor
+
+
+def default_contact_tol() -> float:
+    """:func:`tracker.simulate`'s ``contact_tol`` default, which the contact term tightens."""
+    import inspect
+
+    from tracker import simulate
+
+    return float(inspect.signature(simulate).parameters["contact_tol"].default)
+
+
+def wilson_half_width(k: int, n: int) -> float:
+    """The larger half-width of the Wilson 95 % interval of ``k / n``: a fraction's
+    statistical term."""
+    lo, hi = wilson_interval(k, n)
+    return float(max(hi - k / n, k / n - lo))
+
+
+def run_times(data: dict) -> str:
+    """The budget's run-time line: the base and each measured term (s)."""
+    parts = [f"base {data['base']['wall_s']:.0f}"]
+    parts += [f"{k} {data['terms'][k]['wall_s']:.0f}" for k in data["measured"]]
+    return "Run times (s): " + ", ".join(parts) + "."
 
 
 def row(diff: float, lo: float, hi: float) -> dict:

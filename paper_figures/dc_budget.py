@@ -47,11 +47,18 @@ from cases.analysis import critical_diameter, davis_dc, inglis_dc
 from flowfem.geometry import UM
 from flowfem.lattice import circular_post_cell
 from flowfem.provenance import atomic_write_text, git_hash
-from paper_figures.budget_terms import bootstrap_half_width, cell_text, dominant, paired_bootstrap
+from paper_figures.budget_terms import (
+    TIGHTEN,
+    bootstrap_half_width,
+    cell_text,
+    default_contact_tol,
+    dominant,
+    paired_bootstrap,
+    run_times,
+)
 from paper_figures.lattice_sorting import POST_UM, U0, _json, lattice_of, sphere_runs
 
 log = logging.getLogger("paper_figures.dc_budget")
-CONTACT_TOL = 1e-4  # tracker.simulate's default
 LOCKED = slice(1, 3)  # shift periods 2-3, as lattice_sorting's reported Dc
 RESOLUTION_UM = 0.01  # the bisection's last bracket
 TERMS = ("mesh", "tolerance", "contact", "gravity", "brownian")
@@ -142,7 +149,7 @@ def _setup(term, *, gap, eps, height, elements, seed):
     field, info = lattice_of(gap, eps, height, elements_across_gap=el)
     kw = {
         "tolerance": {"rtol": 1e-7},
-        "contact": {"contact_tol": CONTACT_TOL / 10},
+        "contact": {"contact_tol": default_contact_tol() / TIGHTEN},
         "gravity": {"physics": Physics(gravity=True, pressure_gradient=False)},
         "brownian": {"brownian": True, "seed": seed},
     }.get(term, {})
@@ -250,8 +257,7 @@ def section(data: dict) -> str:
         + " | ".join(cell_text(t[k]) for k in measured)
         + f" | <= {t['inertia, fluid acceleration (estimated)']['bound']:.2g} | {b['dominant']} |",
         "",
-        "Run times (s): base " + f"{base['wall_s']:.0f}"
-        + "".join(f", {k} {data['terms'][k]['wall_s']:.0f}" for k in measured) + ".",
+        run_times(data),
     ]  # fmt: skip
     return "\n".join(lines) + "\n"
 

@@ -43,12 +43,20 @@ import numpy as np
 from cases.analysis import wilson_interval
 from flowfem.geometry import UM
 from flowfem.provenance import git_hash
-from paper_figures.budget_terms import cell_text, dominant, outcome_change, paired_mean_change
+from paper_figures.budget_terms import (
+    TIGHTEN,
+    cell_text,
+    default_contact_tol,
+    dominant,
+    outcome_change,
+    paired_mean_change,
+    run_times,
+    wilson_half_width,
+)
 from paper_figures.lattice_sorting import _json
 
 log = logging.getLogger("paper_figures.error_budget")
 TERMS = ("mesh", "tolerance", "contact")
-CONTACT_TOL = 1e-4  # tracker.simulate's default
 HEADS = {
     "mesh": "mesh (2x finer)",
     "tolerance": "step / 10",
@@ -67,7 +75,7 @@ def _variant(name: str, case) -> tuple[dict, dict]:
             return {}, {"dt": track["dt_s"] / 10}
         return {}, {"rtol": track.get("rtol", 1e-6) / 10}
     if name == "contact":
-        return {}, {"contact_tol": CONTACT_TOL / 10}
+        return {}, {"contact_tol": default_contact_tol() / TIGHTEN}
     if name == "gravity":
         return {"physics": {"gravity": True}}, {}
     raise ValueError(f"budget term {name!r}: one of {TERMS + ('gravity',)}")
@@ -180,8 +188,7 @@ def bumping_rows(data: dict, group: str) -> dict:
         return {}
     b0, ok0 = bumping(base)
     k, n = int(b0[ok0].sum()), int(ok0.sum())
-    lo, hi = wilson_interval(k, n)
-    rows = {"statistical": {"bound": float(max(hi - k / n, k / n - lo))}}
+    rows = {"statistical": {"bound": wilson_half_width(k, n)}}
     for term in data["measured"]:
         b1, ok1 = bumping(data["terms"][term][group])
         ok = ok0 & ok1
@@ -216,9 +223,7 @@ def section(data: dict) -> str:
         cells.append(f"<= {t['left_out']['bound']:.2g}")
         lines.append(f"| {g} | {b['mean_um']:.3f} | " + " | ".join(cells) + f" | {b['dominant']} |")
     lines += _bumping_table(data, budget)
-    lines += ["", "Run times (s): base " + f"{data['base']['wall_s']:.0f}" + "".join(
-        f", {k} {data['terms'][k]['wall_s']:.0f}" for k in data["measured"]
-    ) + "."]  # fmt: skip
+    lines += ["", run_times(data)]
     return "\n".join(lines) + "\n"
 
 

@@ -42,17 +42,26 @@ from pathlib import Path
 import numpy as np
 
 from cases import load_case
-from cases.analysis import mean_interval, wilson_interval
+from cases.analysis import mean_interval
 from cases.sieve import aperture_flux_fraction, capture_seeds
 from flowfem.geometry import UM
 from flowfem.provenance import atomic_write_text, git_hash
-from paper_figures.budget_terms import cell_text, dominant, outcome_change, paired_mean_change, row
+from paper_figures.budget_terms import (
+    TIGHTEN,
+    cell_text,
+    default_contact_tol,
+    dominant,
+    outcome_change,
+    paired_mean_change,
+    row,
+    run_times,
+    wilson_half_width,
+)
 from paper_figures.lattice_sorting import _json
 from paper_figures.sorting import brownian_dt
 from paper_figures.trapping import brownian_hold, brownian_kwargs, each_alone
 
 log = logging.getLogger("paper_figures.trapping_budget")
-CONTACT_TOL = 1e-4  # tracker.simulate's default
 MODES = ("deterministic", "brownian")
 FLUX_POINTS = 40  # cases.sieve.aperture_flux_fraction's default
 HEADS = {
@@ -64,17 +73,17 @@ HEADS = {
 }
 
 
-def _variant(name: str) -> tuple[dict, dict, dict]:
-    """``(case overrides, deterministic run overrides, Brownian run overrides)``; the
-    tolerance's ``"dt / 10"`` is resolved against the base step by :func:`compute`."""
+def _variant(name: str) -> tuple[dict, dict, float]:
+    """``(case overrides, run overrides of both modes, step factor)``: the tolerance term
+    divides the case's ``rtol`` and the Brownian step by ``TIGHTEN``."""
     if name == "mesh":
-        return {"mesh": {"refine": 2.0}}, {}, {}
+        return {"mesh": {"refine": 2.0}}, {}, 1.0
     if name == "tolerance":
-        return {}, {"rtol": "/10"}, {"dt": "/10"}
+        return {}, {}, 1.0 / TIGHTEN
     if name == "contact":
-        return {}, {"contact_tol": CONTACT_TOL / 10}, {"contact_tol": CONTACT_TOL / 10}
+        return {}, {"contact_tol": default_contact_tol() / TIGHTEN}, 1.0
     if name == "gravity":
-        return {"physics": {"gravity": True}}, {}, {}
+        return {"physics": {"gravity": True}}, {}, 1.0
     raise ValueError(f"trapping budget term {name!r}: one of mesh, tolerance, contact, gravity")
 
 
@@ -90,21 +99,20 @@ def per_cell(res) -> dict:
     }
 
 
-def _capture(case, cf, x, p, shape, T, seed, det_kw, br_kw, base_dt):
-    """The capture cells, deterministic and Brownian, on the case's field."""
+def _capture(case, cf, x, p, shape, T, seed, run_kw, factor, base_dt):
+    """The capture cells, deterministic and Brownian, on the case's field; ``run_kw`` over
+    both modes, ``factor`` times the case's ``rtol`` and the Brownian step."""
     lay, fld = cf.layout, cf.field
-    kw = case.track_kwargs(lay)
-    if det_kw.get("rtol") == "/10":
-        det_kw = det_kw | {"rtol": kw["rtol"] / 10}
-    out = {"deterministic": per_cell(each_alone(fld, x, p, shape, T, **(kw | det_kw)))}
-    dt = base_dt if base_dt is not None else brownian_dt(fld, shape)
+    kw = case.track_kwargs(lay) | run_kw
+    det = kw | {"rtol": kw["rtol"] * factor}
+    out = {"deterministic": per_cell(each_alone(fld, x, p, shape, T, **det))}
+    dt = brownian_dt(fld, shape)
     if base_dt is not None:  # a finer field's larger peak speed may lower the cap
-        dt = min(dt, brownian_dt(fld, shape))
-    if br_kw.get("dt") == "/10":
-        br_kw, dt = {k: v for k, v in br_kw.items() if k != "dt"}, dt / 10
+        dt = min(base_dt, dt)
+    dt *= factor
     kb, _ = brownian_kwargs(case, lay, fld, shape, kw, dt=dt)
     kb["max_steps"] = max(kw["max_steps"], int(1.1 * T / dt))  # dt / 10: 10x the steps
-    out["brownian"] = per_cell(each_alone(fld, x, p, shape, T, seed=seed, **(kb | br_kw)))
+    out["brownian"] = per_cell(each_alone(fld, x, p, shape, T, seed=seed, **kb))
     out["brownian"]["dt_s"] = dt
     return out
 
@@ -134,7 +142,7 @@ def compute(*, count=12, seed=2, t_end=12.0, preset=None) -> dict:
     out["held_gap_um"] = dep.contact_gap / UM
     out["field"] = {k: cf.info.get(k) for k in ("dofs", "solve_s")}
     t0 = time.perf_counter()
-    out["base"] = _capture(case, cf, x, p, shape, t_end, seed, {}, {}, None)
+    out["base"] = _capture(case, cf, x, p, shape, t_end, seed, {}, 1.0, None)
     out["base"]["wall_s"] = time.perf_counter() - t0
     base_dt = out["base"]["brownian"]["dt_s"]
     flux = {"base": aperture_flux_fraction(cf.field, cf.layout, FLUX_POINTS)}
@@ -144,14 +152,16 @@ def compute(*, count=12, seed=2, t_end=12.0, preset=None) -> dict:
         [] if case.physics().gravity else ["gravity"]
     )
     for term in out["measured"]:
-        over, det_kw, br_kw = _variant(term)
+        over, run_kw, factor = _variant(term)
         t0 = time.perf_counter()
         vcase = load_case("sieve_trap", preset, over) if over else case
         vcf = vcase.field() if over else cf
         if term == "mesh":
             flux["mesh"] = aperture_flux_fraction(vcf.field, vcf.layout, FLUX_POINTS)
-        out["terms"][term] = {"overrides": over, "deterministic_run": det_kw, "brownian_run": br_kw}
-        out["terms"][term] |= _capture(vcase, vcf, x, p, shape, t_end, seed, det_kw, br_kw, base_dt)
+        out["terms"][term] = {"overrides": over, "run": run_kw, "step_factor": factor}
+        out["terms"][term] |= _capture(
+            vcase, vcf, x, p, shape, t_end, seed, run_kw, factor, base_dt
+        )
         out["terms"][term]["field"] = {k: vcf.info.get(k) for k in ("dofs", "solve_s")}
         out["terms"][term]["wall_s"] = time.perf_counter() - t0
         log.info("%s: %.0f s", term, out["terms"][term]["wall_s"])
@@ -166,8 +176,7 @@ def _held_rows(data, mode) -> dict:
     base = data["base"][mode]
     held = np.asarray(base["held"], bool)
     k, n = int(held.sum()), len(held)
-    lo, hi = wilson_interval(k, n)
-    frac = {"statistical": {"bound": float(max(hi - k / n, k / n - lo))}}
+    frac = {"statistical": {"bound": wilson_half_width(k, n)}}
     m, tlo, thi, nt = mean_interval(base["t_held_s"])
     tt = {"statistical": {"bound": float(max(thi - m, m - tlo)) if nt > 1 else np.inf}}
     for term in data["measured"]:
@@ -263,8 +272,7 @@ def section(data: dict) -> str:
         + ", ".join(f"{k.removesuffix('_um').replace('_', ' ')} {v:.2g} um" for k, v in lo.items())
         + (f", against the held rule's gap of {gap:.2g} um." if gap else "."),
         "",
-        "Run times (s): base " + f"{data['base']['wall_s']:.0f}"
-        + "".join(f", {k} {data['terms'][k]['wall_s']:.0f}" for k in terms) + ".",
+        run_times(data),
     ]  # fmt: skip
     return "\n".join(lines) + "\n"
 

@@ -1222,15 +1222,6 @@ BUDGET_NUMBERS = [
 ]
 
 
-@pytest.mark.parametrize(
-    "phrase, printed, value", BUDGET_NUMBERS, ids=[_id(e) for e in BUDGET_NUMBERS]
-)
-def test_budget_doc_number_is_the_data(phrase, printed, value):
-    """docs/error_budgets.md's quoted numbers, by the rule of
-    :func:`test_doc_number_is_the_data`."""
-    _check_quoted(BUDGET_DOC, phrase, printed, value)
-
-
 def test_budget_doc_verdict_within_15_percent_of_inglis_is_the_data():
     """The doc says the simulated Dc lies within 15 % of Inglis at every grid point."""
     assert "lies within 15 % of Inglis's model" in _fold(BUDGET_DOC.read_text())
@@ -1314,11 +1305,13 @@ TRAPPING_NUMBERS = [
 
 
 @pytest.mark.parametrize(
-    "phrase, printed, value", TRAPPING_NUMBERS, ids=[_id(e) for e in TRAPPING_NUMBERS]
+    "phrase, printed, value",
+    BUDGET_NUMBERS + TRAPPING_NUMBERS,
+    ids=[_id(e) for e in BUDGET_NUMBERS + TRAPPING_NUMBERS],
 )
-def test_budget_doc_trapping_number_is_the_data(phrase, printed, value):
-    """docs/error_budgets.md's trapping numbers, by the rule of
-    :func:`test_doc_number_is_the_data`."""
+def test_budget_doc_number_is_the_data(phrase, printed, value):
+    """docs/error_budgets.md's quoted numbers (critical diameters, trapping, cost), by the
+    rule of :func:`test_doc_number_is_the_data`."""
     _check_quoted(BUDGET_DOC, phrase, printed, value)
 
 
