@@ -4,27 +4,26 @@
 compile time from the method's record, so a run compiles its own method only) on either
 model, under the step-size control of :mod:`tracker.control`, and composes the post-step
 behaviours, each a separate compiled function: quaternion renormalisation,
-:func:`brownian_kick`, :func:`wall_step` (the projection of :mod:`tracker.wall_projection`
-or the paper's rule, contact modes, near-wall factors) and :func:`deposition_step`.
-:func:`integrate_batch` loops over cells, compiled. Rosenbrock methods get a
-finite-difference Jacobian once per accepted step (reused after rejections). Steps are
-shortened to land on the save times.
+:func:`brownian_kick`, :func:`contact_step` (the wall rule: the projection of
+:mod:`tracker.wall_projection` or :mod:`tracker.shape_projection`, or the paper's rule,
+contact modes, near-wall factors, then :func:`deposition_step`). :func:`integrate_batch`
+loops over cells, compiled. Rosenbrock methods get a finite-difference Jacobian once per
+accepted step (reused after rejections). Steps are shortened to land on the save times.
 
 Brownian motion (eq. 8-9): after every accepted step, body-frame displacements with variance
 ``2 D_i dt`` and a body-frame rotation vector with variance ``2 D_r,i dt`` applied with the
 exact exponential map.
 
-Compilation units: numba compiles a function once per argument types and re-optimises every
-callee's code again inside each caller, so the large pieces are separate functions and are
-not inlined into the driver: the trial step (the method's stepper with its RHS inlined, one
-per method and flow), :func:`rhs_call` (the driver's own RHS evaluations, one per flow) and
-the wall rule (:func:`wall_rule`, one per wall record and rule: the record class of
-``ContactData.rule`` picks it at compile time, so a run compiles its own rule only). The wall
-rules are called once per accepted step and the trial step once per trial; the stepper stays
-inlined into the trial step, whose call would otherwise pass the flow record once more per
-trial (``benchmarks/bench_hot_ratio.py`` measures the hot throughput side by side). Every
-method and flow of a wall record shares one compiled rule
-(``benchmarks/bench_cold_start.py``).
+Compilation units: numba compiles a function once per argument types; every function that is
+not inlined is linked, optimised and turned into machine code again inside each caller. So
+the large pieces are separate functions called straight from the driver, with no wrapper
+between: :func:`trial_step` (the method's stepper with its RHS inlined, one per method and
+flow), :func:`rhs_call` (the driver's own RHS evaluations, one per flow) and the contacts
+(:func:`contact_step`, one per wall record and rule: the record class of ``ContactData.rule``
+picks the rule at compile time, so a run compiles its own rule only, shared by every method
+and flow of a wall record). The stepper stays inlined into the trial step: called, it cost
+~15 % of the hot throughput of a cheap flow (``benchmarks/bench_hot_ratio.py`` measures the
+hot throughput side by side, ``benchmarks/bench_cold_start.py`` the compilation).
 
 Records passed between the pieces: :class:`StepControl`, :class:`tracker.methods.MethodProps`,
 the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
@@ -232,37 +231,6 @@ def _bead_step(model, y, P, con, ib, cws, fb, D, h):
 _RULES = {ShapeRule: _spheroid_step, BeadRule: _bead_step, PaperRule: _paper_step}
 
 
-def wall_rule(rule, model, y, P, con, ib, cws, fb, D, h):  # pragma: no cover - compiled only
-    """The wall rule of ``rule``'s record class, resolved at compile time."""
-    raise NotImplementedError
-
-
-@overload(wall_rule, jit_options={"cache": True})
-def _wall_rule(rule, model, y, P, con, ib, cws, fb, D, h):
-    step = _RULES.get(getattr(rule, "instance_class", None))
-    if step is None:
-        return None
-    return lambda rule, model, y, P, con, ib, cws, fb, D, h: step(
-        model, y, P, con, ib, cws, fb, D, h
-    )
-
-
-@njit(cache=True, inline="always")
-def wall_step(model, y, P, con, ib, cws, fb, D, stats, h):
-    """Wall contacts after an accepted step of length ``h`` (``INITIAL``: before the first
-    step, always the projection), by the rule of ``con.rule``'s record class; returns the
-    contact mode (0 none, LYING, STANDING). Each rule is compiled once per wall record, apart
-    from the driver (``h``, a float, is never a literal type, so the initial call and the
-    steps share it): every method and flow of a wall record shares it."""
-    mode = wall_rule(con.rule, model, y, P, con, ib, cws, fb, D, h)
-    if h >= 0.0:
-        if mode == LYING:
-            stats[4] += 1
-        elif mode == STANDING:
-            stats[5] += 1
-    return mode
-
-
 @njit(cache=True)
 def deposition_step(model, y, P, con, dep, window, mode, t, h, near):
     """The deposition rule after an accepted step of length ``h`` ending at ``t``: pushes by
@@ -324,29 +292,28 @@ def _deposit(model, y, con, dep, t):
         dep.n[0] += 1
 
 
-@njit(cache=True, inline="always")
-def _contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
-    """:func:`wall_step` after a step of length ``h``, then (with deposition on)
-    :func:`deposition_step`; returns ``(mode, held)``."""
-    mode = wall_step(model, y, P, con, ib, cws, fb, D, stats, h)
-    held = False
-    if con.params.dep_duration > 0.0:
-        # the true-shape rule leaves the least gap (exact after a query; a bound above
-        # its margin, which is at least the contact gap, when the walls were not queried)
-        tg = con.params.touch_gap
-        near = tg > 0.0 and cws.st[ST_MIN] - cws.st[ST_ACC] <= tg
-        held = deposition_step(model, y, P, con, dep, window, mode, t, h, near)
-    return mode, held
-
-
 def contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
-    """The contact behaviours of a run with ``walls``; none (mode 0, not held) without walls,
-    resolved at compile time so that a run without walls compiles no contact code."""
+    """Wall contacts after an accepted step of length ``h`` ending at ``t`` (``INITIAL``:
+    before the first step, where a cell seeded overlapping a wall is moved out), by the rule
+    of ``con.rule``'s record class, then (after a step, with deposition on)
+    :func:`deposition_step`; returns ``(mode, held)``, mode 0 none, LYING or STANDING. None
+    (mode 0, not held) without walls. Resolved at compile time: a run without walls compiles
+    no contact code, a run with walls its own rule only."""
     raise NotImplementedError  # pragma: no cover - compiled code only
 
 
-# (the overloads below are not inlined: each lambda is the one compiled unit of its contacts,
-# instead of a throwaway compile for typing plus a copy inlined into the driver)
+def _rule_of(con):
+    """The stepper of the wall rule of a ContactData type (None if it has no known rule)."""
+    fields = getattr(con, "fields", ())
+    if "rule" not in fields:
+        return None
+    return _RULES.get(getattr(con.types[fields.index("rule")], "instance_class", None))
+
+
+# Not inlined: the overload's implementation is the one compiled unit of its contacts, the
+# rule called from it directly (an inlined overload is compiled once more for its typing, and
+# every wrapper between the driver and the rule links and generates the rule's code again).
+# ``h``, a float, is never a literal type: the initial call and the steps share the unit.
 @overload(contact_step, jit_options={"cache": True})
 def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
     if getattr(walls, "instance_class", None) is NoWalls:
@@ -354,24 +321,27 @@ def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t
             0,
             False,
         )
-    return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h: _contacts(
-        model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h
-    )
+    step = _rule_of(con)
+    if step is None:
+        return None
 
+    def impl(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
+        mode = step(model, y, P, con, ib, cws, fb, D, h)
+        held = False
+        if h >= 0.0:
+            if mode == LYING:
+                stats[4] += 1
+            elif mode == STANDING:
+                stats[5] += 1
+            if con.params.dep_duration > 0.0:
+                # the true-shape rule leaves the least gap (exact after a query; a bound
+                # above its margin, at least the contact gap, when the walls were not queried)
+                tg = con.params.touch_gap
+                near = tg > 0.0 and cws.st[ST_MIN] - cws.st[ST_ACC] <= tg
+                held = deposition_step(model, y, P, con, dep, window, mode, t, h, near)
+        return mode, held
 
-def initial_contacts(walls, model, y, P, con, ib, cws, fb, D, stats):
-    """A cell seeded overlapping a wall is moved out before the first step (the wall rule
-    with ``INITIAL``); nothing without walls (resolved at compile time)."""
-    raise NotImplementedError  # pragma: no cover - compiled code only
-
-
-@overload(initial_contacts, jit_options={"cache": True})
-def _initial_contacts_ov(walls, model, y, P, con, ib, cws, fb, D, stats):
-    if getattr(walls, "instance_class", None) is NoWalls:
-        return lambda walls, model, y, P, con, ib, cws, fb, D, stats: None
-    return lambda walls, model, y, P, con, ib, cws, fb, D, stats: wall_step(
-        model, y, P, con, ib, cws, fb, D, stats, INITIAL
-    )
+    return impl
 
 
 def has_walls(walls):
@@ -417,7 +387,7 @@ def step_motion_bound(y, y1, xo, qo, cp):
 
 
 @njit(cache=True)
-def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
+def trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
     """One trial step of the method (Jacobian first if ``jac`` asks for it); returns the
     stages' status. Contact rows constraining the rates (``fb[FB_C]``) depend on the step:
     the rates at the start are then evaluated for this ``h``."""
@@ -440,6 +410,14 @@ def _renormalise(y, qo):
     for i in range(4):
         y[qo + i] /= qn
     return True
+
+
+@njit(cache=True, inline="always")
+def _copy(dst, src):
+    """``dst[:] = src`` element by element (a slice assignment compiles numba's shape-error
+    path, string formatting included: ~3 s of a cold start)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
 
 
 @njit(cache=True, inline="always")
@@ -475,9 +453,9 @@ def integrate_cell(
     window = np.array([-1.0, 0.0, 0.0, 0.0])  # deposition window: elapsed, start position
     cws = contact_workspace(con.beads.shape[0])
     if contacts:  # a cell seeded overlapping a wall is moved out first
-        initial_contacts(con.walls, model, y, P, con, ib, cws, fb, D, stats)
+        contact_step(con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, INITIAL)
     while k < ns and t_save[k] <= t0:
-        out[k, :] = y
+        _copy(out[k], y)
         k += 1
     seg_mode = 0  # contact mode since the last save (max: standing > lying > none)
     f0, y1, err, yi = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
@@ -508,7 +486,7 @@ def integrate_cell(
             if t_out >= 0.0 and t - t_out <= 1e-9 * max(abs(t), 1e-30):
                 return S_OUTSIDE, t
             return S_UNDERFLOW, t
-        status = _trial_step(
+        status = trial_step(
             meth,
             tab,
             model,
@@ -571,7 +549,7 @@ def integrate_cell(
         steps += 1  # accept
         stats[0] += 1
         t = target if last else t + hh
-        y[:] = y1
+        _copy(y, y1)
         if not _renormalise(y, qo):
             return S_NONFINITE, t
         if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
@@ -588,12 +566,12 @@ def integrate_cell(
                 h_next = min(h_next, defect_step(hh, fb[FB_CM], tol_c))
             if held:
                 if last and k < ns:
-                    out[k, :] = y
+                    _copy(out[k], y)
                     cmode[k] = seg_mode
                 _deposit(model, y, con, dep, t)
                 return S_DEPOSITED, t
         if last and k < ns:
-            out[k, :] = y
+            _copy(out[k], y)
             cmode[k] = seg_mode
             seg_mode = 0
             k += 1
@@ -636,6 +614,6 @@ def integrate_batch(meth, tab, model, Y, t0, h0, ctl, t_save, P, flow, D, con, s
             res.modes[c],
             res.stats[c],
         )
-        Y[c, :] = y
+        _copy(Y[c], y)
         res.status[c] = st
         res.t_final[c] = tf

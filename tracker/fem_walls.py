@@ -59,7 +59,8 @@ def fem_wall_point(rec, ib, x, y, z, reach, pts, d, n, tri, face, e):
             + (z - tp[t, 0, 2]) * tn[t, 2]
         )
         return dd, n[0, 0], n[0, 1], n[0, 2]
-    code = locate_range(pts, ib[0:1], True, 0, 1, rec.loc, e, ib[1:4])
+    # not literals: the same compiled kernel as FlowField's location
+    code = locate_range(pts, ib[0:1], np.bool_(True), np.int64(0), np.int64(1), rec.loc, e, ib[1:4])
     if (code == 0 and e[0] >= 0) or d[0] > reach:
         return d[0], n[0, 0], n[0, 1], n[0, 2]
     return -d[0], -n[0, 0], -n[0, 1], -n[0, 2]

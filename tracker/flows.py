@@ -116,7 +116,8 @@ def fem_evaluate(rec, fb, ib, x0, x1, x2):
     pts[0, 0], pts[0, 1], pts[0, 2] = x0, x1, x2
     ub = fb[FB_UB : FB_UB + 3].reshape((1, 3))
     gb = fb[FB_GB : FB_GB + 9].reshape((1, 3, 3))
-    code = locate_eval_kernel(pts, ib[0:1], True, rec.loc, True, True, ib[4:5], ub, gb, ib[1:4])
+    yes = np.bool_(True)  # not a literal: the same compiled kernel as FlowField's evaluation
+    code = locate_eval_kernel(pts, ib[0:1], yes, rec.loc, yes, yes, ib[4:5], ub, gb, ib[1:4])
     if code != 0 or ib[4] < 0:
         return False
     ib[0] = ib[4]

@@ -54,13 +54,15 @@ def _rates(model, out, P, flow, vel, omg):
             if dyn.rhs(model, 0.0, y, dy, P, flow, fb, ib) == dyn.OUTSIDE:
                 continue
             if model == dyn.INERTIAL:
-                vel[c, k] = y[0:3]
-                omg[c, k] = y[6:9]
+                for i in range(3):
+                    vel[c, k, i] = y[i]
+                    omg[c, k, i] = y[6 + i]
             else:
-                vel[c, k] = dy[0:3]
                 w = np.empty(3)
                 dyn.angular_velocity(model, y, P, flow, fb, ib, w)
-                omg[c, k] = w
+                for i in range(3):  # element by element: no shape-error path to compile
+                    vel[c, k, i] = dy[i]
+                    omg[c, k, i] = w[i]
 
 
 def orientation_of(q):

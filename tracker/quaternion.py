@@ -146,33 +146,44 @@ def nb_exp_map_update(q, v):
     return nb_normalize(nb_quat_multiply(q, dq))
 
 
-# One batch loop over all kernels; matrices travel flattened, codes 7-9 take [q, v] rows.
-@njit(cache=True)
-def _loop(code, xs, n_out):
-    out = np.empty((xs.shape[0], n_out))
-    for i in range(xs.shape[0]):
-        x = xs[i]
-        if code == 0:
-            out[i] = nb_normalize(x)
-        elif code == 1:
-            out[i] = nb_orientation(x)
-        elif code == 2:
-            out[i] = nb_quat_from_orientation(x)
-        elif code == 3:
-            out[i] = nb_euler_from_quat(x)
-        elif code == 4:
-            out[i] = nb_quat_from_euler(x[0], x[1], x[2])
-        elif code == 5:
-            out[i] = nb_rotation_matrix(x).ravel()
-        elif code == 6:
-            out[i] = nb_quat_from_matrix(x.reshape((3, 3)))
-        elif code == 7:
-            out[i] = nb_quat_multiply(x[:4], x[4:])
-        elif code == 8:
-            out[i] = nb_quat_derivative(x[:4], x[4:])
-        else:
-            out[i] = nb_exp_map_update(x[:4], x[4:])
-    return out
+def _batch(code, n_out):
+    """The compiled batch loop of kernel ``code`` (codes 7-9 take [q, v] rows; matrices
+    travel flattened). ``code`` is a constant of each loop, so numba prunes the other
+    branches: a kernel compiles on its first use (one loop over all ten compiled them all)."""
+
+    @njit(cache=True)
+    def loop(xs):
+        out = np.empty((xs.shape[0], n_out))
+        for i in range(xs.shape[0]):
+            x = xs[i]
+            if code == 0:
+                r = nb_normalize(x)
+            elif code == 1:
+                r = nb_orientation(x)
+            elif code == 2:
+                r = nb_quat_from_orientation(x)
+            elif code == 3:
+                r = nb_euler_from_quat(x)
+            elif code == 4:
+                r = nb_quat_from_euler(x[0], x[1], x[2])
+            elif code == 5:
+                r = nb_rotation_matrix(x).ravel()
+            elif code == 6:
+                r = nb_quat_from_matrix(x.reshape((3, 3)))
+            elif code == 7:
+                r = nb_quat_multiply(x[:4], x[4:])
+            elif code == 8:
+                r = nb_quat_derivative(x[:4], x[4:])
+            else:
+                r = nb_exp_map_update(x[:4], x[4:])
+            for j in range(n_out):
+                out[i, j] = r[j]
+        return out
+
+    return loop
+
+
+_LOOPS = tuple(_batch(c, n) for c, n in enumerate((4, 3, 4, 3, 4, 9, 4, 4, 4, 4)))
 
 
 def _vectors(name: str, x, n: int, nonzero: bool = False) -> np.ndarray:
@@ -194,7 +205,7 @@ def _vectors(name: str, x, n: int, nonzero: bool = False) -> np.ndarray:
 
 
 def _unary(code: int, arr: np.ndarray, n_out: int) -> np.ndarray:
-    return _loop(code, arr.reshape(-1, arr.shape[-1]), n_out).reshape(arr.shape[:-1] + (n_out,))
+    return _LOOPS[code](arr.reshape(-1, arr.shape[-1])).reshape(arr.shape[:-1] + (n_out,))
 
 
 def _binary(code: int, qname: str, q, vname: str, v, nv: int) -> np.ndarray:
@@ -203,7 +214,7 @@ def _binary(code: int, qname: str, q, vname: str, v, nv: int) -> np.ndarray:
     lead = np.broadcast_shapes(qa.shape[:-1], va.shape[:-1])
     qf = np.broadcast_to(qa, lead + (4,)).reshape(-1, 4)
     vf = np.broadcast_to(va, lead + (nv,)).reshape(-1, nv)
-    return _loop(code, np.concatenate([qf, vf], axis=1), 4).reshape(lead + (4,))
+    return _LOOPS[code](np.concatenate([qf, vf], axis=1)).reshape(lead + (4,))
 
 
 def normalize(q) -> np.ndarray:
