@@ -21,9 +21,11 @@ between: :func:`trial_step` (the method's stepper with its RHS inlined, one per 
 flow), :func:`rhs_call` (the driver's own RHS evaluations, one per flow) and the contacts
 (:func:`contact_step`, one per wall record and rule: the record class of ``ContactData.rule``
 picks the rule at compile time, so a run compiles its own rule only, shared by every method
-and flow of a wall record). The stepper stays inlined into the trial step: called, it cost
-~15 % of the hot throughput of a cheap flow (``benchmarks/bench_hot_ratio.py`` measures the
-hot throughput side by side, ``benchmarks/bench_cold_start.py`` the compilation).
+and flow of a wall record). :func:`integrate_cell` is inlined into :func:`integrate_batch`,
+its one caller: one unit where two each generated the whole program's code. The stepper
+stays inlined into the trial step: called, it cost ~15 % of the hot throughput of a cheap
+flow (``benchmarks/bench_hot_ratio.py`` measures the hot throughput side by side,
+``benchmarks/bench_cold_start.py`` the compilation).
 
 Records passed between the pieces: :class:`StepControl`, :class:`tracker.methods.MethodProps`,
 the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
@@ -428,7 +430,7 @@ def _all_finite(v):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def integrate_cell(
     meth, tab, model, y, t0, h0, ctl, t_save, P, flow, D, con, dep, seed, out, cmode, stats
 ):
