@@ -162,6 +162,11 @@ def field_numbers(case, base, fine) -> dict:
     return {}
 
 
+def _is_lattice(name, preset) -> bool:
+    """True for a ``dld_lattice`` case: the only kind whose probes take rows and groups."""
+    return load_case(name, preset).spec["layout"]["builder"] == "dld_lattice"
+
+
 def cases_of(name, preset=None, rows=None, factor=FACTOR, overrides=None):
     """The case :func:`check_case` checks and its finer version: ``(case, finer)``."""
     over = dict(overrides or {})
@@ -300,15 +305,14 @@ def main(argv=None):
     logging.getLogger("skfem").setLevel(logging.WARNING)
     if a.fields_only:
         for name in a.case or ["sieve_trap"]:
-            lattice = load_case(name, a.preset).spec["layout"]["builder"] == "dld_lattice"
-            _, finer = cases_of(name, a.preset, a.rows if lattice else None)
+            _, finer = cases_of(name, a.preset, a.rows if _is_lattice(name, a.preset) else None)
             log.info("finer field of %s: %r", name, finer.field())
         return
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     checks = []
     for name in a.case or ["sieve_trap"]:
-        lattice = load_case(name, a.preset).spec["layout"]["builder"] == "dld_lattice"
+        lattice = _is_lattice(name, a.preset)
         checks.append(
             check_case(
                 name,

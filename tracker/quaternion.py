@@ -204,8 +204,10 @@ def _vectors(name: str, x, n: int, nonzero: bool = False) -> np.ndarray:
     return arr
 
 
-def _unary(code: int, arr: np.ndarray, n_out: int) -> np.ndarray:
-    return _LOOPS[code](arr.reshape(-1, arr.shape[-1])).reshape(arr.shape[:-1] + (n_out,))
+def _unary(code: int, arr: np.ndarray) -> np.ndarray:
+    """Kernel ``code`` over the last axis of ``arr``; the loop's own row length comes out."""
+    out = _LOOPS[code](arr.reshape(-1, arr.shape[-1]))
+    return out.reshape(arr.shape[:-1] + out.shape[-1:])
 
 
 def _binary(code: int, qname: str, q, vname: str, v, nv: int) -> np.ndarray:
@@ -219,7 +221,7 @@ def _binary(code: int, qname: str, q, vname: str, v, nv: int) -> np.ndarray:
 
 def normalize(q) -> np.ndarray:
     """Unit quaternion ``q / |q|``; ``q`` of shape ``(..., 4)``, nonzero."""
-    return _unary(0, _vectors("q", q, 4, nonzero=True), 4)
+    return _unary(0, _vectors("q", q, 4, nonzero=True))
 
 
 def quat_multiply(p, q) -> np.ndarray:
@@ -233,12 +235,12 @@ def rotation_matrix(q) -> np.ndarray:
     Written as ``R = ((eta^2 - |eps|^2) I + 2 eps eps^T - 2 eta [eps x]) / |q|^2``, which is
     eq. 4 for a unit ``q`` and exactly orthogonal (det 1) for any nonzero ``q``.
     """
-    return _unary(5, _vectors("q", q, 4, nonzero=True), 9).reshape(np.shape(q)[:-1] + (3, 3))
+    return _unary(5, _vectors("q", q, 4, nonzero=True)).reshape(np.shape(q)[:-1] + (3, 3))
 
 
 def orientation(q) -> np.ndarray:
     """The cell's orientation ``p = R(q).T @ e2 = R(q)[1, :]`` (unit, global frame)."""
-    return _unary(1, _vectors("q", q, 4, nonzero=True), 3)
+    return _unary(1, _vectors("q", q, 4, nonzero=True))
 
 
 def quat_from_orientation(p) -> np.ndarray:
@@ -247,7 +249,7 @@ def quat_from_orientation(p) -> np.ndarray:
     The minimal rotation from e2 to ``p`` (axis ``e2 x p``: ``eps2 = 0``, ``eta >= 0``) by
     half-angle formulas free of cancellation; for ``p = -e2`` (``eta = 0``) the axis is x1.
     """
-    return _unary(2, _vectors("p", p, 3, nonzero=True), 4)
+    return _unary(2, _vectors("p", p, 3, nonzero=True))
 
 
 def quat_from_matrix(R) -> np.ndarray:
@@ -262,7 +264,7 @@ def quat_from_matrix(R) -> np.ndarray:
     gram = np.einsum("...ki,...kj->...ij", ra, ra) - np.eye(3)
     if not (np.all(np.abs(gram) <= 1e-6) and np.all(np.linalg.det(ra) > 0.0)):
         raise ParameterError("R", R, "a rotation matrix (R^T R = I, det R = 1)")
-    return _unary(6, ra.reshape(ra.shape[:-2] + (9,)), 4)
+    return _unary(6, ra.reshape(ra.shape[:-2] + (9,)))
 
 
 def quat_from_euler(theta, phi, psi) -> np.ndarray:
@@ -278,7 +280,7 @@ def quat_from_euler(theta, phi, psi) -> np.ndarray:
     for name, x in zip(("theta", "phi", "psi"), angles, strict=True):
         if not np.all(np.isfinite(x)):
             raise ParameterError(name, x, "a finite angle in radians")
-    return _unary(4, np.ascontiguousarray(np.stack(np.broadcast_arrays(*angles), axis=-1)), 4)
+    return _unary(4, np.ascontiguousarray(np.stack(np.broadcast_arrays(*angles), axis=-1)))
 
 
 def euler_from_quat(q):
@@ -288,7 +290,7 @@ def euler_from_quat(q):
     or ``pi``) only ``phi + psi`` or ``phi - psi`` is defined; it is split evenly. Returns
     three floats, or three arrays of shape ``q.shape[:-1]``.
     """
-    out = _unary(3, _vectors("q", q, 4, nonzero=True), 3)
+    out = _unary(3, _vectors("q", q, 4, nonzero=True))
     return tuple(float(v) for v in out) if out.ndim == 1 else tuple(np.moveaxis(out, -1, 0))
 
 
