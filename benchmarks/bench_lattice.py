@@ -180,6 +180,8 @@ def main(argv=None):
     e.add_argument("--cells", type=int, default=1000)
     e.add_argument("--workers", type=int, default=2)
     e.add_argument("--case", default="lattice_circular")
+    e.add_argument("--walls", choices=("field", "design"), help="default: the case's")
+    e.add_argument("--dt", type=float, help="fixed step (s); default: the case's")
     e.add_argument("--json")
     args = ap.parse_args(argv)
     meta = {"machine": platform.processor() or platform.machine(), "cpus": os.cpu_count()}
@@ -192,7 +194,7 @@ def main(argv=None):
     elif args.what == "walls":
         out = wall_cost(args.cells, args.t_end)
     else:
-        out = ensemble(args.case, args.cells, args.workers)
+        out = ensemble(args.case, args.cells, args.workers, walls=args.walls, dt=args.dt)
     if args.json:
         meta |= {"commit": git_hash()}
         with open(args.json, "w") as f:
@@ -483,20 +485,25 @@ def wall_cost(n_cells, t_end, case_name="lattice_circular", group="beta = 4"):
     return {"case": case_name, "group": group, "cells": n_cells, "t_end_s": t_end, "rows": rows}
 
 
-def ensemble(case_name, n_cells, workers, group="beta = 4"):
+def ensemble(case_name, n_cells, workers, group="beta = 4", walls=None, dt=None):
     """``n_cells`` Brownian cells of one group of a lattice case through its rows on a
-    local Dask cluster; the tracking's wall time, the steps and the cell-step rate."""
+    local Dask cluster; the tracking's wall time, the steps and the cell-step rate. ``walls``
+    (``"field"``: the mesh's triangles, ``"design"``: the designed posts) and ``dt`` (s)
+    replace the case's where given."""
     from cases import load_case
     from cases.ensemble import run_ensemble
 
     case = load_case(case_name)
     case.field()  # solved (or loaded) before the clock starts
+    kw = {k: v for k, v in (("walls", walls), ("dt", dt)) if v is not None}
     # the kernels compiled into the on-disk cache before the clock starts: the timed run's
     # workers load them (its wall time is the tracking, not a cold compile)
-    run_ensemble(case, n_cells=workers, groups=[group], n_workers=workers, chunk=1, progress=False)
+    run_ensemble(
+        case, n_cells=workers, groups=[group], n_workers=workers, chunk=1, progress=False, **kw
+    )
     t0 = time.perf_counter()
     ens = run_ensemble(
-        case, n_cells=n_cells, groups=[group], n_workers=workers, chunk=50, progress=False
+        case, n_cells=n_cells, groups=[group], n_workers=workers, chunk=50, progress=False, **kw
     )
     total = time.perf_counter() - t0
     g = ens.groups[group]
@@ -505,6 +512,8 @@ def ensemble(case_name, n_cells, workers, group="beta = 4"):
     out = {
         "case": case_name,
         "group": group,
+        "walls": walls or "case",
+        "dt_s": dt if dt is not None else case.spec["track"].get("dt_s"),
         "cells": n_cells,
         "rows": rows,
         "workers": workers,
@@ -513,6 +522,7 @@ def ensemble(case_name, n_cells, workers, group="beta = 4"):
         "total_s": total,
         "counts": g.counts,
         "steps": steps,
+        "rejected": int(g.steps["rejected"]),
         "cell_steps_per_s": steps / ens.wall_s,
         "disp_per_row_um": [v * 1e6 if isinstance(v, float) else v for v in g.disp_per_row_mean],
     }

@@ -151,7 +151,7 @@ class Case:
             brownian=t.get("brownian", False),
             save_every=t.get("save_every_s"),
             physics=self.physics(),
-            walls=None if t.get("walls", "field") == "none" else "field",
+            walls=None if t.get("walls", "field") == "none" else t.get("walls", "field"),
             contact=t.get("contact", "projection"),
             wall_shape=t.get("wall_shape"),
             max_steps=t.get("max_steps", 2_000_000),

@@ -24,7 +24,9 @@ dimensional key names its unit too (``flow_rate_ul_min``, ``t_end_s``):
                   (``flow``, ``random`` or a vector), ``inset_um``, ``z_um``, ``y_um``/``x_um``
                   line ranges, ``concentration_cfu_ml``, ``seed``
 ``[track]``       ``model``, ``integrator``, ``rtol``, ``dt_s``, ``t_end_s``, ``save_every_s``,
-                  ``brownian``, ``walls``, ``contact``, ``max_steps``
+                  ``brownian``, ``walls`` (``field``: the mesh's walls; ``design``: a
+                  ``dld_lattice``'s designed posts, :mod:`tracker.lattice_walls`; ``none``),
+                  ``contact``, ``max_steps``
 ``[physics]``     ``pressure_gradient``, ``gravity``, ``near_wall``, ``overdamped_inertia``
 ``[deposition]``  ``speed_um_s``, ``duration_s``, ``region`` (``aperture`` or none),
                   ``region_half_um``, ``contact_gap_um`` (``tracker.Deposition.contact_gap``)
@@ -115,7 +117,7 @@ CHOICES = {
     ("layout", "builder"): ("sieve_trap", "post_array", "straight_channel", "file", "dld_lattice"),
     ("seeding", "mode"): ("inlet_flux", "line"),
     ("track", "model"): ("overdamped", "inertial"),
-    ("track", "walls"): ("field", "none"),
+    ("track", "walls"): ("field", "design", "none"),
     ("track", "contact"): ("projection", "paper"),
     ("track", "wall_shape"): ("spheroid", "beads"),
     ("deposition", "region"): ("aperture", "none"),
@@ -192,6 +194,15 @@ def validate(raw: dict, where: str = "case") -> dict:
                         f"[{table}].{key}", "missing", "a required key", hint=where
                     )
     _check_flow(raw["layout"].get("builder"), raw["flow"], where)
+    builder = raw["layout"].get("builder")
+    if raw["track"].get("walls") == "design" and builder != "dld_lattice":
+        raise ParameterError(
+            "[track].walls",
+            "design",
+            f"'field' or 'none' for builder {builder!r} ('design', the designed posts in closed "
+            "form, is for a dld_lattice case: tracker.lattice_walls)",
+            hint=f"in {where}",
+        )
     return raw
 
 

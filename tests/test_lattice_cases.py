@@ -315,3 +315,14 @@ def test_inlet_flux_seeds_the_upstream_cell_face(reduced):
         assert np.all((g.x[:, 1] >= port.p1[1]) & (g.x[:, 1] <= port.p0[1]))
         assert np.all(fld.velocity(g.x)[:, 0] > 0)
         assert np.all(fld.wall_distance(g.x)[0] > g.shape.a)
+
+
+def test_the_designed_walls_are_a_lattice_case_choice():
+    """``[track] walls = "design"`` reaches simulate for a lattice case and is refused, named,
+    for a finite array (whose walls are the mesh's)."""
+    case = load_case("lattice_circular", overrides={"track": {"walls": "design"}})
+    assert case.track_kwargs(case.layout())["walls"] == "design"
+    assert load_case("lattice_circular").track_kwargs(case.layout())["walls"] == "field"
+    with pytest.raises(ParameterError, match=re.escape("[track].walls")) as err:
+        load_case("posts_circular", overrides={"track": {"walls": "design"}})
+    assert "dld_lattice" in str(err.value)

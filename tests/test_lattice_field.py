@@ -21,7 +21,7 @@ U0 = 200e-6  # mean (superficial) speed, m/s
 # methods' steps depend on the distance from the origin, so a path moved by a lattice vector
 # is the same path to round-off. dt: 5e-5 s, within the wall rule for every shape here
 # (tracker.step_guard.fixed_step_cap; the rod's, 6.25e-8 m at the lattice's largest speed, is
-# the least; simulate refuses a dt beyond it).
+# the least; beyond it the driver would shorten the steps where the cells move fast).
 DT = 5e-5
 ROWS = 100
 TRACK = ROWS + 4  # the second cell of a group starts 3 rows downstream

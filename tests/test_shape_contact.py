@@ -295,8 +295,9 @@ def test_spinning_a_cell_about_its_axis_does_not_change_its_path(integrator):
 def test_the_fixed_step_guard_sees_the_whole_device_and_the_rotation(fem_fields):
     """A linear field ``u = A x`` on the post array's P2 nodes (interpolated exactly):
     the device's largest gradient is ``|A|_F`` at every point, its largest speed that of the
-    farthest node; a fixed step beyond the cap is refused, and a turning rod's fixed steps
-    are shortened where they would carry it into a wall (tracker.step_guard)."""
+    farthest node; a fixed step beyond the cap is sized by the motion rule (the bead rule
+    refuses it), and a turning rod's fixed steps are shortened where they would carry it into
+    a wall (tracker.step_guard)."""
     from flowfem.field import FlowField
     from tracker.step_guard import device_speeds, fixed_step_cap, turning_speed
 
@@ -328,11 +329,13 @@ def test_the_fixed_step_guard_sees_the_whole_device_and_the_rotation(fem_fields)
     sphere = CellShape(a=0.5 * UM, beta=1.0)  # a turning sphere moves no surface
     assert turning_speed(sphere, G) == 0.0
     assert fixed_step_cap(ROD, lim, U, G) == pytest.approx(lim / U)
-    # simulate refuses a fixed step beyond it, naming dt, and accepts one below
+    # beyond it the true-shape rule sizes the steps by their motion (the driver checks every
+    # step's; tests/test_lattice_design_walls.py), the bead rule, which does not, refuses it
     cells = Cells([[20 * UM, 12 * UM, 3 * UM]], [[1.0, 0, 0]], ROD)
     h = fixed_step_cap(ROD, lim, U, G)
+    simulate(lin, cells, 10 * h, integrator="rk4", dt=3 * h, walls="field")
     with pytest.raises(ParameterError, match="dt"):
-        simulate(lin, cells, 10 * h, integrator="rk4", dt=1.01 * h, walls="field")
+        simulate(lin, cells, 99 * h, integrator="rk4", dt=50 * h, walls="field", wall_shape="beads")
     simulate(
         field,
         cells,

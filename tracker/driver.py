@@ -83,6 +83,9 @@ class StepControl(NamedTuple):
     ysc: np.ndarray  # (n,) component scales: cell size, flow speed, shear rate, 1
     w: np.ndarray  # (n,) 1 where a component enters the error norm, else 0
     max_steps: int
+    # fixed steps above the device's motion bound (true-shape walls): each step after a
+    # shortened one is sized from that step's motion; False: it comes back to dt at once
+    motion_steps: bool = False
 
 
 class BatchOutput(NamedTuple):
@@ -548,6 +551,8 @@ def integrate_cell(
             rejected_last = False
         else:
             h_next = h0  # a fixed step shortened by the wall rule comes back
+            if ctl.motion_steps and reach > 0.0:  # sized from this step's motion
+                h_next = min(h0, 0.9 * hh * lim / reach)
         steps += 1  # accept
         stats[0] += 1
         t = target if last else t + hh

@@ -112,10 +112,12 @@ def simulate(
     error_fast : bool
         Include u_p and omega in the inertial model's error norm (off: their fast relaxation
         would set the step at tight tolerances).
-    walls : tracker.walls.Walls or "field", optional
-        Walls the cells must not pass: analytic walls, or ``"field"`` for a
+    walls : tracker.walls.Walls, "field" or "design", optional
+        Walls the cells must not pass: analytic walls, ``"field"`` for a
         :class:`flowfem.field.FlowField`'s (or a lattice field's) own wall triangles (posts,
-        sieves, floor, ceiling, side walls); default none.
+        sieves, floor, ceiling, side walls), or ``"design"`` for a
+        :class:`flowfem.lattice_field.LatticeField`'s designed circular or elliptical posts,
+        floor and ceiling in closed form (:mod:`tracker.lattice_walls`); default none.
     contact_tol : float
         Allowed overlap of the cell (or of a bead) with a wall after the contact projection,
         as a fraction of ``a``, in (0, 1).
@@ -210,6 +212,12 @@ def simulate(
         )
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
     rec = _wall_record(walls, flow, voxels=wall_shape == "beads")
+    if isinstance(walls, str) and walls == "design":
+        from .lattice_walls import check_reach
+        from .shape_projection import REACH
+
+        sh = cells.shape
+        check_reach(flow, max(sh.a, sh.b), REACH * min(sh.a, sh.b))
     if rec is not None and wall_shape == "spheroid" and not has_spheroid(rec):
         raise ParameterError(
             "wall_shape", wall_shape, f"'beads' for {type(rec).__name__} (no spheroid contacts)"
@@ -217,13 +225,15 @@ def simulate(
     con = contact_data(
         cells.shape, rec, P, contact_tol, deposition, contact == "paper", wall_shape, constrained
     )
+    motion_steps = False
     if walls is not None:
-        hmax = _wall_step_cap(
+        hmax, motion_steps = _wall_step_cap(
             cells.shape, fluid, physics, con, U, rate, flow, fixed, bt or br, dt, hmax
         )
     ctl = StepControl(
-        float(t_end), float(hmax), float(rtol), float(atol), scales, w, int(max_steps)
-    )
+        float(t_end), float(hmax), float(rtol), float(atol), scales, w, int(max_steps),
+        motion_steps,
+    )  # fmt: skip
     res = _run_compiled(meth, m, Y0, h0, ctl, t_save, P, flow_rec, D, con, seeds, t0, settings)
     if physics.near_wall and m == dyn.OVERDAMPED and len(t_save) > 1:
         # the post-hoc RHS knows no wall factors: velocities from the saved path instead
@@ -326,6 +336,10 @@ def _wall_step_cap(sh, fluid, physics, con, U, rate, flow, fixed, brownian, dt, 
         h_wall = fixed_step_cap(sh, lim, speed, grad, v_settle)
     else:
         h_wall = lim / (U + v_settle)
+    if fixed and dt > h_wall and con.params.wall_shape == SPHEROID:
+        # dt is the largest step: the driver takes a step that moved the cell by more than
+        # step_motion again shorter (tracker.driver.integrate_cell), wherever it is fast
+        return hmax, True
     if fixed and dt > h_wall:
         raise ParameterError(
             "dt",
@@ -336,7 +350,7 @@ def _wall_step_cap(sh, fluid, physics, con, U, rate, flow, fixed, brownian, dt, 
     if not fixed and not brownian:
         h_wall = np.inf
     # deposited-cell springs sub-step themselves (tracker.contacts.push_by_deposited)
-    return min(hmax, h_wall)
+    return min(hmax, h_wall), False
 
 
 def _run_compiled(meth, m, Y0, h0, ctl, t_save, P, flow_rec, D, con, seeds, t0, settings):
@@ -447,9 +461,16 @@ def _wall_record(walls, flow, voxels=True):
     if walls is None:
         return None
     if isinstance(walls, str):
+        if walls == "design":
+            from .lattice_walls import design_walls
+
+            return design_walls(flow)
         if walls != "field" or not callable(getattr(flow, "wall_kernel", None)):
             raise ParameterError(
-                "walls", walls, "a tracker.walls wall set, or 'field' for a FlowField's own walls"
+                "walls",
+                walls,
+                "a tracker.walls wall set, 'field' for a FlowField's own walls, or 'design' "
+                "for a LatticeField's designed posts",
             )
         rec = flow.wall_kernel(voxels=voxels)
         if rec is None:

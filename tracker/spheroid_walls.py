@@ -1,8 +1,8 @@
 """The exact spheroid contacts of every wall record (``wall_protocol.spheroid_contacts``).
 
 - :class:`tracker.walls.AnalyticWalls`: one row per plane, circular or elliptical post, from
-  the closed forms of :mod:`tracker.spheroid_geometry` (an elliptical post is culled first by
-  its bounding circle).
+  the closed forms of :mod:`tracker.spheroid_geometry` (a post is culled first by its
+  bounding circle).
 - :class:`flowfem.field.FemWalls`: one row per wall triangle within ``reach``
   (:func:`tracker.spheroid_triangles.triangle_gap`), the triangles taken from a per-cell
   neighbour list. A list built at ``p0`` holds every triangle within ``b_max + reach + 2 s``
@@ -17,6 +17,8 @@
 - :class:`flowfem.lattice_field.LatticeWalls`: the centre wrapped into the unit cell, then as
   for FEM walls on the cell's triangles and their images (normals and contact offsets do not
   change under a lattice translation).
+- :class:`tracker.lattice_walls.LatticeDesignWalls`: the centre wrapped into the unit cell,
+  then as for analytic walls on the cell's designed post, its eight images, floor and ceiling.
 
 When more than ``cb.shape[0]`` primitives are within ``reach`` the closest ones are kept.
 """
@@ -31,6 +33,7 @@ from flowfem.lattice_field import LatticeWalls, wrap_point
 from flowfem.walls import wall_candidates
 
 from .fem_walls import _search  # the FEM records' search arguments (and their registration)
+from .lattice_walls import LatticeDesignWalls
 from .spheroid_geometry import circle_post_gap, ellipse_post_gap, plane_gap
 from .spheroid_triangles import FLAT_COS, face_factor, normal_chord, triangle_gap
 from .state import ST_ACC
@@ -61,17 +64,21 @@ def _keep(cb, m, g, n0, n1, n2, r0, r1, r2):
 
 
 @njit(cache=True, inline="always")
-def analytic_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
-    """Rows of the planes and posts of :class:`tracker.walls.AnalyticWalls`."""
+def _analytic_rows(kinds, params, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
+    """Rows of analytic walls (``kinds``, ``params`` as :class:`tracker.walls.AnalyticWalls`);
+    a post is culled first by its bounding circle (the spheroid lies in the ball of radius
+    ``b_max`` about its centre, so a culled post's gap exceeds ``reach``)."""
     m = 0
     bmax = max(a, b)
-    for i in range(rec.kinds.shape[0]):
-        p = rec.params[i]
-        if rec.kinds[i] == KIND_PLANE:
+    for i in range(kinds.shape[0]):
+        p = params[i]
+        if kinds[i] == KIND_PLANE:
             g, n0, n1, n2, r0, r1, r2 = plane_gap(
                 c0, c1, c2, e0, e1, e2, a, b, p[0], p[1], p[2], p[3], p[4], p[5]
             )
-        elif rec.kinds[i] == KIND_CIRCLE:
+        elif kinds[i] == KIND_CIRCLE:
+            if np.hypot(c0 - p[0], c1 - p[1]) - p[2] - bmax > reach:
+                continue
             g, n0, n1, n2, r0, r1, r2 = circle_post_gap(
                 c0, c1, c2, e0, e1, e2, a, b, p[0], p[1], p[2]
             )
@@ -82,6 +89,20 @@ def analytic_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb)
         if g < reach:
             m = _keep(cb, m, g, n0, n1, n2, r0, r1, r2)
     return m
+
+
+@njit(cache=True, inline="always")
+def analytic_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
+    """Rows of the planes and posts of :class:`tracker.walls.AnalyticWalls`."""
+    return _analytic_rows(rec.kinds, rec.params, c0, c1, c2, e0, e1, e2, a, b, reach, cb)
+
+
+@njit(cache=True, inline="always")
+def design_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
+    """Rows of :class:`tracker.lattice_walls.LatticeDesignWalls`: the centre wrapped into the
+    unit cell, then the cell's nine posts, floor and ceiling in closed form."""
+    xw, yw = wrap_point(rec.a1x, rec.a1y, rec.a2y, c0, c1)
+    return _analytic_rows(rec.kinds, rec.params, xw, yw, c2, e0, e1, e2, a, b, reach, cb)
 
 
 @njit(cache=True, inline="always")
@@ -131,6 +152,7 @@ def lattice_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
 register_spheroid(AnalyticWalls, analytic_contacts)
 register_spheroid(FemWalls, fem_contacts)
 register_spheroid(LatticeWalls, lattice_contacts)
+register_spheroid(LatticeDesignWalls, design_contacts)
 
 
 def flat_edges(tp, tn) -> np.ndarray:
