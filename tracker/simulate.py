@@ -94,6 +94,14 @@ def simulate(
         the field's own error (~1e-3) dominates, and 1e-6 is usually enough.
     dt : float, optional
         Step of the fixed-step methods (and the largest step when Brownian motion is on).
+        With walls a step may move no point of the cell toward a wall by more than
+        ``step_motion`` (:mod:`tracker.step_guard`). The bead rule refuses a ``dt`` beyond
+        that at the cells' speed. The true-shape rule checks every step's motion: a ``dt``
+        within the bound at the device's largest speed is taken as given (shortened only where
+        a turning rod's tips would move further); a larger one is the largest step, and where
+        the cell moves fast the steps are sized by their motion (the step after a shortened
+        one is ``0.9 h step_motion / motion``; ``stats["rejected"]`` counts the steps taken
+        again shorter).
     brownian : bool or {"translation", "rotation"}
         Brownian translation (eq. 8-9) and/or rotation (rotational diffusivities).
     seed : int, numpy.random.Generator or (N,) integer ndarray, optional

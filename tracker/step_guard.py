@@ -2,14 +2,17 @@
 
 With walls no point of a cell may move further than ``step_motion`` in one step
 (:func:`tracker.contacts.step_motion`). Adaptive methods check each step's actual motion; a
-fixed step ``dt`` must hold everywhere the cell can go, so it is bounded by the flow's largest
+fixed step ``dt`` that holds everywhere the cell can go is bounded by the flow's largest
 speed, the settling speed and the speed of the cell's farthest surface point when it turns:
 
     dt <= step_motion / (U_max + v_settle + L (1 + |lam|) G_max),
 
-(the first two terms are checked before the run, :func:`fixed_step_cap`; the turning term,
-whose ``G_max`` sits at a mesh's sharpest corner, step by step by the driver, which takes a
-fixed step again shorter where the cell's motion toward a wall exceeded ``step_motion``),
+(the first two terms give :func:`fixed_step_cap`; the turning term, whose ``G_max`` sits at a
+mesh's sharpest corner, is checked step by step by the driver, which takes a fixed step again
+shorter where the cell's motion toward a wall exceeded ``step_motion``). The true-shape rule
+checks every step so: a ``dt`` above :func:`fixed_step_cap` is the largest step, and where the
+cell moves fast its steps are sized by their motion (``StepControl.motion_steps``: the step
+after a shortened one is ``0.9 h step_motion / motion``); the bead rule refuses it.
 
 ``L = |b^2 - a^2| / b`` the sensitivity of the spheroid's gap to its axis
 (:func:`tracker.shape_projection.shape_motion_bound`; 0 for a sphere, whose turning moves no
@@ -90,8 +93,9 @@ def device_speeds(flow):
 
 
 def fixed_step_cap(shape, step_motion, speed, gradient, v_settle=0.0):
-    """The largest fixed step (s) that the true-shape rule accepts: ``step_motion`` at the
-    device's largest speed plus the settling speed. A rod's turning (the tip term of the
+    """The largest fixed step (s) that the true-shape rule takes as given: ``step_motion`` at
+    the device's largest speed plus the settling speed (above it the steps are sized by their
+    motion, module docstring). A rod's turning (the tip term of the
     module docstring, with ``gradient``) is covered at run time instead: a fixed step that
     moved the cell toward a wall by more than ``step_motion`` is taken again shorter
     (:func:`tracker.driver.integrate_cell`), since the largest gradient anywhere (at a
