@@ -1126,6 +1126,54 @@ def _walls_row(walls):
     return row("lattice_walls", walls=walls)
 
 
+def _ladder(h_um, name="lattice_mesh_design"):
+    (r,) = [r for r in chart(name)["ladder"] if r["h_post_um"] == h_um]
+    return r
+
+
+def _disp(name):
+    """``(mean, lo, hi, n)`` of an ensemble's displacement per row (um; 95 % Student t)."""
+    return chart(name)["disp_per_row_um"]
+
+
+def _disp_diff(a, b):
+    """Difference of two ensembles' mean displacement per row and the half-width of its 95 %
+    interval (independent samples: standard errors from each Student-t interval)."""
+    from scipy import stats
+
+    def se(d):
+        return (d[2] - d[1]) / 2 / stats.t.ppf(0.975, d[3] - 1)
+
+    A, B = _disp(a), _disp(b)
+    return A[0] - B[0], stats.norm.ppf(0.975) * float((se(A) ** 2 + se(B) ** 2) ** 0.5)
+
+
+def _bump_um():
+    from cases import load_case
+
+    return 1e6 * load_case("lattice_circular").layout().spec.bump
+
+
+def _rod_step_motion():
+    from cases import load_case
+    from tracker.contacts import step_motion
+
+    case = load_case("lattice_circular")
+    (shape,) = [s for label, s in case.shapes() if label == "beta = 4"]
+    return step_motion(shape)
+
+
+def test_the_ensemble_differences_the_doc_calls_unresolved_are():
+    """docs/dld_lattices.md says both differences' 95 % intervals contain zero."""
+    assert "Both intervals contain zero" in DLD_DOC.read_text()
+    for a, b in (
+        ("lattice_ensemble_design_dt", "lattice_ensemble"),
+        ("lattice_ensemble_design", "lattice_ensemble_design_dt"),
+    ):
+        d, half = _disp_diff(a, b)
+        assert abs(d) < half
+
+
 DLD_NUMBERS = [
     ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "6.6", _pct(5, "finite_vs_lattice_rms")),
     ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "2.8", _pct(9, "finite_vs_lattice_rms")),
@@ -1146,10 +1194,51 @@ DLD_NUMBERS = [
     ("8.2e+04 cell-steps/s", "8.2e+04", _ens("cell_steps_per_s")),
     ("existed took 1636 s", "1636", _ens("wall_s", "lattice_ensemble_cold")),
     ("issue 15, took 293 s", "293", _ens("wall_s", "lattice_ensemble_beads")),
-    ("from row 0: 26 us with the walls", "26", lambda: _walls_row("spheroid")["us_per_step"]),
-    ("3.0x the bead envelope's", "3.0",
+    ("from row 0: 18 us with the walls", "18", lambda: _walls_row("spheroid")["us_per_step"]),
+    ("2.5x the bead envelope's", "2.5",
      lambda: _walls_row("spheroid")["us_per_step"] / _walls_row("beads")["us_per_step"]),
-    ("and 12.8x a step without walls", "12.8", lambda: _walls_row("spheroid")["ratio"]),
+    ("and 14.0x a step without walls", "14.0", lambda: _walls_row("spheroid")["ratio"]),
+    ("At h_post = 0.6 um (77355 DOFs", "77355", lambda: _ladder(0.6)["dofs"]),
+    ("both forcings in 3.7 s)", "3.7", lambda: _ladder(0.6)["mesh_s"] + _ladder(0.6)["solve_s"]),
+    ("are within 0.056 um of", "0.056", lambda: _ladder(0.6)["per_probe_max_um"]["sphere 1 um"]),
+    ("3 um sphere's within 0.050 um", "0.050",
+     lambda: _ladder(0.6)["per_probe_max_um"]["sphere 3 um"]),
+    ("where the bead envelope\nleft 0.244 um", "0.244",
+     lambda: _ladder(0.6, "lattice_mesh")["per_probe_max_um"]["sphere 3 um"]),
+    ("rod's differ by 0.428 um", "0.428",
+     lambda: _ladder(0.6)["per_probe_max_um"]["rod beta 2"]),
+    ("A rod's step then costs 3.82 us", "3.82", lambda: _walls_row("design")["us_per_step"]),
+    ("3.0x a step without walls", "3.0", lambda: _walls_row("design")["ratio"]),
+    ("took **95.4 s** of tracking", "95.4", _ens("wall_s", "lattice_ensemble_design")),
+    ("at dt = 2e-5 s, for 36840164 steps", "36840164", _ens("steps", "lattice_ensemble_design")),
+    ("2e-5 s, for", "2e-5", _ens("dt_s", "lattice_ensemble_design")),
+    ("3.86e+05 cell-steps/s", "3.86e+05", _ens("cell_steps_per_s", "lattice_ensemble_design")),
+    ("at dt = 4e-6 s took 214.7 s", "214.7", _ens("wall_s", "lattice_ensemble_design_dt")),
+    ("walls at dt = 4e-6 s took", "4e-6", _ens("dt_s", "lattice_ensemble_design_dt")),
+    ("0.0625 um for these", "0.0625", lambda: 1e6 * _rod_step_motion()),
+    ("mesh walls, dt = 4e-6 s: 0.9599 um", "0.9599", lambda: _disp("lattice_ensemble")[0]),
+    ("0.9599 um [0.9437, 0.9761]", "0.9437", lambda: _disp("lattice_ensemble")[1]),
+    ("0.9599 um [0.9437, 0.9761]", "0.9761", lambda: _disp("lattice_ensemble")[2]),
+    ("designed walls, dt = 4e-6 s: 0.9652 um", "0.9652",
+     lambda: _disp("lattice_ensemble_design_dt")[0]),
+    ("0.9652 um [0.9493, 0.9812]", "0.9493", lambda: _disp("lattice_ensemble_design_dt")[1]),
+    ("0.9652 um [0.9493, 0.9812]", "0.9812", lambda: _disp("lattice_ensemble_design_dt")[2]),
+    ("sized by motion: 0.9513 um", "0.9513", lambda: _disp("lattice_ensemble_design")[0]),
+    ("0.9513 um [0.9348, 0.9678]", "0.9348", lambda: _disp("lattice_ensemble_design")[1]),
+    ("0.9513 um [0.9348, 0.9678]", "0.9678", lambda: _disp("lattice_ensemble_design")[2]),
+    ("both at dt = 4e-6 s) is +0.0054 um", "0.0054",
+     lambda: _disp_diff("lattice_ensemble_design_dt", "lattice_ensemble")[0]),
+    ("interval of +-0.0227 um", "0.0227",
+     lambda: _disp_diff("lattice_ensemble_design_dt", "lattice_ensemble")[1]),
+    ("both designed) is -0.0140 um", "-0.0140",
+     lambda: _disp_diff("lattice_ensemble_design", "lattice_ensemble_design_dt")[0]),
+    ("-0.0140 um, +-0.0229 um", "0.0229",
+     lambda: _disp_diff("lattice_ensemble_design", "lattice_ensemble_design_dt")[1]),
+    ("about 2 % of the bump", "2",
+     lambda: 100 * max(_disp_diff("lattice_ensemble_design_dt", "lattice_ensemble")[1],
+                       _disp_diff("lattice_ensemble_design", "lattice_ensemble_design_dt")[1])
+     / _bump_um()),
+    ("the bump of 1.2 um per row", "1.2", lambda: _bump_um()),
     ("makes about 1000 steps per row", "1000",
      lambda: chart("lattice_ensemble")["steps"] / (chart("lattice_ensemble")["cells"]
                                                    * chart("lattice_ensemble")["rows"])),
@@ -1164,8 +1253,12 @@ def test_dld_doc_number_is_the_data(phrase, printed, value):
 
 
 @pytest.mark.parametrize(
-    "name", ["lattice_finite", "lattice_ensemble", "lattice_ensemble_cold", "lattice_walls"]
-)
+    "name",
+    [
+        "lattice_finite", "lattice_ensemble", "lattice_ensemble_cold", "lattice_walls",
+        "lattice_ensemble_design", "lattice_ensemble_design_dt", "lattice_mesh_design",
+    ],
+)  # fmt: skip
 def test_dld_doc_data_come_from_a_clean_commit(name):
     assert re.fullmatch(r"[0-9a-f]{40}", chart(name)["commit"])
 
