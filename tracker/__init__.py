@@ -17,7 +17,8 @@ Modules, by concern:
   (step size), ``scipy_backend`` (scipy references), ``stability``, ``selection`` and
   ``inertia_estimate`` (which model and terms a scene needs).
 - walls and contacts: ``wall_protocol`` (what a wall set implements), ``walls`` (analytic
-  walls), ``fem_walls`` (a FEM field's wall triangles), ``wall_projection`` (the contact rule
+  walls), ``fem_walls`` (a FEM field's wall triangles), ``lattice_walls`` (a lattice's
+  designed posts in closed form, ``walls="design"``), ``wall_projection`` (the contact rule
   the simulator runs by default: mobility-weighted projection of the bead model),
   ``paper_contact`` (the paper's eq. 18-22, inertial model, for comparison), ``beads`` (the
   32-bead model, eq. 7 springs), ``contacts`` (contact records, deposition, contacts with
