@@ -1131,6 +1131,26 @@ def _ladder(h_um, name="lattice_mesh_design"):
     return r
 
 
+def _steps(shape, setting):
+    (r,) = [
+        r for r in chart("lattice_steps")["rows_data"]
+        if r["shape"] == shape and r["setting"] == setting
+    ]  # fmt: skip
+    return {"median": r["median_error_um"], "steps": r["steps"], "switched": r["switched"]}
+
+
+def test_the_same_cells_switch_side_at_every_step():
+    """docs/dld_lattices.md: "In every setting the same cells went round a post on the other
+    side" (per-cell errors above 1 um in lattice_steps.json)."""
+    assert "In every setting the same cells went round" in _fold(DLD_DOC.read_text())
+    by_shape = {}
+    for r in chart("lattice_steps")["rows_data"]:
+        off = {i for i, e in enumerate(r["per_cell_error_um"]) if e > 1.0}
+        by_shape.setdefault(r["shape"], []).append(off)
+    for sets in by_shape.values():
+        assert all(s == sets[0] for s in sets)
+
+
 def _disp(name):
     """``(mean, lo, hi, n)`` of an ensemble's displacement per row (um; 95 % Student t)."""
     return chart(name)["disp_per_row_um"]
@@ -1165,7 +1185,7 @@ def _rod_step_motion():
 
 def test_the_ensemble_differences_the_doc_calls_unresolved_are():
     """docs/dld_lattices.md says both differences' 95 % intervals contain zero."""
-    assert "Both intervals contain zero" in DLD_DOC.read_text()
+    assert "Both intervals contain zero" in _fold(DLD_DOC.read_text())
     for a, b in (
         ("lattice_ensemble_design_dt", "lattice_ensemble"),
         ("lattice_ensemble_design", "lattice_ensemble_design_dt"),
@@ -1207,6 +1227,22 @@ DLD_NUMBERS = [
      lambda: _ladder(0.6, "lattice_mesh")["per_probe_max_um"]["sphere 3 um"]),
     ("rod's differ by 0.428 um", "0.428",
      lambda: _ladder(0.6)["per_probe_max_um"]["rod beta 2"]),
+    ("off by a median 0.228 um", "0.228", lambda: _steps("beta = 1", "at the bound")["median"]),
+    ("sized by motion by\n0.357 um", "0.357",
+     lambda: _steps("beta = 1", "dt 2e-05 s")["median"]),
+    ("(56336 steps against 33066)", "56336",
+     lambda: _steps("beta = 1", "at the bound")["steps"]),
+    ("(56336 steps against 33066)", "33066", lambda: _steps("beta = 1", "dt 2e-05 s")["steps"]),
+    ("stay at 0.077 and 0.062 um", "0.077",
+     lambda: _steps("sphere 3 um", "at the bound")["median"]),
+    ("stay at 0.077 and 0.062 um", "0.062",
+     lambda: _steps("sphere 3 um", "dt 2e-05 s")["median"]),
+    ("rod's at 0.066 and 0.053 um", "0.066",
+     lambda: _steps("beta = 2", "at the bound")["median"]),
+    ("rod's at 0.066 and 0.053 um", "0.053", lambda: _steps("beta = 2", "dt 2e-05 s")["median"]),
+    ("1 of 8 of the 1 um", "1", lambda: _steps("beta = 1", "at the bound")["switched"]),
+    ("1 of 8 beta = 2 rods", "1", lambda: _steps("beta = 2", "at the bound")["switched"]),
+    ("and 4 of 8 beta = 4 rods", "4", lambda: _steps("beta = 4", "at the bound")["switched"]),
     ("A rod's step then costs 3.82 us", "3.82", lambda: _walls_row("design")["us_per_step"]),
     ("3.0x a step without walls", "3.0", lambda: _walls_row("design")["ratio"]),
     ("took **95.4 s** of tracking", "95.4", _ens("wall_s", "lattice_ensemble_design")),
@@ -1257,6 +1293,7 @@ def test_dld_doc_number_is_the_data(phrase, printed, value):
     [
         "lattice_finite", "lattice_ensemble", "lattice_ensemble_cold", "lattice_walls",
         "lattice_ensemble_design", "lattice_ensemble_design_dt", "lattice_mesh_design",
+        "lattice_steps",
     ],
 )  # fmt: skip
 def test_dld_doc_data_come_from_a_clean_commit(name):
