@@ -101,8 +101,10 @@ CASES = [
     ("near_wall walls", sim(physics=Physics(near_wall=True)), "physics.near_wall"),
     ("walls string", sim(walls="fieldx"), "walls"),
     ("walls for analytic", sim(walls="field"), "walls"),
+    # the bead rule checks no step's motion (the true shape's sizes such steps by it)
     ("fixed dt past wall rule", lambda: simulate(Uniform((1e-3, 0, 0)), ONE, 1.0,
-                                                 integrator="euler", dt=1.0, walls=FLOOR), "dt"),
+                                                 integrator="euler", dt=1.0, walls=FLOOR,
+                                                 wall_shape="beads"), "dt"),
     ("deposition speed", lambda: Deposition(-1.0, 1e-3), "Deposition speed"),
     ("gravity vector", lambda: Physics(g=(0, 0)), "g"),
     # analytic flows and walls
