@@ -119,10 +119,17 @@ def crossings(field, cell, probes=None, orientation=(1.0, 0.0, 0.0), walls="fiel
             save_every=cell.row_period / U0 / 40,
             physics=Physics(gravity=False, pressure_gradient=False),
         )
-        for c in range(res.n_cells):
-            px, py, pz = (res.position[c, :, k] for k in range(3))
-            out.append(np.stack([row_crossings(px, py, rows_x), row_crossings(px, pz, rows_x)], 1))
+        out.extend(result_crossings(res, rows_x))
     return np.array(out)
+
+
+def result_crossings(res, rows_x):
+    """Row crossings ``(cells, rows, 2)``, y and z where each path crosses each ``rows_x``."""
+    pos = res.position
+    return np.array([
+        np.stack([row_crossings(pos[c, :, 0], pos[c, :, i], rows_x) for i in (1, 2)], 1)
+        for c in range(res.n_cells)
+    ])  # fmt: skip
 
 
 def mesh_ladder(sizes_um, target_um, walls="field"):
@@ -547,11 +554,7 @@ def _crossing_run(field, cells, t_end, rows_x, **kw):
     """``(row crossings (cells, rows, 2), status, accepted steps, wall s)`` of one run."""
     t0 = time.perf_counter()
     res = simulate(field, cells, t_end, **kw)
-    pos = res.position
-    cr = np.array([
-        np.stack([row_crossings(pos[c, :, 0], pos[c, :, i], rows_x) for i in (1, 2)], 1)
-        for c in range(res.n_cells)
-    ])  # fmt: skip
+    cr = result_crossings(res, rows_x)
     return cr, res.status, int(res.stats["accepted"]), time.perf_counter() - t0
 
 

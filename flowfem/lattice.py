@@ -120,6 +120,11 @@ class LatticeCell:
             ("front/back", (-eps * lam / na, lr / na), lr * lam / (2 * na)),
         )
 
+    @property
+    def narrow_width(self) -> float:
+        """The cell's narrower width (m): the smaller distance between opposite faces."""
+        return min(2.0 * half for _, _, half in self.half_widths())
+
     def corners(self) -> np.ndarray:
         """The cell's corners in the plane, counter-clockwise from ``-(a1 + a2)/2`` (4, 2)."""
         a1, a2 = self.a1, self.a2

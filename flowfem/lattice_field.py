@@ -97,7 +97,7 @@ class LatticeField:
             raise ParameterError(
                 "cell_field", "a field without walls", "a cell with wall triangles"
             )
-        narrow = min(2 * half for _, _, half in cell.half_widths())
+        narrow = cell.narrow_width
         if cell.height / 2 >= narrow:
             raise ParameterError(
                 "cell.height",

@@ -14,7 +14,8 @@ Why the eight neighbours suffice: the post lies inside its own cell
 query's cell is at least the cell's narrower width ``w`` away from every point of it. So
 every post within ``w`` of the query point is listed; the floor or ceiling is never farther
 than ``height / 2 < w`` (checked by the field), which makes ``wall_at`` exact, and the
-spheroid's rows are complete while ``b_max + reach < w`` (:func:`check_reach`).
+spheroid's rows are complete while ``b_max + reach < w`` (:func:`check_reach`, which
+:func:`tracker.simulate` applies to every record of this class, however it was given).
 
 What changes against the mesh's walls: the flow's no-slip surface is the mesh's, whose post
 facets are chords of the designed outline, inside it by at most the sagitta ``h^2 / (8 R)``
@@ -44,14 +45,16 @@ from .walls import CircularPost, EllipticalPost, PlaneWall, Walls, wall_point
 
 class LatticeDesignWalls(NamedTuple):
     """Wall record (:mod:`tracker.wall_protocol`) of a lattice's designed walls: ``kinds``
-    and ``params`` as :class:`tracker.walls.AnalyticWalls` (nine posts, floor, ceiling), and
-    the lattice vectors ``a1 = (a1x, a1y)``, ``a2 = (0, a2y)`` (m)."""
+    and ``params`` as :class:`tracker.walls.AnalyticWalls` (nine posts, floor, ceiling), the
+    lattice vectors ``a1 = (a1x, a1y)``, ``a2 = (0, a2y)`` and the cell's narrower width
+    ``narrow`` (m; the listed posts are complete within it, :func:`check_reach`)."""
 
     kinds: np.ndarray
     params: np.ndarray
     a1x: float
     a1y: float
     a2y: float
+    narrow: float
 
 
 def _cell_of(flow) -> LatticeCell:
@@ -110,7 +113,10 @@ class DesignWalls:
         """The wall record of :mod:`tracker.wall_protocol`."""
         rec = self._set.kernel()
         a1, a2 = self.cell.a1, self.cell.a2
-        return LatticeDesignWalls(rec.kinds, rec.params, float(a1[0]), float(a1[1]), float(a2[1]))
+        return LatticeDesignWalls(
+            rec.kinds, rec.params, float(a1[0]), float(a1[1]), float(a2[1]),
+            self.cell.narrow_width,
+        )  # fmt: skip
 
     def wall_distance(self, points, signed=False):
         """Distance (m), unit normal into the fluid and wall index (:attr:`wall_names`) of
@@ -126,19 +132,12 @@ class DesignWalls:
         return f"DesignWalls({type(self.cell.post).__name__} post, {len(self.wall_names)} walls)"
 
 
-def design_walls(flow) -> LatticeDesignWalls:
-    """The :class:`LatticeDesignWalls` record of a lattice field (``walls="design"``)."""
-    return DesignWalls(flow).kernel()
-
-
-def narrow_width(cell: LatticeCell) -> float:
-    """The cell's narrower width (m): the distance between its opposite faces, the smaller."""
-    return min(2.0 * half for _, _, half in cell.half_widths())
-
-
-def check_reach(flow, b_max: float, reach: float) -> None:
-    """Refuse a cell whose contact rows could need a post beyond the eight neighbours."""
-    w = narrow_width(_cell_of(flow))
+def check_reach(rec, b_max: float, reach: float) -> None:
+    """Refuse a cell whose contact rows could need a post beyond the eight neighbours listed
+    in ``rec`` (a :class:`LatticeDesignWalls`; any other wall record passes)."""
+    if not isinstance(rec, LatticeDesignWalls):
+        return
+    w = rec.narrow
     if b_max + reach >= w:
         raise ParameterError(
             "walls",

@@ -220,12 +220,12 @@ def simulate(
         )
     h0 = np.full(cells.n, dt if fixed else cells.initial_step(m, U, rate, t_end))
     rec = _wall_record(walls, flow, voxels=wall_shape == "beads")
-    if isinstance(walls, str) and walls == "design":
+    if rec is not None:
         from .lattice_walls import check_reach
         from .shape_projection import REACH
 
         sh = cells.shape
-        check_reach(flow, max(sh.a, sh.b), REACH * min(sh.a, sh.b))
+        check_reach(rec, max(sh.a, sh.b), REACH * min(sh.a, sh.b))
     if rec is not None and wall_shape == "spheroid" and not has_spheroid(rec):
         raise ParameterError(
             "wall_shape", wall_shape, f"'beads' for {type(rec).__name__} (no spheroid contacts)"
@@ -344,11 +344,11 @@ def _wall_step_cap(sh, fluid, physics, con, U, rate, flow, fixed, brownian, dt, 
         h_wall = fixed_step_cap(sh, lim, speed, grad, v_settle)
     else:
         h_wall = lim / (U + v_settle)
-    if fixed and dt > h_wall and con.params.wall_shape == SPHEROID:
-        # dt is the largest step: the driver takes a step that moved the cell by more than
-        # step_motion again shorter (tracker.driver.integrate_cell), wherever it is fast
-        return hmax, True
     if fixed and dt > h_wall:
+        if con.params.wall_shape == SPHEROID:
+            # dt is the largest step: the driver takes a step that moved the cell by more
+            # than step_motion again shorter (tracker.driver.integrate_cell), where it is fast
+            return hmax, True
         raise ParameterError(
             "dt",
             dt,
@@ -470,9 +470,9 @@ def _wall_record(walls, flow, voxels=True):
         return None
     if isinstance(walls, str):
         if walls == "design":
-            from .lattice_walls import design_walls
+            from .lattice_walls import DesignWalls
 
-            return design_walls(flow)
+            return DesignWalls(flow).kernel()
         if walls != "field" or not callable(getattr(flow, "wall_kernel", None)):
             raise ParameterError(
                 "walls",
