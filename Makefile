@@ -32,11 +32,16 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[dev,cad]'
 	@touch $(STAMP)
 
+# the suite on TEST_WORKERS processes (pytest-xdist), each test file on one of them: a file's
+# module fixtures (meshes, solved fields) are built once; the workers share the mesh/field cache
+TEST_WORKERS ?= 2
+PYTEST := $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PYTEST)
 
 test-all: $(STAMP)
-	$(PY) -m pytest -q -m ""
+	$(PYTEST) -m ""
 
 # PRESET=paper selects the cases' finer preset (longer); meshes and fields are cached
 PRESET ?= default

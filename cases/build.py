@@ -27,6 +27,7 @@ from flowfem.errors import ParameterError, check_range
 from flowfem.field import FlowField
 from flowfem.geometry import UM, post_array, sieve_trap, straight_channel
 from flowfem.mesh import MeshSizes, build_mesh, default_cache_dir, refined
+from flowfem.provenance import atomic_write_text
 from flowfem.stokes import solve_stokes
 
 from .lattice_case import LatticeLayout, dld_lattice
@@ -143,9 +144,7 @@ def _store(field, path: Path, info_path: Path, info: dict, mesh_from_cache: bool
     """Save a solved field and its info (atomically); the info with ``mesh_from_cache``."""
     path.parent.mkdir(parents=True, exist_ok=True)
     field.save(path)
-    tmp = info_path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(info))
-    tmp.replace(info_path)
+    atomic_write_text(info_path, json.dumps(info))
     return info | {"mesh_from_cache": mesh_from_cache}
 
 

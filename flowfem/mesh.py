@@ -22,7 +22,7 @@ import skfem
 from .errors import GeometryError, ParameterError, check_positive, check_range
 from .geometry import Layout
 from .geometry.layout import size_for_gap
-from .provenance import atomic_savez, package_version
+from .provenance import atomic_savez, package_version, temporary_beside
 
 log = logging.getLogger(__name__)
 MESH_FORMAT = 1
@@ -312,7 +312,7 @@ def build_mesh(
             npz.parent.mkdir(parents=True, exist_ok=True)
         if write_msh:
             msh_path = npz.with_name("mesh.msh")
-            tmp = npz.with_name("mesh.tmp.msh")
+            tmp = temporary_beside(msh_path, ".msh")  # two processes may mesh one key
             gmsh.write(str(tmp))
             os.replace(tmp, msh_path)
     mesh = _to_skfem(p.T.copy(), t.T.copy(), {k: v.T for k, v in tris.items()})
