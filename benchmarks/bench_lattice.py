@@ -266,8 +266,9 @@ def _finite_md(d) -> str:
         "| posts per row | DOFs | rms / max difference | interior flow / lattice flow | "
         "mean u_y / U (finite, lattice) | rms difference, lattice driven by a pure axial "
         "gradient (its mean u_y / U) | rms / max difference, matched lattice | "
+        "rms / max difference, matched lattice at h/2 | "
         "lattice mesh error rms / max (h vs h/2) |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for w in d["widths"]:
         lines.append(
@@ -278,6 +279,8 @@ def _finite_md(d) -> str:
             f"({w['gradient_lattice_mean_uy_over_U']:+.3f}) | "
             f"{w['finite_vs_matched_lattice_rms']:.2e} / "
             f"{w['finite_vs_matched_lattice_max']:.2e} | "
+            f"{w['finite_vs_matched_lattice_h2_rms']:.2e} / "
+            f"{w['finite_vs_matched_lattice_h2_max']:.2e} | "
             f"{w['lattice_h_vs_h2_rms']:.2e} / {w['lattice_h_vs_h2_max']:.2e} |"
         )
     fine = [w for w in d["widths"] if "finite_h2_dofs" in w]
@@ -464,6 +467,8 @@ def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5, fine=False):
         return c[0] * u_a + c[1] * u_b
 
     u_m = matched(u_f, u_l, u_g, ok)
+    # the lattice with its own mesh error (lattice_h_vs_h2, below) removed: at h / 2
+    u_m2l = matched(u_f, u_l2, u_g2, ok)
     flux_ratio = float(np.sum(u_f[ok, 0]) / np.sum(u_l[ok, 0]))  # the cell's flow share
     out = {
         "h_post_um": h_um, "eps": eps, "n_rows": n_rows, "n_posts": n_posts,
@@ -478,6 +483,8 @@ def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5, fine=False):
         "finite_vs_lattice_max": float(np.abs(u_f[ok] - u_l[ok]).max() / umax),
         "finite_vs_matched_lattice_rms": rms(u_f[ok] - u_m[ok]),
         "finite_vs_matched_lattice_max": float(np.abs(u_f[ok] - u_m[ok]).max() / umax),
+        "finite_vs_matched_lattice_h2_rms": rms(u_f[ok] - u_m2l[ok]),
+        "finite_vs_matched_lattice_h2_max": float(np.abs(u_f[ok] - u_m2l[ok]).max() / umax),
         "lattice_h_vs_h2_rms": rms(u_l[ok] - u_l2[ok]),
         "lattice_h_vs_h2_max": float(np.abs(u_l[ok] - u_l2[ok]).max() / umax),
     }  # fmt: skip
@@ -485,7 +492,8 @@ def finite_vs_lattice(h_um, eps=0.25, n_rows=9, n_posts=5, fine=False):
         f"eps {eps}, {n_rows} rows x {n_posts} posts, h {h_um} um ({fin_dofs} DOFs, "
         f"{t_fin:.0f} s): interior cell vs lattice: rms {out['finite_vs_lattice_rms']:.2e}, "
         f"max {out['finite_vs_lattice_max']:.2e} of max |u|; vs the matched lattice: rms "
-        f"{out['finite_vs_matched_lattice_rms']:.2e}; the lattice's own mesh error "
+        f"{out['finite_vs_matched_lattice_rms']:.2e} (the lattice at h/2: "
+        f"{out['finite_vs_matched_lattice_h2_rms']:.2e}); the lattice's own mesh error "
         f"(h vs h/2): rms {out['lattice_h_vs_h2_rms']:.2e}, max {out['lattice_h_vs_h2_max']:.2e}; "
         f"the interior cell carries {flux_ratio:.3f} of the lattice's flow"
     )
