@@ -21,6 +21,15 @@ the statistics use is checked on trajectories, in the run itself (issue 17, item
 **Rule:** the mesh *passes* when every probe's path distance is at most ``target_um``
 (0.1 um) and every probe ends with the same status on both meshes.
 
+**Why a mesh fails**, measured beside the rule: where each probe's path first parts from the
+finer mesh's by more than the target (``parting_um``, a saved position of the case mesh's
+path), and the path distance made by starting the probe ``SHIFT_NM`` (1 nm) to the side of
+the flow on the case's own mesh (``start_shift_um``). A 1 nm shift is far below any mesh's
+path error, so a shift distance above the target means the path amplifies start errors
+beyond what any mesh settles (chaos), and one far below it means the difference between the
+meshes is the coarse mesh's field error, carried (and amplified by the shift's ratio) along
+the path.
+
 Rod paths among posts are chaotic (``docs/dld_lattices.md``; in issue 16's check run a
 1e-18 m change of the start grew to 0.38 um within 30 rows): no mesh makes them pointwise
 reproducible, so a lattice's
@@ -37,6 +46,7 @@ import argparse
 import json
 import logging
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -50,6 +60,7 @@ log = logging.getLogger("paper_figures.mesh_check")
 TARGET_UM = 0.1
 FACTOR = 2.0
 CHORD_UM = 0.25  # the probes' largest distance between saves
+SHIFT_NM = 1.0  # the start shift of the sensitivity probe (see the module docstring)
 # deterministic probes of a Brownian case: adaptive, error far below the target
 PROBE_TRACK = {"integrator": "dopri5", "dt": None, "rtol": 1e-6, "brownian": False}
 
@@ -110,13 +121,26 @@ def _path(res, c: int) -> np.ndarray:
     return np.vstack([res.position[c], end[None]])
 
 
+def parting_point(x: np.ndarray, y: np.ndarray, target: float):
+    """The first point of path ``x`` (T, 3) farther than ``target`` (m) from path ``y``, in
+    um, or ``None`` when none is (NaN saves dropped)."""
+    x = x[np.isfinite(x).all(axis=1)]
+    y = y[np.isfinite(y).all(axis=1)]
+    if len(x) == 0 or len(y) == 0:
+        return None
+    far = np.flatnonzero(point_segment_distance(x, y) > target)
+    return None if len(far) == 0 else [float(v) for v in x[far[0]] / UM]
+
+
 def compare(base, fine, target_um: float = TARGET_UM) -> list[dict]:
-    """Per probe: path distance (um), arrival-time change and both statuses; ``base`` and
-    ``fine`` are the two :class:`tracker.Result` of the same cells."""
+    """Per probe: path distance (um), where the paths part (um, the case mesh's path; see
+    :func:`parting_point`), arrival-time change and both statuses; ``base`` and ``fine`` are
+    the two :class:`tracker.Result` of the same cells."""
     rows = []
     names_b, names_f = base.status_names, fine.status_names
     for c in range(base.n_cells):
-        d = path_distance(_path(base, c), _path(fine, c)) / UM
+        xb, xf = _path(base, c), _path(fine, c)
+        d = path_distance(xb, xf) / UM
         tb, tf = float(base.t_final[c]), float(fine.t_final[c])
         rows.append(
             {
@@ -125,11 +149,32 @@ def compare(base, fine, target_um: float = TARGET_UM) -> list[dict]:
                     np.linalg.norm(base.position[c, 0] - fine.position[c, 0]) / UM
                 ),
                 "t_final_rel_change": (tf - tb) / tb if tb > 0 else float("nan"),
+                "parting_um": parting_point(xb, xf, target_um * UM),
                 "status": [names_b[c], names_f[c]],
                 "passed": bool(d <= target_um and names_b[c] == names_f[c]),
             }
         )
     return rows
+
+
+def side_shift(field, x: np.ndarray, shift: float) -> np.ndarray:
+    """Starts ``x`` (N, 3) moved by ``shift`` (m) to the side of the flow: across the
+    in-plane velocity of ``field`` at each start (along y where it has none)."""
+    u = np.asarray(field.velocity(x), dtype=float)
+    n = np.column_stack([-u[:, 1], u[:, 0], np.zeros(len(x))])
+    norm = np.linalg.norm(n, axis=1)
+    ok = np.isfinite(norm) & (norm > 0)
+    n[ok] /= norm[ok, None]
+    n[~ok] = (0.0, 1.0, 0.0)
+    return x + shift * n
+
+
+def start_shift_distances(run, field, base) -> list[float]:
+    """Per cell of ``run``: the path distance (um) between ``base`` (its result in ``field``)
+    and the same cells started ``SHIFT_NM`` to the side (:func:`side_shift`), in ``field``."""
+    moved = replace(run, x=side_shift(field, run.x, SHIFT_NM * 1e-9))
+    shifted = moved.simulate(field)
+    return [path_distance(_path(base, c), _path(shifted, c)) / UM for c in range(base.n_cells)]
 
 
 def probe_save_interval(case) -> float:
@@ -203,6 +248,7 @@ def check_case(
         "factor": factor,
         "target_um": target_um,
         "rule": "passed when every probe's path distance is <= target_um and its status agrees",
+        "start_shift_nm": SHIFT_NM,
         "track": {k: v for k, v in probe_kw.items() if v is not None} or "the case's [track]",
         "save_every_s": save,
         "rows": case.spec["layout"].get("rows"),
@@ -214,9 +260,11 @@ def check_case(
         probes = []
         for chunk in g.chunks:
             run = plan.chunk_run(g, chunk)
-            probes += compare(
-                run.simulate(plan.field.field), run.simulate(fine_cf.field), target_um
-            )
+            base = run.simulate(plan.field.field)
+            rows = compare(base, run.simulate(fine_cf.field), target_um)
+            for r, d in zip(rows, start_shift_distances(run, plan.field.field, base), strict=True):
+                r["start_shift_um"] = d
+            probes += rows
         out["groups"][g.label] = probes
         worst = max(p["path_distance_um"] for p in probes)
         log.info(
@@ -244,17 +292,19 @@ def section(data: dict) -> list[str]:
         "um and every probe ends with the same status on both.",
         "",
         "| case | groups | probes | DOFs (case / finer) | largest path distance (um) | "
-        "statuses differ | verdict |",
-        "|---|---|---|---|---|---|---|",
+        "largest, case mesh, start shifted to the side (um) | statuses differ | verdict |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for c in checks:
         probes = [p for ps in c["groups"].values() for p in ps]
         differ = sum(p["status"][0] != p["status"][1] for p in probes)
         dofs = f"{c['base_field'].get('dofs', '?')} / {c['fine_field'].get('dofs', '?')}"
         verdict = "passes" if c["passed"] else "fails"
+        shift = _largest_shift(c)
         lines.append(
             f"| `{c['case']}` | {', '.join(c['groups'])} | {len(probes)} | {dofs} | "
-            f"{c['max_path_distance_um']:.3g} | {differ} | {verdict} |"
+            f"{c['max_path_distance_um']:.3g} | {'-' if shift is None else f'{shift:.3g}'} | "
+            f"{differ} | {verdict} |"
         )
     numbers = [(c["case"], k, v) for c in checks for k, v in c.get("field_numbers", {}).items()]
     if numbers:
@@ -277,9 +327,53 @@ def section(data: dict) -> list[str]:
             "statistical intervals above do not include.",
             "",
         ]
+        lines += [why for c in failed if (why := _why_failed(c))]
+        lines += [""] if lines[-1] else []
     else:
         lines += ["Every checked mesh passes.", ""]
     return lines
+
+
+def _largest_shift(check: dict):
+    """The largest start-shift path distance (um) of a check, ``None`` in data without it."""
+    d = [
+        p["start_shift_um"] for ps in check["groups"].values() for p in ps if "start_shift_um" in p
+    ]
+    return max(d) if d else None
+
+
+def _why_failed(check: dict) -> str:
+    """The report's sentence on why a check failed, by the rule of the module docstring:
+    where the worst probe's paths part, and whether a 1 nm start shift moves paths by more
+    than the target (``""`` for data without the sensitivity probe)."""
+    shift = _largest_shift(check)
+    if shift is None:
+        return ""
+    probes = [p for ps in check["groups"].values() for p in ps]
+    worst = max(probes, key=lambda p: p["path_distance_um"])
+    target = check["target_um"]
+    nm = check.get("start_shift_nm", SHIFT_NM)
+    where = worst.get("parting_um")
+    text = f"`{check['case']}`: "
+    if where is not None:
+        text += (
+            f"the worst probe's path first parts from the finer mesh's by more than {target:g} "
+            f"um at ({', '.join(f'{v:.1f}' for v in where)}) um. "
+        )
+    if shift > target:
+        text += (
+            f"A {nm:g} nm start shift moves a path by up to {shift:.3g} um on the case's own "
+            f"mesh, more than the target: these paths amplify any start or field error "
+            "beyond what a finer mesh settles, and a pointwise path check cannot pass."
+        )
+    else:
+        text += (
+            f"A {nm:g} nm start shift moves a path by at most {shift:.3g} um on the case's own "
+            f"mesh, below the target: the paths are not chaotic (a start error grows up to "
+            f"{shift / (nm * 1e-3):.3g}x along them), and the difference is the case mesh's "
+            "field error carried along the path."
+        )
+    return text
 
 
 def main(argv=None):

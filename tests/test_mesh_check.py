@@ -88,9 +88,37 @@ def test_point_segment_distance_equals_the_brute_force_over_every_segment():
         np.testing.assert_allclose(mc.point_segment_distance(pts, path), brute, rtol=1e-12)
 
 
-def _probe(d, status=("exited", "exited")):
-    return {"path_distance_um": d, "t_final_rel_change": 0.0, "status": list(status),
-            "passed": d <= 0.1 and status[0] == status[1]}  # fmt: skip
+def test_parting_point_is_the_first_save_beyond_the_target():
+    t = np.linspace(0.0, 1.0, 11)
+    line = np.column_stack([t, 0 * t, 0 * t])
+    # a path that leaves the line after x = 0.5, by 0.1 per 0.1 along it
+    away = line.copy()
+    away[:, 1] = np.maximum(t - 0.5, 0.0)
+    # from x = 0.8 on it is more than 0.25 away (0.3 at 0.8): the first such save, in um
+    assert mc.parting_point(away, line, 0.25) == pytest.approx([0.8 / UM, 0.3 / UM, 0.0])
+    assert mc.parting_point(away, line, 0.6) is None  # never 0.6 away
+    assert mc.parting_point(np.full((3, 3), np.nan), line, 0.1) is None
+
+
+def test_side_shift_moves_each_start_across_the_flow_by_the_shift():
+    class Swirl:  # u = (-y, x, 0): across it, a start moves radially
+        def velocity(self, x):
+            return np.column_stack([-x[:, 1], x[:, 0], 0 * x[:, 0]])
+
+    x = np.array([[1.0, 0.0, 0.3], [0.0, 2.0, 0.0], [0.0, 0.0, 0.5]])
+    moved = mc.side_shift(Swirl(), x, 1e-3)
+    np.testing.assert_allclose(moved[0], [1.0 - 1e-3, 0.0, 0.3], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(moved[1], [0.0, 2.0 - 1e-3, 0.0], rtol=0, atol=1e-15)
+    # no in-plane velocity (the axis): along y
+    np.testing.assert_allclose(moved[2], [0.0, 1e-3, 0.5], rtol=0, atol=1e-15)
+
+
+def _probe(d, status=("exited", "exited"), shift=None, parting=None):
+    out = {"path_distance_um": d, "t_final_rel_change": 0.0, "status": list(status),
+           "passed": d <= 0.1 and status[0] == status[1]}  # fmt: skip
+    if shift is not None:
+        out |= {"start_shift_um": shift, "parting_um": parting}
+    return out
 
 
 def _data(groups):
@@ -113,13 +141,34 @@ def _data(groups):
 
 def test_the_report_verdict_follows_the_data():
     ok = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.07)]})))
-    assert "| 0.07 | 0 | passes |" in ok and "Every checked mesh passes." in ok
+    assert "| 0.07 | - | 0 | passes |" in ok and "Every checked mesh passes." in ok
     # the field's own headline number on both meshes, the change relative to the finer
     assert "| `sieve_trap` | aperture flux fraction | 0.000262 | 0.00027 | +2.96% |" in ok
     far = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.31)]})))
-    assert "| 0.31 | 0 | fails |" in far and "Failing: `sieve_trap` (0.31 um)." in far
+    assert "| 0.31 | - | 0 | fails |" in far and "Failing: `sieve_trap` (0.31 um)." in far
     flip = "\n".join(mc.section(_data({"g": [_probe(0.02, ("deposited", "exited"))]})))
-    assert "| 0.02 | 1 | fails |" in flip and "Failing: `sieve_trap` (0.02 um)." in flip
+    assert "| 0.02 | - | 1 | fails |" in flip and "Failing: `sieve_trap` (0.02 um)." in flip
+
+
+def test_the_reason_for_a_failing_mesh_follows_the_start_shift():
+    """The sensitivity probe's sentence: a 1 nm start shift below the target names the mesh's
+    field error (with the amplification the data give), above it the paths' chaos; where
+    the worst probe parts comes from its data."""
+    where = [0.4, 73.7, 16.4]
+    mesh = "\n".join(
+        mc.section(
+            _data({"g": [_probe(0.05, shift=0.003), _probe(1.7, shift=0.016, parting=where)]})
+        )
+    )
+    assert "| 1.7 | 0.016 | 0 | fails |" in mesh
+    assert "parts from the finer mesh's by more than 0.1 um at (0.4, 73.7, 16.4) um" in mesh
+    assert "below the target: the paths are not chaotic (a start error grows up to 16x" in mesh
+    chaos = "\n".join(mc.section(_data({"g": [_probe(0.4, shift=0.38, parting=where)]})))
+    assert "more than the target: these paths amplify" in chaos and "not chaotic" not in chaos
+    # a passing mesh gets no reason; data without the probe, none either
+    ok = "\n".join(mc.section(_data({"g": [_probe(0.05, shift=0.2)]})))
+    assert "| 0.05 | 0.2 | 0 | passes |" in ok and "start shift moves" not in ok
+    assert mc._why_failed(_data({"g": [_probe(0.4)]})["checks"][0]) == ""
 
 
 COARSE = {"mesh": {"h_max_um": 2.5, "h_obstacle_um": 1.25}}  # as paper_figures.warmup's
@@ -144,6 +193,14 @@ def test_check_case_tracks_the_same_starts_on_the_finer_mesh():
         assert np.isfinite(p["path_distance_um"]) and p["path_distance_um"] > 0.0
         assert p["status"] == ["exited", "exited"], p  # through the 5 rows on both
         assert p["passed"] == (p["path_distance_um"] <= 0.1 and p["status"][0] == p["status"][1])
+        # the sensitivity probe ran (1 nm to the side: a finite, non-zero path change) and
+        # the parting point exists only where the paths are more than the target apart
+        assert np.isfinite(p["start_shift_um"]) and p["start_shift_um"] > 0.0, p
+        if p["path_distance_um"] <= 0.1:
+            assert p["parting_um"] is None, p
+        if p["parting_um"] is not None:
+            assert len(p["parting_um"]) == 3 and p["path_distance_um"] > 0.1, p
+    assert out["start_shift_nm"] == 1.0
     assert out["passed"] == all(p["passed"] for p in probes)
     (angle,) = out["field_numbers"].values()
     assert len(angle) == 2 and angle[0] != angle[1] and abs(angle[0] - angle[1]) < 1.0, angle
