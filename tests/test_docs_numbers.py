@@ -1030,7 +1030,27 @@ MESH_CHECK_NUMBERS = [
      lambda: mesh_check("lattice_oval_tilted")["max_path_distance_um"]),
     ("and 0.087 um (C)", "0.087",
      lambda: mesh_check("lattice_oval_rotated")["max_path_distance_um"]),
+    ("by more than 0.1 um at y = 73.7 um", "73.7", lambda: _worst_sieve_probe()["parting_um"][1]),
+    ("(its inlet channel opens at y = 80 um)", "80",
+     lambda: _sieve_layout("chamber_radius_um")),
+    ("on the case mesh move by at most 0.016 um", "0.016",
+     lambda: max(p["start_shift_um"] for p in _probes("sieve_trap"))),
+    ("a start error grows up to 16x along them", "16",
+     lambda: max(p["start_shift_um"] for p in _probes("sieve_trap"))
+     / (mesh_check("sieve_trap")["start_shift_nm"] * 1e-3)),
+    ("spreads from the 20 um inlet channel", "20",
+     lambda: _sieve_layout("channel_width_um")),
 ]  # fmt: skip
+
+
+def _sieve_layout(key):
+    from cases import load_case
+
+    return load_case("sieve_trap").spec["layout"][key]
+
+
+def _worst_sieve_probe():
+    return max(_probes("sieve_trap"), key=lambda p: p["path_distance_um"])
 
 
 @pytest.mark.parametrize(
@@ -1205,6 +1225,16 @@ DLD_NUMBERS = [
     ("the lattice differs by 1.31 %, 0.69 % and 0.70 %", "0.70",
      _pct(13, "finite_vs_matched_lattice_rms")),
     ("are 0.58 % for the finite array", "0.58", _pct(5, "finite_h_vs_h2_rms")),
+    ("the difference is 1.19 %, 0.55 % and 0.53 %", "1.19",
+     _pct(5, "finite_vs_matched_lattice_h2_rms")),
+    ("the difference is 1.19 %, 0.55 % and 0.53 %", "0.55",
+     _pct(9, "finite_vs_matched_lattice_h2_rms")),
+    ("the difference is 1.19 %, 0.55 % and 0.53 %", "0.53",
+     _pct(13, "finite_vs_matched_lattice_h2_rms")),
+    ("the finite array's own mesh error of 0.58 %", "0.58", _pct(5, "finite_h_vs_h2_rms")),
+    # the 5-post array's h/2 DOFs scaled by the 9-post array's DOFs at h
+    ("at h/2 would need about 5.6e6 DOFs", "5.6e6",
+     lambda: _finite(5, "finite_h2_dofs") * _finite(9, "finite_dofs") / _finite(5, "finite_dofs")),
     ("posts, 3099499 DOFs)", "3099499", lambda: _finite(5, "finite_h2_dofs")),
     ("and 0.61 % for the lattice", "0.61", _pct(5, "lattice_h_vs_h2_rms")),
     ("on the finer meshes it stays at 1.09 %", "1.09",
@@ -1298,6 +1328,16 @@ def test_dld_doc_number_is_the_data(phrase, printed, value):
 )  # fmt: skip
 def test_dld_doc_data_come_from_a_clean_commit(name):
     assert re.fullmatch(r"[0-9a-f]{40}", chart(name)["commit"])
+
+
+def test_dld_doc_verdict_on_the_finite_array_is_the_data():
+    """ "From 9 posts on, that is below the finite array's own mesh error" (issue 16,
+    acceptance 1): the interior cell against the lattice with the lattice's own mesh error
+    taken out is within the finite array's mesh error at 9 and 13 posts, and not at 5,
+    where the side walls still shape the interior."""
+    own = _finite(5, "finite_h_vs_h2_rms")
+    below = {n: _finite(n, "finite_vs_matched_lattice_h2_rms") <= own for n in (5, 9, 13)}
+    assert below == {5: False, 9: True, 13: True}, below
 
 
 # -- docs/error_budgets.md --------------------------------------------------------------------
