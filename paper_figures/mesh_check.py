@@ -289,7 +289,7 @@ def section(data: dict) -> list[str]:
         "seeds its cells and tracked deterministically on both meshes; the path distance is "
         "the symmetric Hausdorff distance of the two saved paths. Rule: a mesh passes when "
         f"every probe's path distance is at most {', '.join(f'{t:g}' for t in sorted(target))} "
-        "um and every probe ends with the same status on both.",
+        "um and every probe ends with the same status on both." + _shift_sentence(checks),
         "",
         "| case | groups | probes | DOFs (case / finer) | largest path distance (um) | "
         "largest, case mesh, start shifted to the side (um) | statuses differ | verdict |",
@@ -332,6 +332,17 @@ def section(data: dict) -> list[str]:
     else:
         lines += ["Every checked mesh passes.", ""]
     return lines
+
+
+def _shift_sentence(checks) -> str:
+    """The report's sentence on the start-shift column (``""`` for data without it)."""
+    shifts = {c["start_shift_nm"] for c in checks if "start_shift_nm" in c}
+    if len(shifts) != 1:
+        return ""
+    return (
+        f" Beside it, the probes started {shifts.pop():g} nm to the side of the flow on the "
+        "case mesh: how much their paths amplify a start error."
+    )
 
 
 def _largest_shift(check: dict):

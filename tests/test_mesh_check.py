@@ -135,6 +135,7 @@ def _data(groups):
                 "max_path_distance_um": max(p["path_distance_um"] for p in groups["g"]),
                 "passed": all(p["passed"] for p in groups["g"]),
             }
+            | ({"start_shift_nm": 1.0} if "start_shift_um" in groups["g"][0] else {})
         ],
     }
 
@@ -142,6 +143,7 @@ def _data(groups):
 def test_the_report_verdict_follows_the_data():
     ok = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.07)]})))
     assert "| 0.07 | - | 0 | passes |" in ok and "Every checked mesh passes." in ok
+    assert "Beside it" not in ok  # data without the start-shift probe
     # the field's own headline number on both meshes, the change relative to the finer
     assert "| `sieve_trap` | aperture flux fraction | 0.000262 | 0.00027 | +2.96% |" in ok
     far = "\n".join(mc.section(_data({"g": [_probe(0.02), _probe(0.31)]})))
@@ -160,7 +162,7 @@ def test_the_reason_for_a_failing_mesh_follows_the_start_shift():
             _data({"g": [_probe(0.05, shift=0.003), _probe(1.7, shift=0.016, parting=where)]})
         )
     )
-    assert "| 1.7 | 0.016 | 0 | fails |" in mesh
+    assert "| 1.7 | 0.016 | 0 | fails |" in mesh and "Beside it, the probes started 1 nm" in mesh
     assert "parts from the finer mesh's by more than 0.1 um at (0.4, 73.7, 16.4) um" in mesh
     assert "below the target: the paths are not chaotic (a start error grows up to 16x" in mesh
     chaos = "\n".join(mc.section(_data({"g": [_probe(0.4, shift=0.38, parting=where)]})))
