@@ -11,7 +11,7 @@ export OPENBLAS_NUM_THREADS ?= 1
 export OMP_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: test test-all reproduce lattice trust finite-sorting repro-fields repro-kernels repro-check repro-figures bench charts lint format syslibs clean clean-numba
+.PHONY: test test-all reproduce lattice trust finite-sorting repro-fields repro-fine repro-kernels repro-check repro-figures bench charts lint format syslibs clean clean-numba
 
 syslibs:
 	@missing=""; for lib in libGLU.so.1 libGL.so.1 libXcursor.so.1 libXft.so.2 libXinerama.so.1 libgomp.so.1; do \
@@ -47,26 +47,26 @@ test-all: $(STAMP)
 PRESET ?= default
 FIGS := outputs/figures
 REPORT := outputs/report
-# Two chains on the two cores: Stokes solves (the cases' fields, then the mesh check's finer
-# lattice fields) | kernel compilation and field-free figures; then the mesh check (the finer
-# sieve field and the probes) and the lattice tilt sweep | the figures, the sieve's trapping
-# statistics and the lattice designs
+# On the two cores, by what each step needs: the cases' fields | kernel compilation, the
+# field-free figures and the demo; then the mesh check's finer lattice fields, and, once the
+# kernels are ready, the figures, the sieve's trapping statistics and the lattice designs;
+# once the finer fields are, the mesh check (the finer sieve field and the probes) and the
+# lattice tilt sweep
 reproduce: $(STAMP)
-	$(MAKE) --no-print-directory -j2 repro-fields repro-kernels
 	$(MAKE) --no-print-directory -j2 repro-check repro-figures
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
 
 # the paths on each statistics mesh against the 2x finer mesh (paper_figures.mesh_check; the
 # lattices' finer fields solved in repro-fields), then the oval's tilt sweep in its lattice
-repro-check: $(STAMP)
+repro-check: $(STAMP) repro-fine repro-kernels
 	$(PY) -m paper_figures.mesh_check --out $(REPORT) --preset $(PRESET) --count 4 --rows 30 \
 	  --case sieve_trap $(LATTICE_CHECKS) --groups "beta = 1"
 	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only tilt
 
 # the paper's figures from the finite devices, the sieve's trapping statistics and the
 # designs' sorting statistics in their lattices
-repro-figures: $(STAMP)
+repro-figures: $(STAMP) repro-fields repro-kernels
 	$(PY) -m paper_figures.fig4_posts --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.movies --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET) --count 24
@@ -99,13 +99,16 @@ trust: $(STAMP)
 LATTICE_CHECKS := --case lattice_circular --case lattice_oval_tilted --case lattice_oval_rotated
 repro-fields: $(STAMP)
 	$(PY) -m paper_figures.fields --preset $(PRESET)
-	$(PY) -m flowfem.demo --out outputs/demo --quiet --rows 4 --posts 2 --h-max 3
+
+# the mesh check's finer lattice fields (its finer sieve field is solved in repro-check)
+repro-fine: $(STAMP) repro-fields
 	$(PY) -m paper_figures.mesh_check --fields-only --preset $(PRESET) --rows 30 $(LATTICE_CHECKS)
 
 repro-kernels: $(STAMP)
 	$(PY) -m paper_figures.fig1c_beads --out $(FIGS)
 	$(PY) -m paper_figures.fig2_contacts --out $(FIGS)
 	$(PY) -m paper_figures.warmup
+	$(PY) -m flowfem.demo --out outputs/demo --quiet --rows 4 --posts 2 --h-max 3
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_stokes.py
