@@ -17,7 +17,7 @@ from cases.lattice_case import DldLatticeParams, LatticeLayout
 from flowfem.errors import ParameterError
 from flowfem.geometry import UM, PostArrayParams
 from flowfem.lattice_field import LatticeField
-from tracker.beads import BeadModel
+from tracker.contacts import step_motion
 
 BUNDLED = {  # lattice case -> its finite post array
     "lattice_circular": "posts_circular",
@@ -122,12 +122,14 @@ def test_bundled_lattice_cases_are_their_finite_designs(name):
     paper = load_case(name, "paper")
     assert paper.spec["mesh"]["h_obstacle_um"] < case.spec["mesh"]["h_obstacle_um"]
     assert paper.spec["seeding"]["count"] > case.spec["seeding"]["count"]
-    # the wall rule: dt at most a quarter bead radius at the peak speed (default mesh)
+    # the wall rule (the true-shape rule, the cases' default): dt at most the smallest step
+    # motion of the groups at the peak speed (default mesh), as the case file's comment says
     cf = case.field()
     assert isinstance(cf.field, LatticeField) and cf.field.rows == 100
     peak = np.linalg.norm(cf.field.cell_field.arrays()["node_velocity"], axis=-1).max()
-    r_b = min(BeadModel(shape).bead_radius for _, shape in case.shapes())
-    assert case.spec["track"]["dt_s"] <= 0.25 * r_b / peak
+    assert case.spec["track"].get("wall_shape", "spheroid") == "spheroid"
+    lim = min(step_motion(shape) for _, shape in case.shapes())
+    assert case.spec["track"]["dt_s"] <= lim / peak
     assert cf.info["dofs"] > 0 and len(cf.info["permeability_m2"]) == 2
     assert 0 < cf.info["pure_gradient_angle_deg"] < 20
 
