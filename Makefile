@@ -58,7 +58,7 @@ reproduce: $(STAMP)
 	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
 
 # the paths on each statistics mesh against the 2x finer mesh (paper_figures.mesh_check; the
-# lattices' finer fields solved in repro-fields), then the oval's tilt sweep in its lattice
+# lattices' finer fields solved in repro-fine), then the oval's tilt sweep in its lattice
 repro-check: $(STAMP) repro-fine repro-kernels
 	$(PY) -m paper_figures.mesh_check --out $(REPORT) --preset $(PRESET) --count 4 --rows 30 \
 	  --case sieve_trap $(LATTICE_CHECKS) --groups "beta = 1"

@@ -22,7 +22,7 @@ import skfem
 from .errors import GeometryError, ParameterError, check_positive, check_range
 from .geometry import Layout
 from .geometry.layout import size_for_gap
-from .provenance import atomic_savez, package_version, temporary_beside
+from .provenance import atomic_savez, atomic_write, package_version
 
 log = logging.getLogger(__name__)
 MESH_FORMAT = 1
@@ -190,10 +190,7 @@ class DeviceMesh:
 
         path = Path(path)
         m = meshio.Mesh(self.mesh.p.T, [("tetra", self.mesh.t.T)])
-        tmp = path.with_name(path.name + ".tmp.vtu")
-        meshio.write(tmp, m)
-        os.replace(tmp, path)
-        return path
+        return atomic_write(path, lambda tmp: meshio.write(tmp, m), suffix=".vtu")
 
 
 def save_cached_mesh(npz: Path, mesh: skfem.MeshTet, **meta) -> None:
@@ -312,9 +309,7 @@ def build_mesh(
             npz.parent.mkdir(parents=True, exist_ok=True)
         if write_msh:
             msh_path = npz.with_name("mesh.msh")
-            tmp = temporary_beside(msh_path, ".msh")  # two processes may mesh one key
-            gmsh.write(str(tmp))
-            os.replace(tmp, msh_path)
+            atomic_write(msh_path, lambda tmp: gmsh.write(str(tmp)), suffix=".msh")
     mesh = _to_skfem(p.T.copy(), t.T.copy(), {k: v.T for k, v in tris.items()})
     if use_cache:
         save_cached_mesh(npz, mesh, layout=layout.describe(), sizes=asdict(sizes))

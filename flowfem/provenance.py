@@ -53,21 +53,16 @@ def tree_hash(path) -> str:
         return "unknown"
 
 
-def temporary_beside(path, suffix: str = ".tmp") -> Path:
-    """A hidden file name beside ``path``, unique to this process and call, ending in
-    ``suffix`` (a writer that picks the format by the suffix, as gmsh does, keeps it)."""
-    path = Path(path)
-    return path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{suffix}")
-
-
-def atomic_write(path, write) -> Path:
+def atomic_write(path, write, suffix: str = ".tmp") -> Path:
     """Call ``write(tmp_path)`` on a hidden temporary file beside ``path``, then rename it onto
-    ``path``: readers never see half a file, and a failed write leaves no file behind.
+    ``path``: readers never see half a file, and a failed write leaves no file behind. The
+    temporary name is unique to the process and the call (two processes may write one cache
+    key) and ends in ``suffix``, for writers that pick the format by it (gmsh, meshio).
 
     Not ``mkstemp``: its files are private (0600); this one gets the umask's permissions.
     """
     path = Path(path)
-    tmp = temporary_beside(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}{suffix}")
     try:
         write(tmp)
         os.replace(tmp, path)

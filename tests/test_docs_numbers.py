@@ -1138,6 +1138,14 @@ def _pct(n_posts, key):
     return lambda: 100 * _finite(n_posts, key)
 
 
+def _by_width(phrase, key, widths=(5, 9, 13)):
+    """One entry per finite-array width for a phrase quoting ``key`` (percent) at each, the
+    printed values read from the phrase in order."""
+    printed = re.findall(r"\d+\.\d+(?= %)", phrase)
+    assert len(printed) == len(widths), (phrase, printed)
+    return [(phrase, v, _pct(n, key)) for v, n in zip(printed, widths, strict=True)]
+
+
 def _ens(key, name="lattice_ensemble"):
     return lambda: chart(name)[key]
 
@@ -1215,22 +1223,12 @@ def test_the_ensemble_differences_the_doc_calls_unresolved_are():
 
 
 DLD_NUMBERS = [
-    ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "6.6", _pct(5, "finite_vs_lattice_rms")),
-    ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "2.8", _pct(9, "finite_vs_lattice_rms")),
-    ("the difference is 6.6 %, 2.8 % and 2.5 % rms", "2.5", _pct(13, "finite_vs_lattice_rms")),
-    ("the lattice differs by 1.31 %, 0.69 % and 0.70 %", "1.31",
-     _pct(5, "finite_vs_matched_lattice_rms")),
-    ("the lattice differs by 1.31 %, 0.69 % and 0.70 %", "0.69",
-     _pct(9, "finite_vs_matched_lattice_rms")),
-    ("the lattice differs by 1.31 %, 0.69 % and 0.70 %", "0.70",
-     _pct(13, "finite_vs_matched_lattice_rms")),
+    *_by_width("the difference is 6.6 %, 2.8 % and 2.5 % rms", "finite_vs_lattice_rms"),
+    *_by_width("the lattice differs by 1.31 %, 0.69 % and 0.70 %",
+               "finite_vs_matched_lattice_rms"),
     ("are 0.58 % for the finite array", "0.58", _pct(5, "finite_h_vs_h2_rms")),
-    ("the difference is 1.19 %, 0.55 % and 0.53 %", "1.19",
-     _pct(5, "finite_vs_matched_lattice_h2_rms")),
-    ("the difference is 1.19 %, 0.55 % and 0.53 %", "0.55",
-     _pct(9, "finite_vs_matched_lattice_h2_rms")),
-    ("the difference is 1.19 %, 0.55 % and 0.53 %", "0.53",
-     _pct(13, "finite_vs_matched_lattice_h2_rms")),
+    *_by_width("the difference is 1.19 %, 0.55 % and 0.53 %",
+               "finite_vs_matched_lattice_h2_rms"),
     ("the finite array's own mesh error of 0.58 %", "0.58", _pct(5, "finite_h_vs_h2_rms")),
     # the 5-post array's h/2 DOFs scaled by the 9-post array's DOFs at h
     ("at h/2 would need about 5.6e6 DOFs", "5.6e6",
