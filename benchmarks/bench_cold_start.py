@@ -13,6 +13,8 @@ case on the cache the first child left behind: what a researcher's second sessio
 ``--baseline DIR``: also run a checkout of another commit (e.g. ``git worktree add
 /tmp/base 6cbf864``), alternating with this one, and print the ratio of the compilation
 times measured side by side (the machine is shared: only same-run ratios compare).
+``--inliner-off``: the baseline is this tree with :mod:`flowfem.numba_inliner` switched off
+(``BACTOSIM_NUMBA_INLINER=0``).
 """
 
 from __future__ import annotations
@@ -46,8 +48,10 @@ json.dump({"import_s": t1 - t0, "load_s": t2 - t1, "field_s": t3 - t2,
 HERE = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def child(rows: int, cache_dir: str, tree: str = HERE, field_cache: str | None = None) -> dict:
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=tree)
+def child(
+    rows: int, cache_dir: str, tree: str = HERE, field_cache: str | None = None, extra=None
+) -> dict:
+    env = dict(os.environ, NUMBA_CACHE_DIR=cache_dir, PYTHONPATH=tree, **(extra or {}))
     if field_cache:
         env["BACTOSIM_CACHE"] = field_cache
     code = CHILD.replace("ROWS", str(int(rows)))
@@ -64,13 +68,13 @@ def child(rows: int, cache_dir: str, tree: str = HERE, field_cache: str | None =
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def cold_and_cached(rows, tree, field_cache):
+def cold_and_cached(rows, tree, field_cache, extra=None):
     """One cold run (empty numba cache) and one on the cache it left."""
     with tempfile.TemporaryDirectory() as cache:
         t = time.perf_counter()
-        cold = child(rows, cache, tree, field_cache)
+        cold = child(rows, cache, tree, field_cache, extra)
         cold["process_s"] = time.perf_counter() - t
-        warm = child(rows, cache, tree, field_cache)
+        warm = child(rows, cache, tree, field_cache, extra)
     cold["compile_s"] = cold["first_run_s"] - cold["second_run_s"]
     return {"cold": cold, "cached": warm}
 
@@ -80,17 +84,28 @@ def main(argv=None) -> int:
     ap.add_argument("--rows", type=int, default=4, help="post rows of the case (default 4)")
     ap.add_argument("--repeat", type=int, default=1, help="cold runs (default 1)")
     ap.add_argument("--baseline", default=None, help="checkout of a commit to compare with")
+    ap.add_argument(
+        "--inliner-off",
+        action="store_true",
+        help="baseline: this tree with flowfem.numba_inliner switched off",
+    )
     args = ap.parse_args(argv)
-    trees = {"this": HERE} | ({"baseline": args.baseline} if args.baseline else {})
+    if args.baseline and args.inliner_off:
+        ap.error("--baseline and --inliner-off are two baselines: give one")
+    trees = {"this": (HERE, None)}
+    if args.baseline:
+        trees["baseline"] = (args.baseline, None)
+    elif args.inliner_off:
+        trees["baseline"] = (HERE, {"BACTOSIM_NUMBA_INLINER": "0"})
     rows = []
     with tempfile.TemporaryDirectory() as fields:
-        for tree in trees.values():  # solves and caches the field: the cold runs only read it
+        for tree, extra in trees.values():  # solves and caches the field: cold runs read it
             with tempfile.TemporaryDirectory() as warmup:
-                child(args.rows, warmup, tree, fields)
+                child(args.rows, warmup, tree, fields, extra)
         for i in range(args.repeat):
             row = {}
-            for name, tree in trees.items():
-                r = cold_and_cached(args.rows, tree, fields)
+            for name, (tree, extra) in trees.items():
+                r = cold_and_cached(args.rows, tree, fields, extra)
                 c, w = r["cold"], r["cached"]
                 print(
                     f"{name} {i + 1}: import {c['import_s']:.1f} s, field {c['field_s']:.1f} s, "
