@@ -301,18 +301,3 @@ def rates(model, y, fb, P, dy):
     dy[qo + 2] = 0.5 * (-e2 * o0 + e1 * o1 + et * o2)
     dy[qo + 3] = 0.5 * (-e1 * o0 - e2 * o1 - e3 * o2)
     return o0, o1, o2
-
-
-@njit(cache=True)
-def angular_velocity(model, y, P, flow, fb, ib, out):
-    """Body angular velocity of the state (the state's own for the inertial model)."""
-    if model == INERTIAL:
-        out[0], out[1], out[2] = y[6], y[7], y[8]
-        return True
-    dy = np.empty(y.shape[0])
-    fb[FB_MX] = np.nan  # FB_UF / FB_G are overwritten here
-    if not flow_eval(flow, fb, ib, y[0], y[1], y[2]):
-        out[:] = np.nan
-        return False
-    out[0], out[1], out[2] = rates(model, y, fb, P, dy)
-    return True

@@ -6,8 +6,9 @@ import numpy as np
 from numba import njit
 
 from . import dynamics as dyn
+from .flow_protocol import flow_eval
 from .result import S_EXITED, S_OUTSIDE, Result
-from .state import Q_OFFSET, X_OFFSET
+from .state import Q_OFFSET, X_OFFSET, x_at
 
 
 def label_exits(res, flow):
@@ -42,27 +43,30 @@ def label_exits(res, flow):
 
 @njit(cache=True)
 def _rates(model, out, P, flow, vel, omg):
+    """Velocity and body angular velocity at the saved states ``out`` (N, T, n): the state's
+    own (inertial model), or the free rates of :func:`tracker.dynamics.rates` (overdamped:
+    what :func:`tracker.dynamics.rhs` gives without contact rows), from one flow evaluation
+    per state; NaN where a state is NaN (a stopped cell) or outside the flow."""
     fb, ib = dyn.workspace()
-    n = out.shape[2]
-    dy = np.empty(n)
+    xo = x_at(model)
+    dy = np.empty(out.shape[2])
     for c in range(out.shape[0]):
         ib[0] = -1
         for k in range(out.shape[1]):
             y = out[c, k]
             if not np.isfinite(y[0]):
                 continue
-            if dyn.rhs(model, 0.0, y, dy, P, flow, fb, ib) == dyn.OUTSIDE:
+            if not flow_eval(flow, fb, ib, y[xo], y[xo + 1], y[xo + 2]):
                 continue
             if model == dyn.INERTIAL:
                 for i in range(3):
                     vel[c, k, i] = y[i]
                     omg[c, k, i] = y[6 + i]
             else:
-                w = np.empty(3)
-                dyn.angular_velocity(model, y, P, flow, fb, ib, w)
+                o0, o1, o2 = dyn.rates(model, y, fb, P, dy)
                 for i in range(3):  # element by element: no shape-error path to compile
                     vel[c, k, i] = dy[i]
-                    omg[c, k, i] = w[i]
+                omg[c, k, 0], omg[c, k, 1], omg[c, k, 2] = o0, o1, o2
 
 
 def orientation_of(q):
