@@ -25,7 +25,8 @@ and flow of a wall record). :func:`integrate_cell` is inlined into :func:`integr
 its one caller: one unit where two each generated the whole program's code. The stepper
 stays inlined into the trial step: called, it cost ~15 % of the hot throughput of a cheap
 flow (``benchmarks/bench_hot_ratio.py`` measures the hot throughput side by side,
-``benchmarks/bench_cold_start.py`` the compilation).
+``benchmarks/bench_cold_start.py`` the compilation). An inlined function's IR is copied at
+every call site; :mod:`flowfem.numba_inliner` makes that copy linear in the callee's size.
 
 Records passed between the pieces: :class:`StepControl`, :class:`tracker.methods.MethodProps`,
 the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
