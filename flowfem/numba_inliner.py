@@ -9,9 +9,8 @@ variable of a block refers to the function's scope, and the scope holds every va
 the function, so each block's copy copies the whole scope again: ``O(blocks x variables)``
 per call site, quadratic in the callee's size. The tracker's driver inlines large
 functions into large functions (the stepper with its right-hand side, the true-shape contact
-rule): in a cold first ``case.run()`` of a small case this copying took about a third of the
-compilation (``benchmarks/profile_compile.py`` under cProfile: 89.5 s of 262 s in
-``copy.deepcopy``, called from ``inline_ir``'s copy only).
+rule): in a cold first ``case.run()`` of a small case, profiled with cProfile, this copying
+(``copy.deepcopy`` called from ``inline_ir``) was the largest cost on numba's Python side.
 
 The fix
 -------
@@ -23,8 +22,10 @@ the caller's scope afterwards anyway). The two copies ``inline_ir`` makes come f
 different source scopes, so they share nothing. Nothing else in numba is touched: other
 ``deepcopy`` calls get their own memo as before.
 
-Compiled code is the same: the tracker's regression set (``tests/test_regression.py``)
-compares trajectories bit for bit with the fix on. ``tests/test_numba_inliner.py`` checks
+Compiled code computes the same: the tracker's regression set (``tests/test_regression.py``)
+compares trajectories bit for bit with the fix on. The machine code of a large function can
+differ in register allocation and in the order of its reference-count calls (numba meets
+the variables in another order), with the same instructions. ``tests/test_numba_inliner.py`` checks
 that the blocks of an inlined copy share one scope and that inlined code computes what the
 uninlined function does. The same quadratic copy is known upstream (numba issue 8989,
 numba-cuda issue 688).
