@@ -271,7 +271,7 @@ def check_case(
             "%s / %s: %d probes, largest path distance %.3g um", name, g.label, len(probes), worst
         )
     out["field_numbers"] = field_numbers(case, plan.field, fine_cf)
-    every = [p for ps in out["groups"].values() for p in ps]
+    every = _probes(out)
     out["max_path_distance_um"] = max(p["path_distance_um"] for p in every)
     out["passed"] = all(p["passed"] for p in every)
     out["wall_s"] = time.perf_counter() - t0
@@ -296,7 +296,7 @@ def section(data: dict) -> list[str]:
         "|---|---|---|---|---|---|---|---|",
     ]
     for c in checks:
-        probes = [p for ps in c["groups"].values() for p in ps]
+        probes = _probes(c)
         differ = sum(p["status"][0] != p["status"][1] for p in probes)
         dofs = f"{c['base_field'].get('dofs', '?')} / {c['fine_field'].get('dofs', '?')}"
         verdict = "passes" if c["passed"] else "fails"
@@ -345,11 +345,14 @@ def _shift_sentence(checks) -> str:
     )
 
 
+def _probes(check: dict) -> list[dict]:
+    """Every probe of a check, all its groups together."""
+    return [p for ps in check["groups"].values() for p in ps]
+
+
 def _largest_shift(check: dict):
     """The largest start-shift path distance (um) of a check, ``None`` in data without it."""
-    d = [
-        p["start_shift_um"] for ps in check["groups"].values() for p in ps if "start_shift_um" in p
-    ]
+    d = [p["start_shift_um"] for p in _probes(check) if "start_shift_um" in p]
     return max(d) if d else None
 
 
@@ -360,8 +363,7 @@ def _why_failed(check: dict) -> str:
     shift = _largest_shift(check)
     if shift is None:
         return ""
-    probes = [p for ps in check["groups"].values() for p in ps]
-    worst = max(probes, key=lambda p: p["path_distance_um"])
+    worst = max(_probes(check), key=lambda p: p["path_distance_um"])
     target = check["target_um"]
     nm = check.get("start_shift_nm", SHIFT_NM)
     where = worst.get("parting_um")

@@ -1033,11 +1033,9 @@ MESH_CHECK_NUMBERS = [
     ("by more than 0.1 um at y = 73.7 um", "73.7", lambda: _worst_sieve_probe()["parting_um"][1]),
     ("(its inlet channel opens at y = 80 um)", "80",
      lambda: _sieve_layout("chamber_radius_um")),
-    ("on the case mesh move by at most 0.016 um", "0.016",
-     lambda: max(p["start_shift_um"] for p in _probes("sieve_trap"))),
+    ("on the case mesh move by at most 0.016 um", "0.016", lambda: _sieve_shift_um()),
     ("a start error grows up to 16x along them", "16",
-     lambda: max(p["start_shift_um"] for p in _probes("sieve_trap"))
-     / (mesh_check("sieve_trap")["start_shift_nm"] * 1e-3)),
+     lambda: _sieve_shift_um() / (mesh_check("sieve_trap")["start_shift_nm"] * 1e-3)),
     ("spreads from the 20 um inlet channel", "20",
      lambda: _sieve_layout("channel_width_um")),
 ]  # fmt: skip
@@ -1047,6 +1045,10 @@ def _sieve_layout(key):
     from cases import load_case
 
     return load_case("sieve_trap").spec["layout"][key]
+
+
+def _sieve_shift_um():
+    return max(p["start_shift_um"] for p in _probes("sieve_trap"))
 
 
 def _worst_sieve_probe():
