@@ -56,7 +56,10 @@ def _approaches(rec, box, rng, surface_check=None, shape=ROD):
     (``step_motion``; with ``surface_check``, its sampled surface in the fluid) is moved by
     one step (a random translation, mostly toward the nearest wall, and rotation, together
     moving no surface point further than a step); those that end in overlap are projected.
-    Returns the least gap after (units of a) and the least sampled clearance (or None)."""
+    A start is a random pose in ``box`` within 1 um of a wall, moved along its nearest
+    wall's normal to a gap drawn uniformly in [0, step] (kept if its gap is then in that
+    range: the walls may be curved or several). Returns the least gap after (units of a) and
+    the least sampled clearance (or None)."""
     from tracker.steppers import exp_map
 
     aux = wall_aux(rec)
@@ -66,18 +69,26 @@ def _approaches(rec, box, rng, surface_check=None, shape=ROD):
     bmax = max(shape.a, shape.b)
     lo, hi = np.asarray(box[0]), np.asarray(box[1])
     after, sampled, tried = [], [], 0
-    while len(after) < N_APPROACH:
-        tried += 1
-        assert tried < 400 * N_APPROACH, "the sampler finds no approaches"
-        e = rng.normal(size=3)
-        y = _state(lo + rng.random(3) * (hi - lo), e / np.linalg.norm(e), rng.uniform(0, 7))
+
+    def rows(y):
         _, ib = workspace()
         ws = contact_workspace(32)
-        m, g0, k = spheroid_rows(OVERDAMPED, y, rec, aux, shape.a, shape.b, 1 * UM, ib, ws)
+        m, g, k = spheroid_rows(OVERDAMPED, y, rec, aux, shape.a, shape.b, 1 * UM, ib, ws)
+        return m, g, k, ws
+
+    while len(after) < N_APPROACH:
+        tried += 1
+        assert tried < 100 * N_APPROACH, "the sampler finds no approaches"
+        e = rng.normal(size=3)
+        y = _state(lo + rng.random(3) * (hi - lo), e / np.linalg.norm(e), rng.uniform(0, 7))
+        m, g0, k, ws = rows(y)
+        if not (m and g0 >= 0.0):
+            continue
+        y[:3] += (rng.uniform(0.0, lim) - g0) * ws.cb[k, 1:4]
+        m, g0, k, ws = rows(y)
         if not (m and 0.0 <= g0 <= lim):
             continue
-        if surface_check is not None and surface_check(y) < 0.0:  # a clear start only
-            continue
+        start = y.copy()
         f = rng.uniform(0.0, 1.0)  # the step's share of translation
         d = -ws.cb[k, 1:4] + 0.5 * rng.normal(size=3)
         y[:3] += f * lim * rng.uniform(0.5, 1.0) * d / np.linalg.norm(d)
@@ -85,6 +96,8 @@ def _approaches(rec, box, rng, surface_check=None, shape=ROD):
         exp_map(y, (1 - f) * lim / bmax * rng.uniform(0.5, 1.0) * th / np.linalg.norm(th), 3)
         y[3:] /= np.linalg.norm(y[3:])
         if _gap(rec, aux, y, shape) >= -TOL * shape.a:
+            continue
+        if surface_check is not None and surface_check(start) < 0.0:  # a clear start only
             continue
         _, ib = workspace()
         resolve_spheroid(
