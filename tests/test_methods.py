@@ -10,7 +10,7 @@ from numba import njit
 from numba.core.caching import Cache
 
 from flowfem.errors import ParameterError
-from tracker import Cells, CellShape, simulate, tableaus
+from tracker import Cells, CellShape, simulate
 from tracker import methods as M
 from tracker.dynamics import rhs
 from tracker.flows import SimpleShear
@@ -63,7 +63,7 @@ def test_an_unknown_method_is_refused_by_name():
     with pytest.raises(ParameterError, match="integrator = 'heun'"):
         simulate(SimpleShear(100.0), cells, 0.01, integrator="heun", dt=1e-4)
     with pytest.raises(RuntimeError, match="record of two steppers"):
-        wrong = dataclasses.replace(M.METHODS["rk4"], tableau=lambda: tableaus.Euler(1.0))
+        wrong = dataclasses.replace(M.METHODS["rodas4"], tableau=M.METHODS["rk4"].tableau)
         M._stepper_table({"a": M.METHODS["euler"], "b": wrong})
 
 
@@ -83,3 +83,46 @@ def test_a_method_added_by_its_table_entry_and_stepper_runs_at_its_order(heun):
         assert res.stats["rhs_evals"] == 2 * (1 + 2 * steps)
         err.append(np.abs(res.orientation[:, -1] - ref.orientation[:, -1]).max())
     assert 3.6 < err[0] / err[1] < 4.4
+
+
+def test_an_explicit_method_is_its_table_alone_and_shares_the_compiled_kernel():
+    """Heun's method as an ``ExplicitRK`` table, without a stepper of its own: it runs at
+    order 2 (the error falls by 4x when the step halves), on the kernel an RK4 run in the
+    same flow compiled (``integrate_batch`` gains no specialisation)."""
+    from tracker import driver, steppers, tableaus
+
+    p0 = np.array([[1.0, 0.3, 0.2], [0.2, 1.0, -0.4]])
+    cells = Cells(np.zeros((2, 3)), p0, CellShape(beta=3.0))
+    flow, t_end = SimpleShear(100.0), 0.05
+    ref = simulate(flow, cells, t_end, integrator="dopri5", rtol=1e-12, save_every=t_end)
+    simulate(flow, cells, t_end, integrator="rk4", dt=1e-3, save_every=t_end)
+    compiled = len(driver.integrate_batch.overloads)
+    table = dict(
+        kind=tableaus.WEIGHTED,
+        a=np.array([[0.0, 0.0], [1.0, 0.0]]),
+        c=np.array([0.0, 1.0]),
+        w=np.array([1.0, 1.0]),
+        div=2.0,
+        order=2.0,
+    )
+    m = M.Method(
+        "heun_table",
+        False,
+        2.0,
+        1,
+        False,
+        2,
+        lambda: tableaus.explicit_rk(table),
+        steppers.explicit_step,
+    )
+    M.register_method(m)
+    try:
+        err = []
+        for dt in (2e-4, 1e-4):
+            res = simulate(flow, cells, t_end, integrator="heun_table", dt=dt, save_every=t_end)
+            assert res.stats["rhs_evals"] == 2 * (1 + 2 * round(t_end / dt))
+            err.append(np.abs(res.orientation[:, -1] - ref.orientation[:, -1]).max())
+    finally:
+        M.unregister_method("heun_table")
+    assert 3.6 < err[0] / err[1] < 4.4
+    assert len(driver.integrate_batch.overloads) == compiled

@@ -18,7 +18,10 @@ and add one entry to ``METHODS`` (or call :func:`register_method` from your own 
                    stages=2, tableau=lambda: HeunTableau(...), step=heun_step),
 
 ``tracker.simulate`` takes ``integrator="heun"`` from then on (``INTEGRATORS`` is this
-table's keys).
+table's keys). An explicit Runge-Kutta method needs no stepper of its own: its coefficients
+in an ``ExplicitRK`` record (``tableaus.explicit_rk``, kind ``WEIGHTED`` or ``FSAL``) with
+``step=steppers.explicit_step`` are the whole addition, and it shares the compiled kernels of
+Euler, RK4 and DOPRI5.
 """
 
 from __future__ import annotations
@@ -87,7 +90,15 @@ def _new_f(tab) -> int:
 
 
 _EULER = Method(
-    "euler", False, 1.0, 0, False, 1, lambda: tableaus.Euler(1.0), steppers.euler_step, 2.0
+    "euler",
+    False,
+    1.0,
+    0,
+    False,
+    1,
+    lambda: tableaus.explicit_rk(tableaus.euler()),
+    steppers.explicit_step,
+    2.0,
 )
 # 1 - z + z^2/2 - z^3/6 + z^4/24 = 1 at z = 2.785293563405282 (the real root, numpy.roots)
 RK4_REAL_STABILITY = 2.785293563405282
@@ -101,8 +112,8 @@ METHODS = {
         3,
         False,
         4,
-        lambda: tableaus.RK4(4.0),
-        steppers.rk4_step,
+        lambda: tableaus.explicit_rk(tableaus.rk4()),
+        steppers.explicit_step,
         RK4_REAL_STABILITY,
     ),
     "dopri5": Method(
@@ -113,7 +124,7 @@ METHODS = {
         False,
         7,
         lambda: tableaus.explicit_rk(tableaus.dopri5()),
-        steppers.dopri5_step,
+        steppers.explicit_step,
     ),
     "rodas4": Method(
         "rodas4",

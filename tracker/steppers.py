@@ -9,11 +9,12 @@ right-hand-side evaluations (``OUTSIDE`` if a stage left the domain). ``J`` is t
 (methods that declare one), ``yi`` and ``K`` are scratch, ``P, flow, fb, ib`` go to
 :func:`tracker.dynamics.rhs`.
 
-- :func:`euler_step`: explicit Euler for the position, the exact exponential map for the
-  quaternion (with ``omega = 2 conj(q) (x) dq/dt``); with Brownian increments this is
-  Euler-Maruyama. Stable for ``h < 2 tau_min`` on the inertial model.
-- :func:`rk4_step`: classical RK4 (stable for ``h < 2.785 tau_min``).
-- :func:`dopri5_step`: Dormand-Prince 5(4).
+- :func:`explicit_step`: every explicit method (one record class, ``ExplicitRK``; its table
+  is data): explicit Euler (:func:`euler_step`: the position by Euler, the quaternion by the
+  exact exponential map with ``omega = 2 conj(q) (x) dq/dt``; with Brownian increments this
+  is Euler-Maruyama; stable for ``h < 2 tau_min`` on the inertial model), classical RK4
+  (stable for ``h < 2.785 tau_min``) and Dormand-Prince 5(4). A run of any of them compiles
+  the same stepper, so runs that differ only in the explicit method share their kernels.
 - :func:`rosenbrock_step`: the linearly implicit methods of :mod:`tracker.tableaus`.
 """
 
@@ -24,6 +25,7 @@ from numba import njit
 
 from .dynamics import OUTSIDE, rhs
 from .state import q_at
+from .tableaus import EULER, FSAL
 
 
 @njit(cache=True, inline="always")
@@ -68,43 +70,42 @@ def euler_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
 
 
 @njit(cache=True, inline="always")
-def rk4_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
-    """Classical RK4 (three new RHS evaluations)."""
+def explicit_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
+    """Every explicit method, by its record's ``kind`` (``tab`` an ``ExplicitRK``):
+    :func:`euler_step`, or the stages ``k_i = f(t + c_i h, y + h sum_{j<i} a_ij k_j)`` (stage
+    1 is the driver's ``f0``) and then ``y + h / div * sum_j w_j k_j`` (``WEIGHTED``) or the
+    last stage with ``err = h sum_j e_j k_j`` (``FSAL``)."""
+    if tab.kind == EULER:
+        return euler_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
+    da, c = tab.a, tab.c
     n = y.shape[0]
+    s = da.shape[0]
     status = 0
     for i in range(n):
         K[0, i] = f0[i]
-    for st in range(1, 4):
-        c = 0.5 if st < 3 else 1.0
-        for i in range(n):
-            yi[i] = y[i] + c * h * K[st - 1, i]
-        status |= rhs(model, t + c * h, yi, K[st], P, flow, fb, ib)
-    for i in range(n):
-        y1[i] = y[i] + h / 6.0 * (K[0, i] + 2 * K[1, i] + 2 * K[2, i] + K[3, i])
-    return status
-
-
-@njit(cache=True, inline="always")
-def dopri5_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
-    """Dormand-Prince 5(4), FSAL (six new RHS evaluations); ``tab`` an ``ExplicitRK``."""
-    da, de = tab.a, tab.e
-    n = y.shape[0]
-    status = 0
-    for i in range(n):
-        K[0, i] = f0[i]
-    for st in range(1, 7):
+    for st in range(1, s):
         for i in range(n):
             acc = 0.0
             for j in range(st):
                 acc += da[st, j] * K[j, i]
             yi[i] = y[i] + h * acc
-        status |= rhs(model, t, yi, K[st], P, flow, fb, ib)
-    for i in range(n):
-        y1[i] = yi[i]  # the stage-7 point is the 5th-order solution (FSAL)
-        acc = 0.0
-        for j in range(7):
-            acc += de[j] * K[j, i]
-        err[i] = h * acc
+        status |= rhs(model, t + c[st] * h, yi, K[st], P, flow, fb, ib)
+    if tab.kind == FSAL:
+        de = tab.e
+        for i in range(n):
+            y1[i] = yi[i]
+            acc = 0.0
+            for j in range(s):
+                acc += de[j] * K[j, i]
+            err[i] = h * acc
+    else:
+        w = tab.w
+        hd = h / tab.div
+        for i in range(n):
+            acc = 0.0
+            for j in range(s):
+                acc += w[j] * K[j, i]
+            y1[i] = y[i] + hd * acc
     return status
 
 

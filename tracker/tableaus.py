@@ -1,5 +1,9 @@
 """Coefficient tables of the integrators.
 
+Explicit methods (``ExplicitRK``, one record class for all, stepped by
+:func:`tracker.steppers.explicit_step`): explicit Euler, classical RK4 and Dormand-Prince
+5(4) with FSAL (:func:`euler`, :func:`rk4`, :func:`dopri5`; ``explicit_rk`` makes the record).
+
 Rosenbrock methods in the form of Hairer & Wanner (*Solving ODEs II*, sec. IV.7) as coded by
 Sandu et al. (KPP): with ``G = I/(h gamma) - J``,
 
@@ -19,24 +23,24 @@ from typing import NamedTuple
 
 import numpy as np
 
-
-class Euler(NamedTuple):
-    """Record of explicit Euler (no coefficients): its order."""
-
-    order: float
-
-
-class RK4(NamedTuple):
-    """Record of the classical Runge-Kutta method (coefficients in the stepper): its order."""
-
-    order: float
+# ExplicitRK.kind: how the step forms the new solution
+EULER = 0  # explicit Euler with the exact exponential map of the quaternion (no stages)
+WEIGHTED = 1  # y + h / div * sum_j w_j k_j (a fixed-step method)
+FSAL = 2  # the last stage is the new solution; err = h sum_j e_j k_j (an embedded pair)
 
 
 class ExplicitRK(NamedTuple):
-    """Embedded explicit Runge-Kutta pair: stage matrix ``a``, error weights ``e = b - bh``
-    (the last stage is the new solution: FSAL)."""
+    """Explicit Runge-Kutta method: its ``kind`` (above), stage matrix ``a`` (s, s), stage
+    times ``c`` (s,), weights ``w`` (s,) with their common divisor ``div`` (``WEIGHTED``),
+    error weights ``e = b - bh`` (s,) (``FSAL``) and order. One record class for every
+    explicit method: one compiled stepper (:func:`tracker.steppers.explicit_step`) serves
+    them all, so runs that differ only in the explicit method share their compiled kernels."""
 
+    kind: int
     a: np.ndarray
+    c: np.ndarray
+    w: np.ndarray
+    div: float
     e: np.ndarray
     order: float
 
@@ -134,7 +138,8 @@ def dopri5():
     )
     b = np.array([35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84, 0.0])
     bh = np.array([5179 / 57600, 0.0, 7571 / 16695, 393 / 640, -92097 / 339200, 187 / 2100, 1 / 40])
-    return dict(a=a, b=b, e=b - bh, order=5.0)
+    c = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
+    return dict(kind=FSAL, a=a, c=c, b=b, e=b - bh, order=5.0)
 
 
 def rosenbrock(tab) -> Rosenbrock:
@@ -145,6 +150,35 @@ def rosenbrock(tab) -> Rosenbrock:
     )
 
 
+def euler():
+    """Explicit Euler: no stages beyond the step's own rate."""
+    return dict(kind=EULER, a=np.zeros((1, 1)), c=np.zeros(1), order=1.0)
+
+
+def rk4():
+    """Classical Runge-Kutta: ``y + h/6 (k1 + 2 k2 + 2 k3 + k4)``."""
+    a = _lower([[0.5], [0.0, 0.5], [0.0, 0.0, 1.0]], 4)
+    return dict(
+        kind=WEIGHTED,
+        a=a,
+        c=np.array([0.0, 0.5, 0.5, 1.0]),
+        w=np.array([1.0, 2.0, 2.0, 1.0]),
+        div=6.0,
+        order=4.0,
+    )
+
+
 def explicit_rk(tab) -> ExplicitRK:
-    """The compiled stepper's record of an embedded explicit pair (:func:`dopri5`)."""
-    return ExplicitRK(tab["a"], tab["e"], float(tab["order"]))
+    """The compiled stepper's record of an explicit table (:func:`euler`, :func:`rk4`,
+    :func:`dopri5`); weights and error weights a table does not use are zeros."""
+    s = tab["a"].shape[0]
+    zeros = np.zeros(s)
+    return ExplicitRK(
+        int(tab["kind"]),
+        tab["a"],
+        tab["c"],
+        tab.get("w", zeros),
+        float(tab.get("div", 1.0)),
+        tab.get("e", zeros),
+        float(tab["order"]),
+    )
