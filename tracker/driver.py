@@ -1,7 +1,8 @@
 """The compiled driver: one cell from t0 to t_end, saving, post-step behaviours, statuses.
 
 :func:`integrate_cell` runs the stepper of a method of :mod:`tracker.methods` (resolved at
-compile time from the method's record, so a run compiles its own method only) on either
+compile time from the method's record, so a run compiles its own method's stepper only: the
+explicit methods share one, the Rosenbrock methods another) on either
 model, under the step-size control of :mod:`tracker.control`, and composes the post-step
 behaviours, each a separate compiled function: quaternion renormalisation,
 :func:`brownian_kick`, :func:`contact_step` (the wall rule: the projection of

@@ -5,7 +5,8 @@ how many new right-hand-side evaluations a step costs, whether it needs the Jaco
 stage rows of scratch it needs, its coefficient record (:mod:`tracker.tableaus`) and its
 stepper (:mod:`tracker.steppers`). The driver (:mod:`tracker.driver`) calls
 :func:`take_step`, which numba resolves at compile time from the class of the method's
-record: a run compiles the stepper of its own method only. An unknown name is an error
+record: a run compiles the stepper of its own method only (Euler, RK4 and DOPRI5 share one
+record class and stepper, and so their compiled kernels). An unknown name is an error
 (:func:`method`), never a default.
 
 How to add an integrator
