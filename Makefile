@@ -49,29 +49,29 @@ FIGS := outputs/figures
 REPORT := outputs/report
 # On the two cores, by what each step needs: the cases' fields | kernel compilation, the
 # field-free figures and the demo; then the mesh check's finer lattice fields, and, once the
-# kernels are ready, the figures, the sieve's trapping statistics and the lattice designs;
-# once the finer fields are, the mesh check (the finer sieve field and the probes) and the
-# lattice tilt sweep
+# kernels are ready, the figures, the sieve's trapping statistics, the lattice designs and the
+# lattice tilt sweep (its fields are among the cases'); once the finer fields are, the mesh
+# check (the finer sieve field and the probes)
 reproduce: $(STAMP)
 	$(MAKE) --no-print-directory -j2 repro-check repro-figures
 	$(PY) -m paper_figures.report --data $(REPORT) --figures $(FIGS)
 	@echo "figures and movies in $(FIGS)/, the report in $(REPORT)/report.md"
 
 # the paths on each statistics mesh against the 2x finer mesh (paper_figures.mesh_check; the
-# lattices' finer fields solved in repro-fine), then the oval's tilt sweep in its lattice
+# lattices' finer fields solved in repro-fine)
 repro-check: $(STAMP) repro-fine repro-kernels
 	$(PY) -m paper_figures.mesh_check --out $(REPORT) --preset $(PRESET) --count 4 --rows 30 \
 	  --case sieve_trap $(LATTICE_CHECKS) --groups "beta = 1"
-	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only tilt
 
-# the paper's figures from the finite devices, the sieve's trapping statistics and the
-# designs' sorting statistics in their lattices
+# the paper's figures from the finite devices, the sieve's trapping statistics, the designs'
+# sorting statistics in their lattices and the oval's tilt sweep in its lattice
 repro-figures: $(STAMP) repro-fields repro-kernels
 	$(PY) -m paper_figures.fig4_posts --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.movies --out $(FIGS) --preset $(PRESET)
 	$(PY) -m paper_figures.fig3_sieve --out $(FIGS) --preset $(PRESET) --count 24
 	$(PY) -m paper_figures.trapping --out $(REPORT) --preset $(PRESET)
 	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only designs
+	$(PY) -m paper_figures.lattice_sorting --out $(REPORT) --preset $(PRESET) --only tilt
 
 # the finite arrays' sorting (designs, tilt sweep, critical diameter; their side walls bend
 # the flow: the lattice runs are the sorting answer), into the report's data folder
