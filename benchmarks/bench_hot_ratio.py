@@ -2,10 +2,10 @@
 
 Each workload runs in a fresh interpreter per checkout, compiled first (a warm-up call, not
 timed), then timed as the best of ``--repeat`` calls; the checkouts alternate, so both see
-the same machine load. Workloads: overdamped DOPRI5 in simple shear (100 cells), RODAS4 on
-the inertial model (10 cells), rods settling on analytic walls (projection contacts, 20 cells)
-and rods in the frozen FEM post-array field of the regression set with its own walls
-(10 cells). Prints per workload the cell-steps per second of each checkout and the ratio.
+the same machine load. Workloads: overdamped DOPRI5, RK4 and Euler in simple shear (100
+cells), RODAS4 on the inertial model (10 cells), rods settling on analytic walls (projection
+contacts, 20 cells) and rods in the frozen FEM post-array field of the regression set with its
+own walls (10 cells). Prints per workload the cell-steps per second of each checkout and the ratio.
 
     git worktree add /tmp/base 6cbf864
     python benchmarks/bench_hot_ratio.py --baseline /tmp/base [--repeat 3]
@@ -41,6 +41,10 @@ field = FlowField.load(sys.argv[2])
 W = {
  "shear_dopri5": lambda: simulate(SimpleShear(100.0), cells(100, (0, 0, 0), (UM, UM, UM)),
                                   0.5, rtol=1e-8),
+ "shear_rk4": lambda: simulate(SimpleShear(100.0), cells(100, (0, 0, 0), (UM, UM, UM)),
+                               0.5, integrator="rk4", dt=1e-4),
+ "shear_euler": lambda: simulate(SimpleShear(100.0), cells(100, (0, 0, 0), (UM, UM, UM)),
+                                 0.5, integrator="euler", dt=2e-5),
  "inertial_rodas4": lambda: simulate(SimpleShear(100.0), cells(10, (0, 0, 0), (UM, UM, UM)),
                                      0.2, model="inertial", rtol=1e-7),
  "walls_contacts": lambda: simulate(DuctFlow(5e-13, 12 * UM, 10 * UM),
@@ -60,7 +64,14 @@ for _ in range(repeat):
     steps = int(r.stats["accepted"])
 print(json.dumps({"s": best, "steps": steps}))
 """
-WORKLOADS = ("shear_dopri5", "inertial_rodas4", "walls_contacts", "fem_walls")
+WORKLOADS = (
+    "shear_dopri5",
+    "shear_rk4",
+    "shear_euler",
+    "inertial_rodas4",
+    "walls_contacts",
+    "fem_walls",
+)
 
 
 def run(tree, name, repeat):
