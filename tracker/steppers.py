@@ -77,9 +77,9 @@ def explicit_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
     last stage with ``err = h sum_j e_j k_j`` (``FSAL``)."""
     if tab.kind == EULER:
         return euler_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
-    da, c = tab.a, tab.c
+    T = tab.coef  # rows: a (s), c, w, e
     n = y.shape[0]
-    s = da.shape[0]
+    s = T.shape[1]
     status = 0
     for i in range(n):
         K[0, i] = f0[i]
@@ -87,24 +87,22 @@ def explicit_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
         for i in range(n):
             acc = 0.0
             for j in range(st):
-                acc += da[st, j] * K[j, i]
+                acc += T[st, j] * K[j, i]
             yi[i] = y[i] + h * acc
-        status |= rhs(model, t + c[st] * h, yi, K[st], P, flow, fb, ib)
+        status |= rhs(model, t + T[s, st] * h, yi, K[st], P, flow, fb, ib)
     if tab.kind == FSAL:
-        de = tab.e
         for i in range(n):
             y1[i] = yi[i]
             acc = 0.0
             for j in range(s):
-                acc += de[j] * K[j, i]
+                acc += T[s + 2, j] * K[j, i]
             err[i] = h * acc
     else:
-        w = tab.w
         hd = h / tab.div
         for i in range(n):
             acc = 0.0
             for j in range(s):
-                acc += w[j] * K[j, i]
+                acc += T[s + 1, j] * K[j, i]
             y1[i] = y[i] + hd * acc
     return status
 

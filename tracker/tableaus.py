@@ -30,18 +30,18 @@ FSAL = 2  # the last stage is the new solution; err = h sum_j e_j k_j (an embedd
 
 
 class ExplicitRK(NamedTuple):
-    """Explicit Runge-Kutta method: its ``kind`` (above), stage matrix ``a`` (s, s), stage
-    times ``c`` (s,), weights ``w`` (s,) with their common divisor ``div`` (``WEIGHTED``),
-    error weights ``e = b - bh`` (s,) (``FSAL``) and order. One record class for every
-    explicit method: one compiled stepper (:func:`tracker.steppers.explicit_step`) serves
-    them all, so runs that differ only in the explicit method share their compiled kernels."""
+    """Explicit Runge-Kutta method: its ``kind`` (above), coefficients ``coef`` (s + 3, s):
+    rows 0..s-1 the stage matrix ``a``, row s the stage times ``c``, row s + 1 the weights
+    ``w`` with their common divisor ``div`` (``WEIGHTED``), row s + 2 the error weights
+    ``e = b - bh`` (``FSAL``); and its order. One record class for every explicit method:
+    one compiled stepper (:func:`tracker.steppers.explicit_step`) serves them all, so runs
+    that differ only in the explicit method share their compiled kernels. One array, not
+    four: the driver's trial step receives the record at every step, and each array in it
+    costs reference counting there."""
 
     kind: int
-    a: np.ndarray
-    c: np.ndarray
-    w: np.ndarray
+    coef: np.ndarray
     div: float
-    e: np.ndarray
     order: float
 
 
@@ -171,14 +171,11 @@ def rk4():
 def explicit_rk(tab) -> ExplicitRK:
     """The compiled stepper's record of an explicit table (:func:`euler`, :func:`rk4`,
     :func:`dopri5`); weights and error weights a table does not use are zeros."""
-    s = tab["a"].shape[0]
-    zeros = np.zeros(s)
-    return ExplicitRK(
-        int(tab["kind"]),
-        tab["a"],
-        tab["c"],
-        tab.get("w", zeros),
-        float(tab.get("div", 1.0)),
-        tab.get("e", zeros),
-        float(tab["order"]),
-    )
+    a = np.asarray(tab["a"], dtype=float)
+    s = a.shape[0]
+    coef = np.zeros((s + 3, s))
+    coef[:s] = a
+    coef[s] = tab["c"]
+    coef[s + 1] = tab.get("w", 0.0)
+    coef[s + 2] = tab.get("e", 0.0)
+    return ExplicitRK(int(tab["kind"]), coef, float(tab.get("div", 1.0)), float(tab["order"]))
