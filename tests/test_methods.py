@@ -63,8 +63,13 @@ def test_an_unknown_method_is_refused_by_name():
     with pytest.raises(ParameterError, match="integrator = 'heun'"):
         simulate(SimpleShear(100.0), cells, 0.01, integrator="heun", dt=1e-4)
     with pytest.raises(RuntimeError, match="record of two steppers"):
-        wrong = dataclasses.replace(M.METHODS["rodas4"], tableau=M.METHODS["rk4"].tableau)
+        rk4 = M.METHODS["rk4"]
+        wrong = dataclasses.replace(M.METHODS["rodas4"], tableau=rk4.tableau, stages=rk4.stages)
         M._stepper_table({"a": M.METHODS["euler"], "b": wrong})
+    short = dataclasses.replace(M.METHODS["rk4"], name="rk4_short", stages=3)
+    with pytest.raises(ValueError, match="'rk4_short': stages = 3, its table has 4"):
+        M.register_method(short)
+    assert "rk4_short" not in M.METHODS
 
 
 def test_a_method_added_by_its_table_entry_and_stepper_runs_at_its_order(heun):
