@@ -72,35 +72,45 @@ def test_an_unknown_method_is_refused_by_name():
     assert "rk4_short" not in M.METHODS
 
 
-def test_a_method_added_by_its_table_entry_and_stepper_runs_at_its_order(heun):
-    """Heun's method through the table: the orientation error in simple shear (against
-    DOPRI5 at rtol 1e-12) falls by 4x when the step halves (order 2)."""
-    p0 = np.array([[1.0, 0.3, 0.2], [0.2, 1.0, -0.4]])
-    cells = Cells(np.zeros((2, 3)), p0, CellShape(beta=3.0))
-    flow, t_end = SimpleShear(100.0), 0.05
-    ref = simulate(flow, cells, t_end, integrator="dopri5", rtol=1e-12, save_every=t_end)
+P0 = np.array([[1.0, 0.3, 0.2], [0.2, 1.0, -0.4]])
+CELLS = Cells(np.zeros((2, 3)), P0, CellShape(beta=3.0))
+FLOW, T_END = SimpleShear(100.0), 0.05
+
+
+@pytest.fixture(scope="module")
+def shear_ref():
+    """The orientation at ``T_END`` in simple shear from DOPRI5 at rtol 1e-12."""
+    res = simulate(FLOW, CELLS, T_END, integrator="dopri5", rtol=1e-12, save_every=T_END)
+    return res.orientation[:, -1]
+
+
+def _order_ratio(name, ref):
+    """The orientation error of integrator ``name`` against ``ref`` at dt = 2e-4 over the
+    error at dt = 1e-4 (4 for order 2), checking each run's step and RHS counts: per cell the
+    initial rate, then per step the stepper's one and the driver's one."""
     err = []
     for dt in (2e-4, 1e-4):
-        res = simulate(flow, cells, t_end, integrator="heun", dt=dt, save_every=t_end)
+        res = simulate(FLOW, CELLS, T_END, integrator=name, dt=dt, save_every=T_END)
         steps = res.stats["accepted"] // 2
-        assert res.settings["integrator"] == "heun" and steps == round(t_end / dt)
-        # per cell: the initial rate, then per step the stepper's one and the driver's one
+        assert res.settings["integrator"] == name and steps == round(T_END / dt)
         assert res.stats["rhs_evals"] == 2 * (1 + 2 * steps)
-        err.append(np.abs(res.orientation[:, -1] - ref.orientation[:, -1]).max())
-    assert 3.6 < err[0] / err[1] < 4.4
+        err.append(np.abs(res.orientation[:, -1] - ref).max())
+    return err[0] / err[1]
 
 
-def test_an_explicit_method_is_its_table_alone_and_shares_the_compiled_kernel():
+def test_a_method_added_by_its_table_entry_and_stepper_runs_at_its_order(heun, shear_ref):
+    """Heun's method through the table: the orientation error in simple shear (against
+    DOPRI5 at rtol 1e-12) falls by 4x when the step halves (order 2)."""
+    assert 3.6 < _order_ratio("heun", shear_ref) < 4.4
+
+
+def test_an_explicit_method_is_its_table_alone_and_shares_the_compiled_kernel(shear_ref):
     """Heun's method as an ``ExplicitRK`` table, without a stepper of its own: it runs at
     order 2 (the error falls by 4x when the step halves), on the kernel an RK4 run in the
     same flow compiled (``integrate_batch`` gains no specialisation)."""
     from tracker import driver, steppers, tableaus
 
-    p0 = np.array([[1.0, 0.3, 0.2], [0.2, 1.0, -0.4]])
-    cells = Cells(np.zeros((2, 3)), p0, CellShape(beta=3.0))
-    flow, t_end = SimpleShear(100.0), 0.05
-    ref = simulate(flow, cells, t_end, integrator="dopri5", rtol=1e-12, save_every=t_end)
-    simulate(flow, cells, t_end, integrator="rk4", dt=1e-3, save_every=t_end)
+    simulate(FLOW, CELLS, T_END, integrator="rk4", dt=1e-3, save_every=T_END)
     compiled = len(driver.integrate_batch.overloads)
     table = dict(
         kind=tableaus.WEIGHTED,
@@ -122,12 +132,8 @@ def test_an_explicit_method_is_its_table_alone_and_shares_the_compiled_kernel():
     )
     M.register_method(m)
     try:
-        err = []
-        for dt in (2e-4, 1e-4):
-            res = simulate(flow, cells, t_end, integrator="heun_table", dt=dt, save_every=t_end)
-            assert res.stats["rhs_evals"] == 2 * (1 + 2 * round(t_end / dt))
-            err.append(np.abs(res.orientation[:, -1] - ref.orientation[:, -1]).max())
+        ratio = _order_ratio("heun_table", shear_ref)
     finally:
         M.unregister_method("heun_table")
-    assert 3.6 < err[0] / err[1] < 4.4
+    assert 3.6 < ratio < 4.4
     assert len(driver.integrate_batch.overloads) == compiled

@@ -42,12 +42,18 @@ def _state(c, e, spin):
     return np.concatenate([c, quat_multiply(q, s)])
 
 
+def _rows(rec, aux, y, shape=ROD):
+    """The contact rows of the cell in ``y`` (a fresh workspace, reach 1 um):
+    ``(m, least gap, its row, workspace)``."""
+    _, ib = workspace()
+    ws = contact_workspace(32)
+    m, worst, k = spheroid_rows(OVERDAMPED, y, rec, aux, shape.a, shape.b, 1 * UM, ib, ws)
+    return m, worst, k, ws
+
+
 def _gap(rec, aux, y, shape=ROD):
     """The exact least gap of the cell in ``y`` (a fresh workspace, reach 1 um)."""
-    _, ib = workspace()
-    m, worst, _ = spheroid_rows(
-        OVERDAMPED, y, rec, aux, shape.a, shape.b, 1 * UM, ib, contact_workspace(32)
-    )
+    m, worst, _, _ = _rows(rec, aux, y, shape)
     return worst if m else np.inf
 
 
@@ -69,23 +75,16 @@ def _approaches(rec, box, rng, surface_check=None, shape=ROD):
     bmax = max(shape.a, shape.b)
     lo, hi = np.asarray(box[0]), np.asarray(box[1])
     after, sampled, tried = [], [], 0
-
-    def rows(y):
-        _, ib = workspace()
-        ws = contact_workspace(32)
-        m, g, k = spheroid_rows(OVERDAMPED, y, rec, aux, shape.a, shape.b, 1 * UM, ib, ws)
-        return m, g, k, ws
-
     while len(after) < N_APPROACH:
         tried += 1
         assert tried < 100 * N_APPROACH, "the sampler finds no approaches"
         e = rng.normal(size=3)
         y = _state(lo + rng.random(3) * (hi - lo), e / np.linalg.norm(e), rng.uniform(0, 7))
-        m, g0, k, ws = rows(y)
+        m, g0, k, ws = _rows(rec, aux, y, shape)
         if not (m and g0 >= 0.0):
             continue
         y[:3] += (rng.uniform(0.0, lim) - g0) * ws.cb[k, 1:4]
-        m, g0, k, ws = rows(y)
+        m, g0, k, ws = _rows(rec, aux, y, shape)
         if not (m and 0.0 <= g0 <= lim):
             continue
         start = y.copy()

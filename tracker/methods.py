@@ -150,20 +150,13 @@ METHODS = {
 }
 
 
-def _table_stages(tab):
-    """Stage rows a record's stepper uses (None if the record does not say)."""
-    if isinstance(tab, tableaus.ExplicitRK):
-        return tab.coef.shape[1]
-    return getattr(tab, "stages", None)
-
-
 def _stepper_table(methods) -> dict:
     """Record class -> stepper; a record class belongs to one stepper, and a method's
     ``stages`` (the rows of scratch the driver allocates) is its table's."""
     table = {}
     for m in methods.values():
         tab = m.tableau()
-        s = _table_stages(tab)
+        s = getattr(tab, "stages", None)  # records without one do not say
         if s is not None and s != m.stages:
             raise ValueError(f"method {m.name!r}: stages = {m.stages}, its table has {s}")
         cls = type(tab)

@@ -44,6 +44,11 @@ class ExplicitRK(NamedTuple):
     div: float
     order: float
 
+    @property
+    def stages(self) -> int:
+        """The stage count ``s`` (Python side only: compiled code reads ``coef``)."""
+        return self.coef.shape[1]
+
 
 class Rosenbrock(NamedTuple):
     """Rosenbrock method in the form above: ``a``, ``c`` (s, s), ``m``, ``e``, ``alpha``,
