@@ -13,8 +13,9 @@ case on the cache the first child left behind: what a researcher's second sessio
 ``--baseline DIR``: also run a checkout of another commit (e.g. ``git worktree add
 /tmp/base 6cbf864``), alternating with this one, and print the ratio of the compilation
 times measured side by side (the machine is shared: only same-run ratios compare).
-``--inliner-off``: the baseline is this tree with :mod:`flowfem.numba_inliner` switched off
-(``BACTOSIM_NUMBA_INLINER=0``).
+``--baseline-env VAR=VALUE`` (repeatable): the baseline is this tree with the variable set, e.g.
+``BACTOSIM_NUMBA_FLAGS=0`` (:mod:`flowfem.numba_flags` off); ``--inliner-off`` is
+``--baseline-env BACTOSIM_NUMBA_INLINER=0`` (:mod:`flowfem.numba_inliner` off).
 """
 
 from __future__ import annotations
@@ -89,14 +90,26 @@ def main(argv=None) -> int:
         action="store_true",
         help="baseline: this tree with flowfem.numba_inliner switched off",
     )
+    ap.add_argument(
+        "--baseline-env",
+        action="append",
+        default=[],
+        metavar="VAR=VALUE",
+        help="baseline: this tree with the environment variable set (repeatable)",
+    )
     args = ap.parse_args(argv)
-    if args.baseline and args.inliner_off:
-        ap.error("--baseline and --inliner-off are two baselines: give one")
+    env = dict(kv.split("=", 1) for kv in args.baseline_env if "=" in kv)
+    if len(env) != len(args.baseline_env):
+        ap.error(f"--baseline-env takes VAR=VALUE, got {args.baseline_env}")
+    if args.inliner_off:
+        env["BACTOSIM_NUMBA_INLINER"] = "0"
+    if args.baseline and env:
+        ap.error("--baseline and a baseline environment are two baselines: give one")
     trees = {"this": (HERE, None)}
     if args.baseline:
         trees["baseline"] = (args.baseline, None)
-    elif args.inliner_off:
-        trees["baseline"] = (HERE, {"BACTOSIM_NUMBA_INLINER": "0"})
+    elif env:
+        trees["baseline"] = (HERE, env)
     rows = []
     with tempfile.TemporaryDirectory() as fields:
         for tree, extra in trees.values():  # solves and caches the field: cold runs read it

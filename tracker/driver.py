@@ -16,13 +16,15 @@ Brownian motion (eq. 8-9): after every accepted step, body-frame displacements w
 exact exponential map.
 
 Compilation units: numba compiles a function once per argument types; every function that is
-not inlined is linked, optimised and turned into machine code again inside each caller. So
-the large pieces are separate functions called straight from the driver, with no wrapper
-between: :func:`trial_step` (the method's stepper with its RHS inlined, one per method and
-flow), :func:`rhs_call` (the driver's own RHS evaluations, one per flow) and the contacts
-(:func:`contact_step`, one per wall record and rule: the record class of ``ContactData.rule``
-picks the rule at compile time, so a run compiles its own rule only, shared by every method
-and flow of a wall record). :func:`integrate_cell` is inlined into :func:`integrate_batch`,
+not inlined is linked, optimised and turned into machine code again inside each caller, and
+an overload that is inlined is typed and generated once on its own and once more where it is
+inlined. So the large pieces are separate units called straight from the driver, each the
+implementation of an overload resolved at compile time with its piece inlined into it, with
+no unit between: :func:`trial_step` (the method's stepper with its RHS, one per method
+record and flow), :func:`rhs_call` (the driver's own RHS evaluations, one per flow) and the
+contacts (:func:`contact_step`, one per wall record and rule: the record class of
+``ContactData.rule`` picks the rule, so a run compiles its own rule only, shared by every
+method and flow of a wall record). :func:`integrate_cell` is inlined into :func:`integrate_batch`,
 its one caller: one unit where two each generated the whole program's code. The stepper
 stays inlined into the trial step: called, it cost ~15 % of the hot throughput of a cheap
 flow (``benchmarks/bench_hot_ratio.py`` measures the hot throughput side by side,
@@ -55,7 +57,7 @@ from .contacts import (
 )
 from .control import error_norm, propose_step
 from .dynamics import FB_W, INERTIAL, OUTSIDE, SW_WALL, rhs, rotation, wall_c, workspace
-from .methods import prepare_jacobian, take_step
+from .methods import stepper_of, uses_jacobian
 from .near_wall import update_wall_factors, update_wall_factors_exact
 from .paper_contact import paper_walls
 from .result import S_DEPOSITED, S_DONE, S_MAX_STEPS, S_NONFINITE, S_OUTSIDE, S_UNDERFLOW
@@ -67,7 +69,7 @@ from .shape_projection import (
     touch_mode,
 )
 from .state import FB_C, FB_CH, FB_CM, ST_ACC, ST_MIN, q_at, x_at
-from .steppers import exp_map
+from .steppers import exp_map, jacobian
 from .wall_projection import contact_workspace, motion_bound, resolve_walls, walls_clear
 from .walls import NoWalls
 
@@ -140,7 +142,7 @@ def brownian_kick(model, y, h, D, P, fb):
         exp_map(y, th, qo)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _spheroid_step(model, y, P, con, ib, cws, fb, D, h):
     """The true-shape rule (:mod:`tracker.shape_projection`) after a step of length ``h``
     (``INITIAL``: before the first step): the projection, the rows that constrain the next
@@ -194,7 +196,7 @@ def _spheroid_step(model, y, P, con, ib, cws, fb, D, h):
     return mode
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _paper_step(model, y, P, con, ib, cws, fb, D, h):
     """The paper's eq. 18-22 on the beads after a step of length ``h`` of the inertial model,
     the bead projection otherwise (before the first step, ``INITIAL``; the overdamped model),
@@ -208,7 +210,7 @@ def _paper_step(model, y, P, con, ib, cws, fb, D, h):
     return _bead_step(model, y, P, con, ib, cws, fb, D, h)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bead_step(model, y, P, con, ib, cws, fb, D, h):
     """The 32-bead projection of :mod:`tracker.wall_projection` after a step of length ``h``
     (``INITIAL``: before the first step), then the near-wall factors."""
@@ -317,9 +319,9 @@ def _rule_of(con):
     return _RULES.get(getattr(con.types[fields.index("rule")], "instance_class", None))
 
 
-# Not inlined: the overload's implementation is the one compiled unit of its contacts, the
-# rule called from it directly (an inlined overload is compiled once more for its typing, and
-# every wrapper between the driver and the rule links and generates the rule's code again).
+# Not inlined: the overload's implementation is the one compiled unit of its contacts, with
+# the rule inlined into it (an inlined overload is compiled once more for its typing, and
+# every unit between the driver and the rule links and generates the rule's code again).
 # ``h``, a float, is never a literal type: the initial call and the steps share the unit.
 @overload(contact_step, jit_options={"cache": True})
 def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
@@ -393,19 +395,49 @@ def step_motion_bound(y, y1, xo, qo, cp):
     return motion_bound(y, xo, qo, y1, xo, qo, cp.motion_arm)
 
 
-@njit(cache=True)
 def trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
-    """One trial step of the method (Jacobian first if ``jac`` asks for it); returns the
-    stages' status. Contact rows constraining the rates (``fb[FB_C]``) depend on the step:
-    the rates at the start are then evaluated for this ``h``."""
-    if fb[FB_C] > 0.0:
-        fb[FB_CH] = 1.0 / h
-        rhs_call(model, t, y, f0, P, flow, fb, ib)
-        st[2] += 1
-    prepare_jacobian(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st)
-    status = take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
-    st[2] += meth.rhs_per_step
-    return status
+    """One trial step of the method (its Jacobian first, for a method that has one, if
+    ``jac`` asks for it); returns the stages' status. Contact rows constraining the rates
+    (``fb[FB_C]``) depend on the step: the rates at the start are then evaluated for this
+    ``h``. Resolved at compile time from the class of ``tab`` (:mod:`tracker.methods`)."""
+    raise NotImplementedError  # pragma: no cover - compiled code only
+
+
+@njit(cache=True, inline="always")
+def _jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):
+    """The finite-difference Jacobian into ``J`` if ``jac`` asks for a new one."""
+    if jac:
+        jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib)
+        st[2] += y.shape[0]
+        st[3] += 1
+
+
+@njit(cache=True, inline="always")
+def _no_jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):
+    """A method without a Jacobian computes none."""
+
+
+# One compiled unit per method record and flow, called from the driver: the stepper (and its
+# RHS) is inlined into the implementation, which numba types and generates once (an inlined
+# overload, or a stepper behind a wrapper, is typed, and generated, once more).
+@overload(trial_step, jit_options={"cache": True})
+def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
+    step = stepper_of(tab)
+    if step is None:
+        return None
+    prepare = _jacobian if uses_jacobian(tab) else _no_jacobian
+
+    def impl(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
+        if fb[FB_C] > 0.0:
+            fb[FB_CH] = 1.0 / h
+            rhs_call(model, t, y, f0, P, flow, fb, ib)
+            st[2] += 1
+        prepare(model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st)
+        status = step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
+        st[2] += meth.rhs_per_step
+        return status
+
+    return impl
 
 
 @njit(cache=True, inline="always")

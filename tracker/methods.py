@@ -3,11 +3,11 @@
 Each :class:`Method` says whether the step is adaptive, the order its step-size control uses,
 how many new right-hand-side evaluations a step costs, whether it needs the Jacobian, how many
 stage rows of scratch it needs, its coefficient record (:mod:`tracker.tableaus`) and its
-stepper (:mod:`tracker.steppers`). The driver (:mod:`tracker.driver`) calls
-:func:`take_step`, which numba resolves at compile time from the class of the method's
-record: a run compiles the stepper of its own method only (Euler, RK4 and DOPRI5 share one
-record class and stepper, and so their compiled kernels). An unknown name is an error
-(:func:`method`), never a default.
+stepper (:mod:`tracker.steppers`). The driver's trial step (:func:`tracker.driver.trial_step`)
+is resolved at compile time from the class of the method's record (:func:`stepper_of`,
+:func:`uses_jacobian`): a run compiles the stepper of its own method only (Euler, RK4 and
+DOPRI5 share one record class and stepper, and so their compiled kernels). An unknown name is
+an error (:func:`method`), never a default.
 
 How to add an integrator
 ------------------------
@@ -31,8 +31,6 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NamedTuple
-
-from numba.extending import overload
 
 from flowfem.errors import ParameterError
 
@@ -196,39 +194,13 @@ def method(name) -> Method:
     return METHODS[name]
 
 
-def take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):  # pragma: no cover
-    """Compiled dispatch to the stepper of ``tab``'s record class."""
-    raise NotImplementedError("take_step is called from compiled code only")
+def stepper_of(tab_type):
+    """The stepper of a method record's numba type, None for a type no method has: what
+    the driver's :func:`tracker.driver.trial_step` compiles in, at compile time."""
+    return _STEPPERS.get(getattr(tab_type, "instance_class", None))
 
 
-@overload(take_step, jit_options={"cache": True}, inline="always")
-def _take_step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
-    step = _STEPPERS.get(getattr(tab, "instance_class", None))
-    if step is None:
-        return None
-
-    def call(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib):
-        return step(tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib)
-
-    return call
-
-
-def prepare_jacobian(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):  # pragma: no cover
-    """If ``tab``'s method needs the Jacobian and ``jac`` asks for a new one: the
-    finite-difference Jacobian into ``J`` (``st[2]`` += n evaluations, ``st[3]`` += 1);
-    resolved at compile time, so methods without one compile no Jacobian code."""
-    raise NotImplementedError("prepare_jacobian is called from compiled code only")
-
-
-@overload(prepare_jacobian, jit_options={"cache": True}, inline="always")
-def _prepare_jacobian(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):
-    if getattr(tab, "instance_class", None) not in _JACOBIAN:
-        return lambda tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st: None
-
-    def impl(tab, model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):
-        if jac:
-            steppers.jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib)
-            st[2] += y.shape[0]
-            st[3] += 1
-
-    return impl
+def uses_jacobian(tab_type) -> bool:
+    """True if the method of a record's numba type needs the Jacobian (its trial step then
+    computes one when asked; the others compile no Jacobian code)."""
+    return getattr(tab_type, "instance_class", None) in _JACOBIAN
