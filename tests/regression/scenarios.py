@@ -397,12 +397,15 @@ def machine() -> dict:
 
 
 def frozen_set(m: dict | None = None) -> tuple[Path, dict]:
-    """``(arrays .npz, provenance)`` of the set frozen on this machine, else the first one."""
+    """``(arrays .npz, provenance)`` of the set frozen on this machine, else the first one.
+
+    A machine whose freeze came out byte for byte equal to another machine's set records only
+    its provenance, with ``"arrays"`` naming that set's file."""
     m = machine() if m is None else m
     for p in sorted(FROZEN_DIR.glob("*.json")):
         prov = json.loads(p.read_text())
         if prov.get("machine") == m:
-            return p.with_suffix(".npz"), prov
+            return p.parent / prov.get("arrays", p.with_suffix(".npz").name), prov
     return FROZEN, json.loads((HERE / "provenance.json").read_text())
 
 
