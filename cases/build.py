@@ -52,9 +52,12 @@ UL_MIN = 1e-9 / 60  # m^3/s per uL/min
 
 
 def _si(key: str, value):
-    """``chamber_radius_um = 80`` -> ``("chamber_radius", 8e-5)``; ``_deg`` -> radians."""
+    """``chamber_radius_um = 80`` -> ``("chamber_radius", 8e-5)``; ``_deg`` -> radians;
+    ``None`` (an override's "not set": TOML has no null) stays ``None``."""
     for suffix, scale in (("_um", UM), ("_deg", math.pi / 180)):
         if key.endswith(suffix):
+            if value is None:
+                return key[: -len(suffix)], None
             if isinstance(value, list):
                 return key[: -len(suffix)], tuple(float(v) * scale for v in value)
             return key[: -len(suffix)], float(value) * scale

@@ -135,6 +135,10 @@ REDUCED_SIEVE = {  # a 25 um chamber, 8 um high: also the tests' reduced sieve
         "sieve_width_um": 12.0,
         "sieve_depth_um": 7.0,
         "wall_thickness_um": 2.0,
+        # the full sieve's mesh zones (sized for its 80 um chamber) left out: this mesh is
+        # the one its stored outcomes and the tests' reference values were computed on
+        "mouth_size_um": None,
+        "stream_size_um": None,
     },
     "mesh": {"h_max_um": 3.0},
     "flow": {"flow_rate_ul_min": 0.02, "solver_rtol": 1e-8},

@@ -13,6 +13,7 @@ from flowfem.geometry import (
     Polygon,
     Port,
     Rectangle,
+    SieveTrapParams,
     post_array,
     sieve_trap,
     straight_channel,
@@ -73,6 +74,55 @@ def test_sieve_layout_has_single_aperture():
     assert lay.min_gap == pytest.approx(0.8 * UM)
 
 
+def test_sieve_mouth_zones_sit_on_the_channels_re_entrant_corners():
+    """``mouth_size``: one zone of that size and radius on each vertical edge where a
+    channel's side wall meets the chamber: on the channel's side wall and on the chamber's
+    rim, with the fluid's angle round it 270 deg less the rim's slope there, asin(w / 2R)
+    (263 deg here: a re-entrant corner)."""
+    R, w = 80 * UM, 20 * UM
+    plain = sieve_trap(chamber_radius=R, channel_width=w)
+    lay = sieve_trap(chamber_radius=R, channel_width=w, mouth_size=1 * UM)
+    assert lay.refine[: len(plain.refine)] == plain.refine
+    mouths = lay.refine[len(plain.refine) :]
+    assert len(mouths) == 4
+    assert lay.params["mouth_size"] == 1 * UM and plain.params["mouth_size"] is None
+    s = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    for z in mouths:
+        assert (z.size, z.radius) == (1 * UM, 1 * UM)
+        assert abs(z.x) == pytest.approx(w / 2, rel=1e-12)
+        assert np.hypot(z.x, z.y) == pytest.approx(R, rel=1e-12)
+        ring = np.column_stack([z.x + 0.1 * UM * np.cos(s), z.y + 0.1 * UM * np.sin(s)])
+        angle = 1.5 * np.pi - np.arcsin(w / (2 * R))
+        assert lay.fluid_contains(ring).mean() == pytest.approx(angle / (2 * np.pi), abs=2 / 720)
+    assert {(np.sign(z.x), np.sign(z.y)) for z in mouths} == {(1, 1), (-1, 1), (1, -1), (-1, -1)}
+
+
+def test_sieve_stream_zones_cover_the_inlet_channel_its_jet_and_the_sieve_opening():
+    """``stream_size``: three zones of that size, over the inlet channel, the chamber just
+    inside its mouth and the chamber just above the sieve's opening (between its arms)."""
+    lay = sieve_trap(stream_size=2.5 * UM)
+    plain = sieve_trap()
+    zones = lay.refine[len(plain.refine) :]
+    assert [z.size for z in zones] == [2.5 * UM] * 3 and lay.params["stream_size"] == 2.5 * UM
+    p = lay.params_of(SieveTrapParams)
+    ym = np.sqrt(p.chamber_radius**2 - (p.channel_width / 2) ** 2)
+    tips = p.sieve_center[1] - p.wall_thickness / 2 + p.sieve_depth
+
+    def covered(x, y):
+        return any(np.hypot(x - z.x, y - z.y) <= z.radius for z in zones)
+
+    # the channel's axis from the inlet port to the mouth, on into the chamber, and the
+    # chamber's axis down to the arms' tips: within a zone but for stretches shorter than
+    # one element of the zones' size (graded from both sides)
+    y = np.arange(ym + 0.95 * p.channel_length, tips, -0.05 * UM)
+    out = np.array([not covered(0.0, v) for v in y])
+    assert not out[0] and not out[-1]
+    edges = np.flatnonzero(np.diff(out.astype(int)))
+    gaps = np.abs(y[edges[1::2]] - y[edges[::2]])
+    assert len(gaps) <= 1 and (gaps < 2.5 * UM).all(), gaps / UM
+    assert lay.fluid_contains(np.array([[z.x, z.y] for z in zones])).all()
+
+
 @pytest.mark.parametrize(
     "make, name",
     [
@@ -92,6 +142,8 @@ def test_sieve_layout_has_single_aperture():
         (lambda: sieve_trap(aperture_offset=20 * UM), "aperture_offset"),
         (lambda: sieve_trap(sieve_width=200 * UM), "sieve"),
         (lambda: sieve_trap(channel_width=200 * UM), "channel_width"),
+        (lambda: sieve_trap(mouth_size=0.0), "mouth_size"),
+        (lambda: sieve_trap(stream_size=-1 * UM), "stream_size"),
         (lambda: Layout(Rectangle(0, 0, 1, 1), 1.0, inlets=(), outlets=()), "inlets"),
         (
             lambda: Layout(

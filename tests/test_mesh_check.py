@@ -207,3 +207,37 @@ def test_check_case_tracks_the_same_starts_on_the_finer_mesh():
     (angle,) = out["field_numbers"].values()
     assert len(angle) == 2 and angle[0] != angle[1] and abs(angle[0] - angle[1]) < 1.0, angle
     assert out["max_path_distance_um"] == max(p["path_distance_um"] for p in probes)
+
+
+def _channel_flux(field, port, y, height, n=80):
+    """The flux (m^3/s, along -y) through the inlet channel's cross-section at ``y``
+    (midpoint rule, ``n x n`` points)."""
+    x0, x1 = sorted((port.p0[0], port.p1[0]))
+    xs = x0 + (np.arange(n) + 0.5) / n * (x1 - x0)
+    zs = (np.arange(n) + 0.5) / n * height
+    X, Z = np.meshgrid(xs, zs)
+    pts = np.column_stack([X.ravel(), np.full(X.size, y), Z.ravel()])
+    return -np.nan_to_num(field.velocity(pts)[:, 1]).sum() * (x1 - x0) / n * height / n
+
+
+def test_the_sieve_mesh_carries_the_inlet_flux_to_the_chamber():
+    """On the sieve case's own mesh the inlet channel's flux is the flow rate at every
+    cross-section to ``target / (2 R)``: a streamline's share of the flux sets its place
+    across the chamber (diameter 2 R), so a larger flux error alone moves paths by more than
+    the mesh check's target. Taylor-Hood's divergence error sits at the mouth's re-entrant
+    corners (``mouth_size``): without their zones this mesh's error was 1.3 % 2.6 um from
+    the mouth and 0.46 % at 6.6 um. Sections closer than 1.5 mouth sizes cut the corners'
+    own elements, where the singular flow leaves 0.15 %; they are left out."""
+    from cases import load_case
+    from flowfem.geometry import SieveTrapParams
+
+    case = load_case("sieve_trap")
+    cf = case.field()
+    p = cf.layout.params_of(SieveTrapParams)
+    q = case.spec["flow"]["flow_rate_ul_min"] * 1e-9 / 60
+    ym = np.sqrt(p.chamber_radius**2 - (p.channel_width / 2) ** 2)
+    port = cf.layout.inlets[0]
+    tol = mc.TARGET_UM * UM / (2 * p.chamber_radius)
+    for d in np.array([1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 15.0, 25.0, 35.0]) * p.mouth_size:
+        flux = _channel_flux(cf.field, port, ym + d, p.height, n=160)
+        assert abs(flux / q - 1) <= tol, (d / UM, flux / q - 1)

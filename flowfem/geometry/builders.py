@@ -45,6 +45,8 @@ class SieveTrapParams(BuilderParams):
     aperture_width: float
     aperture_offset: float
     sieve_center: tuple[float, float]
+    mouth_size: float | None = None
+    stream_size: float | None = None
 
     @property
     def aperture_x(self) -> float:
@@ -134,6 +136,8 @@ def sieve_trap(
     aperture_width: float = 0.8 * UM,
     aperture_offset: float = 0.0,
     sieve_center: tuple[float, float] = (0.0, 0.0),
+    mouth_size: float | None = None,
+    stream_size: float | None = None,
     name: str = "sieve_trap",
 ):
     """A circular chamber with an inlet channel on top and an outlet below (flow along -y),
@@ -155,6 +159,22 @@ def sieve_trap(
         Position of the aperture's centre along the bar, relative to the sieve's centre (m).
     sieve_center : (float, float)
         Centre of the bottom bar (m).
+    mouth_size : float or None
+        Mesh size (m) within ``mouth_size`` of the four vertical edges where the channels
+        meet the chamber, graded away from them by the mesh's grading; ``None`` leaves them
+        at ``h_max``. These edges are re-entrant corners of the fluid, where the Stokes
+        velocity gradient is singular (it grows as ``r^-0.46`` at a 270 deg corner) and
+        Taylor-Hood's pointwise divergence error concentrates: on a coarse mesh the
+        streamlines leaving the inlet channel carry it into the chamber.
+    stream_size : float or None
+        Mesh size (m) along the inlet stream's way to the sieve, graded beyond: over the
+        inlet channel (a disc of radius ``max(channel_length, channel_width) / 2`` at its
+        middle), where its jet spreads into the chamber (radius ``1.25 channel_width``,
+        centred ``channel_width / 2`` inside the mouth) and before the sieve's opening
+        (radius ``sieve_width / 2``, centred that far above the arms' tips); ``None``
+        leaves them at ``h_max``. A streamline's place in the chamber is set by its share of
+        the flux on this way (a cell 0.1 um off the axis is carried to one side of the U or
+        the other), so these regions carry the field error into every path.
 
     Boundary groups: ``inlet``, ``outlet``, ``wall``, ``sieve``, ``floor``, ``ceiling``.
     """
@@ -201,6 +221,8 @@ def sieve_trap(
         )
     )
     min_gap = min(g, clearance, w, H)
+    zones = (RefineZone(xa, yc, radius=max(g, t / 2), size=size_for_gap(g)),)
+    zones += _sieve_zones(R, w, Lc, Ws, (xc, yt), mouth_size, stream_size)
     return Layout(
         outline=outline,
         height=H,
@@ -209,7 +231,7 @@ def sieve_trap(
         obstacles=(Obstacle(left, "sieve"), Obstacle(right, "sieve")),
         min_gap=min_gap,
         obstacle_size=min(t / 2, H / 4),
-        refine=(RefineZone(xa, yc, radius=max(g, t / 2), size=size_for_gap(g)),),
+        refine=zones,
         name=name,
         spec=SieveTrapParams(
             chamber_radius=R,
@@ -222,8 +244,30 @@ def sieve_trap(
             aperture_width=g,
             aperture_offset=aperture_offset,
             sieve_center=(xc, yc),
+            mouth_size=mouth_size,
+            stream_size=stream_size,
         ),
     )
+
+
+def _sieve_zones(R, w, Lc, Ws, tips, mouth_size, stream_size) -> tuple[RefineZone, ...]:
+    """The refinement zones of :func:`sieve_trap`'s ``mouth_size`` and ``stream_size``
+    (``tips``: the sieve's centre x and the y of its arms' tips)."""
+    ym = math.sqrt(R**2 - (w / 2) ** 2)  # where the channels' side walls meet the chamber
+    zones = ()
+    if mouth_size is not None:
+        h = check_positive("mouth_size", mouth_size, unit="m")
+        zones += tuple(
+            RefineZone(sx * w / 2, sy * ym, radius=h, size=h) for sy in (1, -1) for sx in (-1, 1)
+        )
+    if stream_size is not None:
+        h = check_positive("stream_size", stream_size, unit="m")
+        zones += (
+            RefineZone(0.0, ym + Lc / 2, radius=max(Lc, w) / 2, size=h),
+            RefineZone(0.0, ym - w / 2, radius=1.25 * w, size=h),
+            RefineZone(tips[0], tips[1] + Ws / 2, radius=Ws / 2, size=h),
+        )
+    return zones
 
 
 def _min_distance(a: np.ndarray, b: np.ndarray) -> float:
