@@ -998,13 +998,16 @@ def test_doc_statuses_are_the_data():
 # -- mesh check (make reproduce's, stored from a clean commit) ----------------------------------
 
 
-def mesh_check(case: str) -> dict:
-    (c,) = [c for c in chart("mesh_check")["checks"] if c["case"] == case]
+def mesh_check(case: str, name: str = "mesh_check") -> dict:
+    """A case's check in ``charts/<name>.json``: ``mesh_check`` (the case's mesh today) or
+    ``mesh_check_unzoned`` (the sieve's earlier mesh, before ``mouth_size`` and
+    ``stream_size``)."""
+    (c,) = [c for c in chart(name)["checks"] if c["case"] == case]
     return c
 
 
-def _probes(case):
-    return [p for ps in mesh_check(case)["groups"].values() for p in ps]
+def _probes(case, name="mesh_check"):
+    return [p for ps in mesh_check(case, name)["groups"].values() for p in ps]
 
 
 def _share_change_percent():
@@ -1012,32 +1015,46 @@ def _share_change_percent():
     return 100 * abs(fine - base) / fine
 
 
+OLD = "mesh_check_unzoned"
 MESH_CHECK_NUMBERS = [
-    ("At 625214 DOFs against 3637292", "625214",
+    ("At 714637 DOFs against 4194445", "714637",
      lambda: mesh_check("sieve_trap")["base_field"]["dofs"]),
-    ("At 625214 DOFs against 3637292", "3637292",
+    ("At 714637 DOFs against 4194445", "4194445",
      lambda: mesh_check("sieve_trap")["fine_field"]["dofs"]),
-    ("its largest path distance is 1.7 um", "1.7",
+    ("its largest path distance is 0.091 um", "0.091",
      lambda: mesh_check("sieve_trap")["max_path_distance_um"]),
-    ("and 1 of the 4 probes is within the target", "1",
+    ("and 4 of the 4 probes are within the target", "4",
      lambda: sum(p["passed"] for p in _probes("sieve_trap"))),
-    ("and 1 of the 4 probes is within the target", "4", lambda: len(_probes("sieve_trap"))),
-    ("changes by only 0.02 % when the mesh is refined", "0.02",
-     lambda: _share_change_percent()),
+    ("and 4 of the 4 probes are within the target", "4", lambda: len(_probes("sieve_trap"))),
+    ("to the side move by at most 0.019 um", "0.019", lambda: _sieve_shift_um()),
+    ("changes by 0.06 % when the mesh is refined", "0.06", lambda: _share_change_percent()),
     ("tracks: 0.091 um (A)", "0.091",
      lambda: mesh_check("lattice_circular")["max_path_distance_um"]),
     ("0.020 um (B, on the finer", "0.020",
      lambda: mesh_check("lattice_oval_tilted")["max_path_distance_um"]),
     ("and 0.087 um (C)", "0.087",
      lambda: mesh_check("lattice_oval_rotated")["max_path_distance_um"]),
-    ("by more than 0.1 um at y = 73.7 um", "73.7", lambda: _worst_sieve_probe()["parting_um"][1]),
+    ("at 625214 DOFs against 3637292 its", "625214",
+     lambda: mesh_check("sieve_trap", OLD)["base_field"]["dofs"]),
+    ("at 625214 DOFs against 3637292 its", "3637292",
+     lambda: mesh_check("sieve_trap", OLD)["fine_field"]["dofs"]),
+    ("largest path distance was 1.7 um", "1.7",
+     lambda: mesh_check("sieve_trap", OLD)["max_path_distance_um"]),
+    ("and 1 of the 4 probes was within the target", "1",
+     lambda: sum(p["passed"] for p in _probes("sieve_trap", OLD))),
+    ("and 1 of the 4 probes was within the target", "4",
+     lambda: len(_probes("sieve_trap", OLD))),
+    ("by more than 0.1 um at y = 73.7 um", "73.7",
+     lambda: _worst_sieve_probe(OLD)["parting_um"][1]),
     ("(its inlet channel opens at y = 80 um)", "80",
      lambda: _sieve_layout("chamber_radius_um")),
-    ("on the case mesh move by at most 0.016 um", "0.016", lambda: _sieve_shift_um()),
-    ("a start error grows up to 16x along them", "16",
-     lambda: _sieve_shift_um() / (mesh_check("sieve_trap")["start_shift_nm"] * 1e-3)),
+    ("the probes moved by at most 0.016 um", "0.016", lambda: _sieve_shift_um(OLD)),
+    ("carried and amplified (up to 16x)", "16",
+     lambda: _sieve_shift_um(OLD) / (mesh_check("sieve_trap", OLD)["start_shift_nm"] * 1e-3)),
     ("spreads from the 20 um inlet channel", "20",
      lambda: _sieve_layout("channel_width_um")),
+    ("`mouth_size` (1 um in the case)", "1", lambda: _sieve_layout("mouth_size_um")),
+    ("`stream_size` (2.5 um)", "2.5", lambda: _sieve_layout("stream_size_um")),
 ]  # fmt: skip
 
 
@@ -1047,12 +1064,12 @@ def _sieve_layout(key):
     return load_case("sieve_trap").spec["layout"][key]
 
 
-def _sieve_shift_um():
-    return max(p["start_shift_um"] for p in _probes("sieve_trap"))
+def _sieve_shift_um(name="mesh_check"):
+    return max(p["start_shift_um"] for p in _probes("sieve_trap", name))
 
 
-def _worst_sieve_probe():
-    return max(_probes("sieve_trap"), key=lambda p: p["path_distance_um"])
+def _worst_sieve_probe(name="mesh_check"):
+    return max(_probes("sieve_trap", name), key=lambda p: p["path_distance_um"])
 
 
 @pytest.mark.parametrize(
@@ -1066,11 +1083,14 @@ def test_mesh_check_data_come_from_a_clean_commit_and_pass_as_the_doc_says():
     assert re.fullmatch(r"[0-9a-f]{40}", chart("mesh_check")["commit"])
     verdicts = {c["case"]: c["passed"] for c in chart("mesh_check")["checks"]}
     assert verdicts == {
-        "sieve_trap": False,
+        "sieve_trap": True,
         "lattice_circular": True,
         "lattice_oval_tilted": True,
         "lattice_oval_rotated": True,
     }
+    # the sieve's earlier mesh, the one the docs say failed, from a clean commit too
+    assert re.fullmatch(r"[0-9a-f]{40}", chart("mesh_check_unzoned")["commit"])
+    assert not mesh_check("sieve_trap", "mesh_check_unzoned")["passed"]
     # each lattice probe crossed the rows tracked and left through the outlet, on both meshes
     for case in ("lattice_circular", "lattice_oval_tilted", "lattice_oval_rotated"):
         assert all(p["status"] == ["exited", "exited"] for p in _probes(case))
@@ -1429,8 +1449,11 @@ def _trust_hours():
 
 
 def _sieve_check():
-    (c,) = [c for c in chart("mesh_check")["checks"] if c["case"] == "sieve_trap"]
+    """The mesh check of the sieve's earlier mesh, the one the stored trapping budget ran on
+    (the same DOFs: the budget's ``"dofs"`` row)."""
+    c = mesh_check("sieve_trap", "mesh_check_unzoned")
     assert not c["passed"]  # the doc's "against a 0.1 um target" reports a failed check
+    assert c["base_field"]["dofs"] == _tb()["field"]["dofs"]
     return c
 
 
@@ -1468,7 +1491,8 @@ TRAPPING_NUMBERS = [
     ("Brownian motion and 12x without", "12",
      lambda: _us_per_step("deterministic", "mesh") / _us_per_step("deterministic", "base")),
     ("1700 for the critical-diameter grid", "1700", lambda: chart("dc_budget_grid")["wall_s"]),
-    ("paths part by up to 1.70 um between", "1.70", lambda: _sieve_check()["max_path_distance_um"]),
+    ("used the sieve's earlier mesh (625214 DOFs)", "625214", lambda: _tb()["field"]["dofs"]),
+    ("paths part by up to 1.70 um from", "1.70", lambda: _sieve_check()["max_path_distance_um"]),
     ("against a 0.1 um target", "0.1", lambda: _sieve_check()["target_um"]),
     ("the stored runs add up to 1.7 h", "1.7", lambda: _trust_hours()),
 ]  # fmt: skip

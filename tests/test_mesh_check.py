@@ -220,24 +220,34 @@ def _channel_flux(field, port, y, height, n=80):
     return -np.nan_to_num(field.velocity(pts)[:, 1]).sum() * (x1 - x0) / n * height / n
 
 
-def test_the_sieve_mesh_carries_the_inlet_flux_to_the_chamber():
-    """On the sieve case's own mesh the inlet channel's flux is the flow rate at every
-    cross-section to ``target / (2 R)``: a streamline's share of the flux sets its place
-    across the chamber (diameter 2 R), so a larger flux error alone moves paths by more than
-    the mesh check's target. Taylor-Hood's divergence error sits at the mouth's re-entrant
-    corners (``mouth_size``): without their zones this mesh's error was 1.3 % 2.6 um from
-    the mouth and 0.46 % at 6.6 um. Sections closer than 1.5 mouth sizes cut the corners'
-    own elements, where the singular flow leaves 0.15 %; they are left out."""
+def _worst_channel_flux_error(overrides=None):
+    """The largest relative flux error over the inlet channel's cross-sections from 1.5 to
+    35 mouth sizes (1 um) inside its mouth, on the sieve case's mesh, and its tolerance."""
     from cases import load_case
     from flowfem.geometry import SieveTrapParams
 
-    case = load_case("sieve_trap")
+    case = load_case("sieve_trap", overrides=overrides)
     cf = case.field()
     p = cf.layout.params_of(SieveTrapParams)
     q = case.spec["flow"]["flow_rate_ul_min"] * 1e-9 / 60
     ym = np.sqrt(p.chamber_radius**2 - (p.channel_width / 2) ** 2)
     port = cf.layout.inlets[0]
-    tol = mc.TARGET_UM * UM / (2 * p.chamber_radius)
-    for d in np.array([1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 15.0, 25.0, 35.0]) * p.mouth_size:
-        flux = _channel_flux(cf.field, port, ym + d, p.height, n=160)
-        assert abs(flux / q - 1) <= tol, (d / UM, flux / q - 1)
+    dist = np.array([1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 15.0, 25.0, 35.0]) * UM
+    err = [abs(_channel_flux(cf.field, port, ym + d, p.height, n=160) / q - 1) for d in dist]
+    return max(err), mc.TARGET_UM * UM / (2 * p.chamber_radius)
+
+
+def test_the_sieve_mesh_carries_the_inlet_flux_to_the_chamber():
+    """On the sieve case's own mesh the inlet channel's flux is the flow rate at every
+    cross-section to ``target / (2 R)``: a streamline's share of the flux sets its place
+    across the chamber (diameter 2 R), so a larger flux error alone moves paths by more than
+    the mesh check's target. Taylor-Hood's divergence error sits at the mouth's re-entrant
+    corners: the earlier mesh, without ``mouth_size`` and ``stream_size``, misses the
+    tolerance (1.2 % when measured). Sections closer than 1.5 mouth sizes cut the corners'
+    own elements, where the singular flow leaves 0.15 %; they are left out."""
+    err, tol = _worst_channel_flux_error()
+    assert err <= tol, err
+    unzoned, _ = _worst_channel_flux_error(
+        {"layout": {"mouth_size_um": None, "stream_size_um": None}}
+    )
+    assert unzoned > tol, unzoned
