@@ -220,13 +220,16 @@ def _channel_flux(field, port, y, height, n=80):
     return -np.nan_to_num(field.velocity(pts)[:, 1]).sum() * (x1 - x0) / n * height / n
 
 
-def _worst_channel_flux_error(overrides=None):
+def _worst_channel_flux_error(layout=None):
     """The largest relative flux error over the inlet channel's cross-sections from 1.5 to
-    35 mouth sizes (1 um) inside its mouth, on the sieve case's mesh, and its tolerance."""
+    35 mouth sizes (1 um) inside its mouth, on the sieve case's mesh (``layout`` overrides),
+    and its tolerance. Solved to ``rtol`` 1e-6, not the case's 1e-8: the residual left moves
+    the flux by far less than the tolerance, and the solve takes half the iterations."""
     from cases import load_case
     from flowfem.geometry import SieveTrapParams
 
-    case = load_case("sieve_trap", overrides=overrides)
+    over = {"flow": {"solver_rtol": 1e-6}} | ({"layout": layout} if layout else {})
+    case = load_case("sieve_trap", overrides=over)
     cf = case.field()
     p = cf.layout.params_of(SieveTrapParams)
     q = case.spec["flow"]["flow_rate_ul_min"] * 1e-9 / 60
@@ -247,7 +250,5 @@ def test_the_sieve_mesh_carries_the_inlet_flux_to_the_chamber():
     own elements, where the singular flow leaves 0.15 %; they are left out."""
     err, tol = _worst_channel_flux_error()
     assert err <= tol, err
-    unzoned, _ = _worst_channel_flux_error(
-        {"layout": {"mouth_size_um": None, "stream_size_um": None}}
-    )
+    unzoned, _ = _worst_channel_flux_error({"mouth_size_um": None, "stream_size_um": None})
     assert unzoned > tol, unzoned
