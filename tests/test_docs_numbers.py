@@ -1462,6 +1462,48 @@ def _flux_change(term):
     return 100 * (f[term] - f["base"]) / f["base"]
 
 
+def _tbz(mode, run="base", key=None):
+    """The trapping budget rerun on the case's mesh today (``trapping_budget_zoned``): the
+    held count of ``mode`` in ``run``, or its mesh row's ``key``."""
+    from paper_figures.trapping_budget import budget_of
+
+    d = chart("trapping_budget_zoned")
+    if key is not None:
+        return budget_of(d)[mode]["held_fraction"]["terms"][run][key]
+    return sum((d["base"] if run == "base" else d["terms"][run])[mode]["held"])
+
+
+TRAPPING_ZONED_NUMBERS = [
+    ("deterministically 12 of 12 cells are held", "12", lambda: _tbz("deterministic")),
+    ("deterministically 12 of 12 cells are held", "12",
+     lambda: chart("trapping_budget_zoned")["count"]),
+    ("11 of 12 on the 2x finer one (1 lost", "11", lambda: _tbz("deterministic", "mesh")),
+    ("11 of 12 on the 2x finer one (1 lost", "1",
+     lambda: _tbz("deterministic", "mesh", "lost")),
+    ("a change of -0.08 [-0.40, +0.28]", "-0.08", lambda: _tbz("deterministic", "mesh", "diff")),
+    ("a change of -0.08 [-0.40, +0.28]", "-0.40", lambda: _tbz("deterministic", "mesh", "lo")),
+    ("a change of -0.08 [-0.40, +0.28]", "0.28", lambda: _tbz("deterministic", "mesh", "hi")),
+    ("With Brownian motion 5 of 12 are held on both", "5", lambda: _tbz("brownian")),
+    ("With Brownian motion 5 of 12 are held on both", "12",
+     lambda: chart("trapping_budget_zoned")["count"]),
+    ("1 of 12 with `dt / 10`: the step", "1", lambda: _tbz("brownian", "tolerance")),
+]  # fmt: skip
+
+
+def test_budget_doc_zoned_trapping_words_are_the_data():
+    """The rerun's words: from a clean commit on the case's mesh (the mesh check's), none
+    gained on the finer mesh, the Brownian count the same on both meshes, the step the
+    dominant term of the Brownian held count."""
+    from paper_figures.trapping_budget import budget_of
+
+    d = chart("trapping_budget_zoned")
+    assert re.fullmatch(r"[0-9a-f]{40}", d["commit"])
+    assert d["field"]["dofs"] == mesh_check("sieve_trap")["base_field"]["dofs"]
+    assert _tbz("deterministic", "mesh", "gained") == 0
+    assert _tbz("brownian", "mesh") == _tbz("brownian")
+    assert budget_of(d)["brownian"]["held_fraction"]["dominant"] == "tolerance"
+
+
 TRAPPING_NUMBERS = [
     ("On the case's mesh 11 of 12 cells", "11", lambda: _held("deterministic")),
     ("On the case's mesh 11 of 12 cells", "12", lambda: _tb()["count"]),
@@ -1500,8 +1542,8 @@ TRAPPING_NUMBERS = [
 
 @pytest.mark.parametrize(
     "phrase, printed, value",
-    BUDGET_NUMBERS + TRAPPING_NUMBERS,
-    ids=[_id(e) for e in BUDGET_NUMBERS + TRAPPING_NUMBERS],
+    BUDGET_NUMBERS + TRAPPING_NUMBERS + TRAPPING_ZONED_NUMBERS,
+    ids=[_id(e) for e in BUDGET_NUMBERS + TRAPPING_NUMBERS + TRAPPING_ZONED_NUMBERS],
 )
 def test_budget_doc_number_is_the_data(phrase, printed, value):
     """docs/error_budgets.md's quoted numbers (critical diameters, trapping, cost), by the
