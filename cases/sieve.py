@@ -42,14 +42,19 @@ def aperture_flux_fraction(field, layout, n: int = 40) -> float:
     uy = np.nan_to_num(field.velocity(pts)[:, 1])
     q_ap = -uy.sum() * (g / n) * (H / (4 * n))  # flow is along -y
     port = layout.inlets[0]
+    return float(q_ap / channel_flux(field, port, port.p0[1] - 2 * UM, H, 4 * n))
+
+
+def channel_flux(field, port, y: float, height: float, m: int) -> float:
+    """The flux (m^3/s, along -y) through the plane ``y`` across the channel of the
+    horizontal ``port``: midpoint rule over ``m x m`` points of its width and height."""
     w = port.length
-    xi = np.linspace(port.p0[0], port.p1[0], 4 * n + 1)
+    xi = np.linspace(port.p0[0], port.p1[0], m + 1)
     xi = 0.5 * (xi[1:] + xi[:-1])
+    zs = (np.arange(m) + 0.5) / m * height
     Xi, Zi = np.meshgrid(xi, zs)
-    yi = port.p0[1] - 2 * UM
-    pi = np.column_stack([Xi.ravel(), np.full(Xi.size, yi), Zi.ravel()])
-    q_in = -np.nan_to_num(field.velocity(pi)[:, 1]).sum() * (w / (4 * n)) * (H / (4 * n))
-    return float(q_ap / q_in)
+    pi = np.column_stack([Xi.ravel(), np.full(Xi.size, y), Zi.ravel()])
+    return -np.nan_to_num(field.velocity(pi)[:, 1]).sum() * (w / m) * (height / m)
 
 
 def back_trace(field, points, y_stop, ds=0.25 * UM, max_steps=20000):

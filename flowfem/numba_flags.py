@@ -42,9 +42,10 @@ benchmarks/bench_cold_start.py --baseline-env BACTOSIM_NUMBA_FLAGS=0``).
 from __future__ import annotations
 
 import inspect
-import os
 
 from numba.core import targetconfig as _tc
+
+from .numba_patch import GuardedPatch
 
 ENV = "BACTOSIM_NUMBA_FLAGS"
 # the statements of numba's TargetConfig.__hash__ and __eq__ that the fix stands for
@@ -53,7 +54,6 @@ _EQ = "return self.values() == other.values()"
 
 _ORIGINAL_HASH = _tc.TargetConfig.__hash__
 _ORIGINAL_EQ = _tc.TargetConfig.__eq__
-_STATE = {"applied": False, "reason": "not tried"}
 _CLASS_HASH: dict[type, int] = {}
 
 
@@ -82,19 +82,15 @@ def _is_the_known_source() -> bool:
     return _HASH in src_hash and _EQ in src_eq
 
 
-def apply() -> bool:
-    """Install the fix (idempotent); returns :func:`applied`."""
-    if _STATE["applied"]:
-        return True
-    if os.environ.get(ENV, "1") == "0":
-        _STATE["reason"] = f"switched off by {ENV}=0"
-    elif not _is_the_known_source():
-        _STATE["reason"] = "this numba's TargetConfig hashes or compares otherwise"
-    else:
-        _tc.TargetConfig.__hash__ = _hash
-        _tc.TargetConfig.__eq__ = _eq
-        _STATE.update(applied=True, reason="applied")
-    return _STATE["applied"]
+def _install() -> None:
+    _tc.TargetConfig.__hash__ = _hash
+    _tc.TargetConfig.__eq__ = _eq
+
+
+_PATCH = GuardedPatch(
+    ENV, _is_the_known_source, _install, "this numba's TargetConfig hashes or compares otherwise"
+)
+apply, applied, status = _PATCH.apply, _PATCH.applied, _PATCH.status
 
 
 def original_hash(config) -> int:
@@ -105,13 +101,3 @@ def original_hash(config) -> int:
 def original_eq(a, b):
     """numba's own comparison of ``a`` and ``b`` (for the tests)."""
     return _ORIGINAL_EQ(a, b)
-
-
-def applied() -> bool:
-    """True if numba's flags hash and compare by the fix (see the module docstring)."""
-    return _STATE["applied"]
-
-
-def status() -> str:
-    """Why the fix is or is not applied, in words."""
-    return _STATE["reason"]

@@ -41,10 +41,11 @@ from __future__ import annotations
 
 import copy as _copy
 import inspect
-import os
 
 from numba.core import inline_closurecall as _icc
 from numba.core import ir as _ir
+
+from .numba_patch import GuardedPatch
 
 ENV = "BACTOSIM_NUMBA_INLINER"
 # the statement of numba's inline_ir that copies one block with a memo of its own
@@ -70,7 +71,6 @@ class _SharedMemoCopy:
 
 _SHIM = _SharedMemoCopy()
 _ORIGINAL = _icc.InlineWorker.inline_ir
-_STATE = {"applied": False, "reason": "not tried"}
 
 
 def _inline_ir(self, *args, **kwargs):
@@ -90,26 +90,12 @@ def _copies_block_by_block() -> bool:
     return _PER_BLOCK_COPY in source and getattr(_icc, "copy", None) is _copy
 
 
-def apply() -> bool:
-    """Install the fix (idempotent); returns :func:`applied`."""
-    if _STATE["applied"]:
-        return True
-    if os.environ.get(ENV, "1") == "0":
-        _STATE["reason"] = f"switched off by {ENV}=0"
-    elif not _copies_block_by_block():
-        _STATE["reason"] = "this numba's inline_ir does not copy block by block"
-    else:
-        _icc.copy = _SHIM
-        _icc.InlineWorker.inline_ir = _inline_ir
-        _STATE.update(applied=True, reason="applied")
-    return _STATE["applied"]
+def _install() -> None:
+    _icc.copy = _SHIM
+    _icc.InlineWorker.inline_ir = _inline_ir
 
 
-def applied() -> bool:
-    """True if numba's inliner copies with the shared memo (see the module docstring)."""
-    return _STATE["applied"]
-
-
-def status() -> str:
-    """Why the fix is or is not applied, in words."""
-    return _STATE["reason"]
+_PATCH = GuardedPatch(
+    ENV, _copies_block_by_block, _install, "this numba's inline_ir does not copy block by block"
+)
+apply, applied, status = _PATCH.apply, _PATCH.applied, _PATCH.status

@@ -77,3 +77,21 @@ def pixel_at(fig, img, ax, x, y):
     X, Y = ax.transData.transform((x, y))  # display pixels at fig.dpi
     s = img.shape[1] / (fig.get_figwidth() * fig.dpi)
     return img[int(img.shape[0] - Y * s), int(X * s), :3]
+
+
+def patch_status_with_env_off(module: str, env: str) -> str:
+    """``"<applied()> | <status()>"`` of ``flowfem.<module>`` (a numba fix) imported in a fresh
+    interpreter with ``env=0``."""
+    import os
+    import subprocess
+    import sys
+
+    code = f"from flowfem import {module} as n; print(n.applied(), '|', n.status())"
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        env=dict(os.environ, **{env: "0"}),
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    return out.strip()

@@ -209,23 +209,13 @@ def test_check_case_tracks_the_same_starts_on_the_finer_mesh():
     assert out["max_path_distance_um"] == max(p["path_distance_um"] for p in probes)
 
 
-def _channel_flux(field, port, y, height, n=80):
-    """The flux (m^3/s, along -y) through the inlet channel's cross-section at ``y``
-    (midpoint rule, ``n x n`` points)."""
-    x0, x1 = sorted((port.p0[0], port.p1[0]))
-    xs = x0 + (np.arange(n) + 0.5) / n * (x1 - x0)
-    zs = (np.arange(n) + 0.5) / n * height
-    X, Z = np.meshgrid(xs, zs)
-    pts = np.column_stack([X.ravel(), np.full(X.size, y), Z.ravel()])
-    return -np.nan_to_num(field.velocity(pts)[:, 1]).sum() * (x1 - x0) / n * height / n
-
-
 def _worst_channel_flux_error(layout=None):
     """The largest relative flux error over the inlet channel's cross-sections from 1.5 to
     35 mouth sizes (1 um) inside its mouth, on the sieve case's mesh (``layout`` overrides),
     and its tolerance. Solved to ``rtol`` 1e-6, not the case's 1e-8: the residual left moves
     the flux by far less than the tolerance, and the solve takes half the iterations."""
     from cases import load_case
+    from cases.sieve import channel_flux
     from flowfem.geometry import SieveTrapParams
 
     over = {"flow": {"solver_rtol": 1e-6}} | ({"layout": layout} if layout else {})
@@ -236,7 +226,7 @@ def _worst_channel_flux_error(layout=None):
     ym = np.sqrt(p.chamber_radius**2 - (p.channel_width / 2) ** 2)
     port = cf.layout.inlets[0]
     dist = np.array([1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 15.0, 25.0, 35.0]) * UM
-    err = [abs(_channel_flux(cf.field, port, ym + d, p.height, n=160) / q - 1) for d in dist]
+    err = [abs(channel_flux(cf.field, port, ym + d, p.height, 160) / q - 1) for d in dist]
     return max(err), mc.TARGET_UM * UM / (2 * p.chamber_radius)
 
 

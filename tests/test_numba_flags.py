@@ -1,9 +1,6 @@
 """flowfem.numba_flags: numba's compiler flags hash and compare as numba's own methods do."""
 
-import os
-import subprocess
-import sys
-
+from helpers import patch_status_with_env_off
 from numba.core import targetconfig as tc
 from numba.core.compiler import Flags
 
@@ -57,9 +54,5 @@ def test_a_dict_keyed_by_flags_finds_the_same_entries():
 
 
 def test_switched_off_by_the_environment():
-    env = dict(os.environ, **{numba_flags.ENV: "0"})
-    code = "from flowfem import numba_flags as n; print(n.applied(), '|', n.status())"
-    out = subprocess.run(
-        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
-    ).stdout
-    assert out.strip() == f"False | switched off by {numba_flags.ENV}=0"
+    out = patch_status_with_env_off("numba_flags", numba_flags.ENV)
+    assert out == f"False | switched off by {numba_flags.ENV}=0"

@@ -1,10 +1,7 @@
 """flowfem.numba_inliner: numba's inliner copies a callee's IR with one scope copy per IR copy
 (not one per block), and inlined code computes what the function does."""
 
-import os
-import subprocess
-import sys
-
+from helpers import patch_status_with_env_off
 from numba import njit
 from numba.core import inline_closurecall as icc
 
@@ -62,9 +59,5 @@ def test_other_copies_keep_their_own_memo():
 
 
 def test_switched_off_by_the_environment():
-    env = dict(os.environ, **{numba_inliner.ENV: "0"})
-    code = "from flowfem import numba_inliner as n; print(n.applied(), '|', n.status())"
-    out = subprocess.run(
-        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
-    ).stdout
-    assert out.strip() == f"False | switched off by {numba_inliner.ENV}=0"
+    out = patch_status_with_env_off("numba_inliner", numba_inliner.ENV)
+    assert out == f"False | switched off by {numba_inliner.ENV}=0"
