@@ -70,10 +70,11 @@ def validate_arrays(
             "elem_nodes", f"{en.shape[0]} rows", f"{t.shape[0]} rows (one per tet)"
         )
     p = _floats("vertex_pressure", vertex_pressure, (v.shape[0],))
-    if np.unique(en).size != u.shape[0]:
+    used = np.unique(en).size
+    if used != u.shape[0]:
         raise ParameterError(
             "elem_nodes",
-            f"a map using {np.unique(en).size} nodes",
+            f"a map using {used} nodes",
             f"a map using all {u.shape[0]} rows of node_velocity",
         )
     pos = node_positions_per_element(v, t)

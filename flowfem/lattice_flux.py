@@ -43,6 +43,8 @@ import numpy as np
 import skfem
 from skfem.helpers import grad
 
+from .stokes_forms import interpolate
+
 FACE_TOL = 1e-9
 """Lattice-coordinate offset that puts a face's section just inside the cell (vertices lie on
 the faces to about 1e-12 of the cell: :data:`flowfem.lattice_mesh.MATCH_RTOL` is 1e-9)."""
@@ -59,7 +61,7 @@ def flux_moments(basis_u: skfem.CellBasis, basis_p: skfem.CellBasis, U: np.ndarr
     """``b_i = int u . grad phi_i dV`` (Nv,) for each P1 basis function ``phi_i``, in the units
     of ``U`` times the mesh's length unit squared. The quadrature of ``basis_u`` (order 2)
     integrates the P2 x constant integrand exactly; ``basis_p`` must share it."""
-    fields = {f"u{c}": basis_u.interpolate(U[c]) for c in range(3)}
+    fields = {f"u{c}": interpolate(basis_u, U[c]) for c in range(3)}
     return _flux_density.assemble(basis_p, **fields)
 
 

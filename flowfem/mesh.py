@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import skfem
 
+from . import topology
 from .errors import GeometryError, ParameterError, check_positive, check_range
 from .geometry import Layout
 from .geometry.layout import size_for_gap
@@ -139,7 +140,7 @@ def _facet_keys(tri: np.ndarray, n: int) -> np.ndarray:
 
 
 def _to_skfem(p: np.ndarray, t: np.ndarray, tris: dict[str, np.ndarray]) -> skfem.MeshTet:
-    mesh = skfem.MeshTet(p, t)
+    mesh = topology.attach(skfem.MeshTet(p, t))
     n = p.shape[1]
     keys = _facet_keys(mesh.facets, n)
     order = np.argsort(keys)
@@ -154,7 +155,7 @@ def _to_skfem(p: np.ndarray, t: np.ndarray, tris: dict[str, np.ndarray]) -> skfe
     tagged = np.concatenate(list(boundaries.values()))
     if len(np.setdiff1d(mesh.boundary_facets(), tagged)) or len(np.unique(tagged)) != len(tagged):
         raise RuntimeError("boundary groups do not partition the mesh boundary")
-    return mesh.with_boundaries(boundaries)
+    return topology.share(mesh, mesh.with_boundaries(boundaries))
 
 
 @dataclass

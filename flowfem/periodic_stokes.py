@@ -50,6 +50,7 @@ from . import stokes_solvers as solvers
 from .errors import ParameterError, check_positive
 from .lattice_mesh import MATCH_RTOL, PAIRS, LatticeMesh, match_points
 from .stokes import L_SOLVER, MU_WATER
+from .topology import share
 
 WALLS = ("post", "floor", "ceiling")
 SECTION_PLANES = 11
@@ -134,7 +135,7 @@ class PeriodicSystem:
 def periodic_system(lmesh: LatticeMesh) -> PeriodicSystem:
     """Assemble, tie and condense the periodic Stokes system of ``lmesh``."""
     mesh, cell = lmesh.mesh, lmesh.cell
-    smesh = skfem.MeshTet(mesh.p / L_SOLVER, mesh.t).with_boundaries(mesh.boundaries)
+    smesh = share(mesh, skfem.MeshTet(mesh.p / L_SOLVER, mesh.t).with_boundaries(mesh.boundaries))
     blocks = forms.assemble(smesh)
     bu, bp = blocks.basis_u, blocks.basis_p
     lab_u, nu = tie_classes(bu, cell, smesh, L_SOLVER)
@@ -195,9 +196,8 @@ class LatticeSolution:
         from .field import FlowField
 
         mesh = self.lattice_mesh.mesh
-        walls = skfem.MeshTet(mesh.p, mesh.t).with_boundaries(
-            {g: mesh.boundaries[g] for g in WALLS}
-        )
+        groups = {g: mesh.boundaries[g] for g in WALLS}
+        walls = share(mesh, skfem.MeshTet(mesh.p, mesh.t).with_boundaries(groups))
         meta = {
             "mesh_key": self.lattice_mesh.key,
             "viscosity": self.viscosity,
@@ -231,7 +231,7 @@ def face_fluxes(ps: PeriodicSystem, U: np.ndarray) -> dict:
     out = {}
     for name, facets in ps.smesh.boundaries.items():
         fb = skfem.FacetBasis(
-            ps.smesh, skfem.ElementTetP2(), facets=facets, intorder=forms.INTORDER
+            ps.smesh, ps.basis_u.elem, facets=facets, intorder=forms.INTORDER, dofs=ps.basis_u.dofs
         )
         out[name] = forms.facet_integral(fb, U, vector=True) * L_SOLVER**2
     return out

@@ -15,6 +15,7 @@ only for mu = 8.88e-4 Pa s; the printed value is a misprint.
 
 from __future__ import annotations
 
+import functools
 import logging
 import resource
 import time
@@ -29,6 +30,7 @@ from . import stokes_solvers as solvers
 from .errors import GeometryError, ParameterError, check_positive
 from .inlet import inlet_profile
 from .mesh import DeviceMesh
+from .topology import share
 
 log = logging.getLogger(__name__)
 MU_WATER = 8.88e-4  # Pa s
@@ -58,12 +60,17 @@ class StokesSolution:
     """Velocity (3, Nn) m/s at the P2 DOFs of ``basis`` and pressure (Nv,) Pa at vertices."""
 
     device: DeviceMesh
-    basis: skfem.CellBasis
     velocity: np.ndarray
     pressure: np.ndarray
     viscosity: float
     diagnostics: StokesDiagnostics
     settings: dict
+
+    @functools.cached_property
+    def basis(self) -> skfem.CellBasis:
+        """The P2 basis (SI units) of ``velocity``, built on first use: on the sieve's 2x finer
+        mesh it takes 10 s, which a solve that only makes its field need not spend."""
+        return skfem.Basis(self.device.mesh, skfem.ElementTetP2(), intorder=forms.INTORDER)
 
     def field(self):
         """The :class:`flowfem.field.FlowField` that evaluates this solution anywhere."""
@@ -160,7 +167,7 @@ def solve_stokes(
         if p.name not in mesh.boundaries or len(mesh.boundaries[p.name]) == 0:
             raise GeometryError(f"port {p.name!r}", "no facets", "a port with mesh facets")
     t0 = time.perf_counter()
-    smesh = skfem.MeshTet(mesh.p / L_SOLVER, mesh.t).with_boundaries(mesh.boundaries)
+    smesh = share(mesh, skfem.MeshTet(mesh.p / L_SOLVER, mesh.t).with_boundaries(mesh.boundaries))
     blocks = forms.assemble(smesh)
     t_asm = time.perf_counter() - t0
     bu = blocks.basis_u
@@ -182,9 +189,10 @@ def solve_stokes(
         for port in layout.inlets:
             fb = skfem.FacetBasis(
                 smesh,
-                skfem.ElementTetP2(),
+                bu.elem,
                 facets=smesh.boundaries[port.name],
                 intorder=forms.INTORDER,
+                dofs=bu.dofs,
             )
 
             for c in range(3):
@@ -244,9 +252,8 @@ def solve_stokes(
     # diagnostics (in solver units; fluxes converted to m^3/s)
     fluxes = {}
     for port in layout.ports:
-        fb = skfem.FacetBasis(
-            smesh, skfem.ElementTetP2(), facets=smesh.boundaries[port.name], intorder=forms.INTORDER
-        )
+        facets = smesh.boundaries[port.name]
+        fb = skfem.FacetBasis(smesh, bu.elem, facets=facets, intorder=forms.INTORDER, dofs=bu.dofs)
         fluxes[port.name] = forms.facet_integral(fb, U, vector=True) * L_SOLVER**2
     q_in = -sum(fluxes[p.name] for p in layout.inlets)
     q_out = sum(fluxes[p.name] for p in layout.outlets)
@@ -289,5 +296,4 @@ def solve_stokes(
         "flow_rate": flow_rate,
         "pressure_drop": pressure_drop,
     }
-    basis_si = skfem.Basis(mesh, skfem.ElementTetP2(), intorder=forms.INTORDER)
-    return StokesSolution(device, basis_si, U, p_scaled * mu / L_SOLVER, mu, diag, settings)
+    return StokesSolution(device, U, p_scaled * mu / L_SOLVER, mu, diag, settings)

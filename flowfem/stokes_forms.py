@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import skfem
+from skfem.element import DiscreteField, ElementComposite, ElementVector
 from skfem.helpers import dot, grad
 
 INTORDER = 2
@@ -78,6 +79,28 @@ def assemble(mesh: skfem.MeshTet) -> StokesBlocks:
     return StokesBlocks(A, B, Mp, bu, bp)
 
 
+def interpolate(basis: skfem.AbstractBasis, w: np.ndarray) -> DiscreteField:
+    """``basis.interpolate(w)`` for a basis of a scalar element: ``sum_i w[dofs_i] phi_i`` at the
+    quadrature points, the same products summed in the same order, so the same numbers.
+
+    scikit-fem's own first splits ``w`` into components, which for a scalar element is a
+    ``numpy.unique`` over every element's DOFs whose result it then leaves unused: 25 s of the
+    sieve's 2x finer field (ten calls on 922850 tets)."""
+    if isinstance(basis.elem, (ElementVector, ElementComposite)):
+        raise ValueError("interpolate: a scalar element's basis, not " + type(basis.elem).__name__)
+    if w.shape[0] != basis.N:
+        raise ValueError(f"interpolate: {w.shape[0]} values for a basis of {basis.N} DOFs")
+    ref = basis.basis[0][0].astuple
+
+    def combination(n):
+        out = 0.0 * np.einsum("...,...j->...j", w[basis.element_dofs[0]], basis.basis[0][0].get(n))
+        for i in range(basis.Nbfun):
+            out += np.einsum("...,...j->...j", w[basis.element_dofs[i]], basis.basis[i][0].get(n))
+        return out
+
+    return DiscreteField(*[None if r is None else combination(n) for n, r in enumerate(ref)])
+
+
 def facet_integral(basis_facet: skfem.FacetBasis, values: np.ndarray, vector: bool) -> float:
     """``int u . n ds`` (vector, ``values`` (3, Nn)) or ``int u ds`` (scalar) over the facets."""
     if vector:
@@ -89,9 +112,9 @@ def facet_integral(basis_facet: skfem.FacetBasis, values: np.ndarray, vector: bo
         return float(
             flux.assemble(
                 basis_facet,
-                ux=basis_facet.interpolate(values[0]),
-                uy=basis_facet.interpolate(values[1]),
-                uz=basis_facet.interpolate(values[2]),
+                ux=interpolate(basis_facet, values[0]),
+                uy=interpolate(basis_facet, values[1]),
+                uz=interpolate(basis_facet, values[2]),
             )
         )
 
@@ -99,12 +122,12 @@ def facet_integral(basis_facet: skfem.FacetBasis, values: np.ndarray, vector: bo
     def total(w):
         return w["u"]
 
-    return float(total.assemble(basis_facet, u=basis_facet.interpolate(values)))
+    return float(total.assemble(basis_facet, u=interpolate(basis_facet, values)))
 
 
 def divergence_norm(basis_u: skfem.CellBasis, U: np.ndarray) -> tuple[float, float]:
     """``(||div u||_L2, ||grad u||_L2)`` of the P2 field with components ``U`` (3, Nn)."""
-    g = [basis_u.interpolate(U[c]).grad for c in range(3)]
+    g = [interpolate(basis_u, U[c]).grad for c in range(3)]
 
     @skfem.Functional
     def div2(w):
