@@ -573,6 +573,16 @@ NUMBERS = [
         lambda: max(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
     ),
     (
+        "(0.98-1.17x, read from",
+        "0.98",
+        lambda: min(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+    ),
+    (
+        "(0.98-1.17x, read from",
+        "1.17",
+        lambda: max(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+    ),
+    (
         "to 0.18-4.4x in angle",
         "0.18",
         lambda: min(ms_all(lambda r: r["diff_deg_before_contact"] / r["predicted_deg"])),

@@ -5,8 +5,15 @@ import copy
 import math
 
 import numpy as np
+from helpers import capture_figures, saved_figure
 
 from paper_figures import lattice_report as lr
+
+
+def _drawn(img) -> float:
+    """Share of the PNG's pixels that are neither white nor grey: the plotted colours."""
+    rgb = img[..., :3]
+    return float(np.mean(rgb.max(axis=-1) - rgb.min(axis=-1) > 0.2))
 
 
 def _point(dc, davis=2.0, z_last=5.0):
@@ -35,14 +42,26 @@ def _row(lines, i=0):
     return [c.strip() for c in table[i].split("|")[1:-1]]
 
 
-def test_the_davis_verdict_follows_the_rule(tmp_path):
+def test_the_davis_verdict_follows_the_rule(tmp_path, monkeypatch):
+    saved = capture_figures(monkeypatch)
     inside = lr.critical_section(_data([_point(2.0 * 1.149)]), tmp_path)
     outside = lr.critical_section(_data([_point(2.0 * 1.151)]), tmp_path)
     assert _row(inside)[7] == "yes" and _row(outside)[7] == "no"
     assert "1 of 1 grid points" in "\n".join(inside)
     assert "0 of 1 grid points" in "\n".join(outside)
     assert _row(inside)[3] == f"{2.0 * 1.149:.2f}"  # the number printed is the data's
-    assert (tmp_path / "lattice_critical_diameter.png").stat().st_size > 0
+    # the figure plots the point's bump fractions against the diameters, with Davis and Inglis
+    # (the second call's figure; both points have the same runs, Davis and Inglis)
+    fig, img = saved_figure(saved[1:], "lattice_critical_diameter.png")
+    p = _point(2.0)
+    (ax,) = fig.axes
+    curves = [np.asarray(ln.get_xydata()) for ln in ax.get_lines() if len(ln.get_xdata()) == 3]
+    d = [r["diameter_um"] for r in p["runs"]]
+    assert np.array_equal(curves[0], np.column_stack([d, p["locked"]["bump_fraction"]]))
+    assert np.array_equal(curves[1], np.column_stack([d, p["final"]["bump_fraction"]]))
+    vlines = {ln.get_xdata()[0] for ln in ax.get_lines() if len(set(ln.get_xdata())) == 1}
+    assert vlines == {p["dc_davis_um"], p["dc_inglis_um"]}
+    assert _drawn(img) > 1e-3
 
 
 def test_the_drift_verdict_follows_the_rule(tmp_path):
@@ -78,7 +97,8 @@ def _group(mean, lo, hi):
     }  # fmt: skip
 
 
-def test_the_design_and_tilt_figures_are_drawn_from_the_data(tmp_path):
+def test_the_design_and_tilt_figures_are_drawn_from_the_data(tmp_path, monkeypatch):
+    saved = capture_figures(monkeypatch)
     d = {"count": 4, "lattice_circular": {b: _group(1.2, 1.1, 1.3) for b in lr.BETAS}}
     text = "\n".join(lr.designs_section(d, tmp_path))
     assert "![lattice designs](lattice_designs.png)" in text
@@ -87,8 +107,25 @@ def test_the_design_and_tilt_figures_are_drawn_from_the_data(tmp_path):
                   "45": {b: _group(0.0, -0.1, 0.1) for b in lr.BETAS}}}  # fmt: skip
     text = "\n".join(lr.tilt_section(t, tmp_path))
     assert "| 45 | 0.000 [-0.100, 0.100] |" in text and "lattice_tilt.png" in text
-    for name in ("lattice_designs.png", "lattice_tilt.png"):
-        assert (tmp_path / name).stat().st_size > 0
+    # designs: one histogram step line per shape, its heights the data's
+    fig, img = saved_figure(saved, "lattice_designs.png")
+    (ax,) = fig.axes
+    steps = ax.get_lines()
+    assert len(steps) == len(lr.BETAS) and _drawn(img) > 1e-3
+    for ln in steps:
+        assert np.array_equal(ln.get_xdata(), [0.0, 0.5, 1.0])
+        assert np.array_equal(ln.get_ydata(), [0, 1, 3])
+    # tilt: per shape, the means at the angles and error bars from lo to hi
+    fig, img = saved_figure(saved, "lattice_tilt.png")
+    (ax,) = fig.axes
+    assert _drawn(img) > 1e-3
+    bars = [c for c in ax.containers if hasattr(c, "lines")]
+    assert len(bars) == len(lr.BETAS)
+    for c in bars:
+        line, _, (vbars,) = c.lines
+        assert np.array_equal(line.get_xydata(), [[0.0, 1.0], [45.0, 0.0]])
+        spans = [sorted(seg[:, 1]) for seg in vbars.get_segments()]
+        assert np.allclose(spans, [[0.9, 1.1], [-0.1, 0.1]], rtol=0, atol=1e-15)
 
 
 def test_drift_reports_the_first_period_beyond_the_threshold():

@@ -52,17 +52,31 @@ def test_selected_model_stays_within_its_estimate_in_a_post_array():
     15 ms; ``benchmarks/charts/model_selection.py`` runs every case in full): the
     overdamped model chosen for E. coli differs from the paper's full inertial model by less
     than its stated estimate before the first contact. The estimate is twice the first-order
-    inertial shift along the path, which must itself be within a factor 2 of the measured
-    difference (first-order theory: the neglected terms are O(St^2))."""
+    inertial shift along the path. That shift is the claim of docs/speed_accuracy.md: it matches
+    the measured difference to 0.98-1.17x over the ten groups of the paper's cases (read here
+    from their stored run, ``docs/charts/model_selection.json``), and this reduced run must lie
+    in the same band. (First-order theory leaves O(St) ~ 1e-3 of the shift out; the band is
+    what the integration of two paths 1e-3 um apart adds, measured.) A factor error in either
+    the lag or the rotational term moves the ratio out of it."""
+    import json
+    from pathlib import Path
+
     from cases import load_case
     from cases.model_check import check, within
+
+    stored = json.loads(
+        (Path(__file__).parent.parent / "docs/charts/model_selection.json").read_text()
+    )["rows"]
+    ratios = [r["diff_um_before_contact"] / r["predicted_um"] for r in stored]
+    assert len(ratios) == 10
 
     case = load_case("posts_circular", overrides={"layout": {"n_rows": 4, "n_posts": 4}})
     (row,) = check(case, count=3, t_end=0.015, groups=["beta = 4"])
     assert row["selected"] == "overdamped"
     assert within(row), row
-    # the prediction is first-order theory, not a loose cap: within 2x of the measurement
-    assert 0.5 <= row["diff_um_before_contact"] / row["predicted_um"] <= 2.0, row
+    # the prediction is first-order theory, not a loose cap: in the band the full cases measured
+    ratio = row["diff_um_before_contact"] / row["predicted_um"]
+    assert min(ratios) <= ratio <= max(ratios), (ratio, min(ratios), max(ratios))
     # the dimensionless 2 tau_d U ignores the strain near posts: here it underestimates
     assert not row["pressure_gradient"]
     assert row["bound_um"] < row["diff_um_before_contact"]

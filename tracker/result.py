@@ -10,7 +10,12 @@ import numpy as np
 
 class Status(enum.IntEnum):
     """How a cell's run ended: the one list of statuses, for the compiled driver (as the
-    integer constants ``S_*``), results (``Result.status``), files and docs."""
+    integer constants ``S_*``), results (``Result.status``), files and docs.
+
+    ``NOT_RUN`` is the value of a cell before it is integrated; no run ends with it (the
+    compiled driver and the scipy backend end every cell with one of the others, each of which
+    ``tests/test_statuses.py`` and ``tests/test_tracker_input.py`` produce), so status counts
+    list it at 0."""
 
     NOT_RUN = 0
     DONE = 1

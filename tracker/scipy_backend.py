@@ -15,6 +15,7 @@ from scipy.integrate import solve_ivp
 
 from . import dynamics as dyn
 from .post import result_from_states
+from .result import S_DONE, S_OUTSIDE, S_UNDERFLOW
 from .state import Q_OFFSET, X_OFFSET
 
 NAMES = {"radau": "Radau", "bdf": "BDF", "lsoda": "LSODA", "rk45": "RK45"}
@@ -58,7 +59,7 @@ def run_scipy(
         # samples before it and its last accepted state
         y = Y0[c].copy()
         out[c, 0] = y
-        status[c] = 1
+        status[c] = S_DONE
         for k in range(1, len(t_save)):
             try:
                 sol = solve_ivp(
@@ -70,12 +71,12 @@ def run_scipy(
                     atol=atol_vec,
                 )
             except _Outside:
-                status[c] = 2
+                status[c] = S_OUTSIDE
                 break
             counts["rhs_evals"] += int(sol.nfev)
             counts["jacobians"] += int(getattr(sol, "njev", 0))
             if sol.status != 0:
-                status[c] = 4  # solve_ivp gave up: the step size became too small
+                status[c] = S_UNDERFLOW  # solve_ivp gave up: the step size became too small
                 break
             y = sol.y[:, -1].copy()
             y[qo : qo + 4] /= np.linalg.norm(y[qo : qo + 4])
