@@ -3,7 +3,7 @@ random positions, orientations and shapes never produce NaN; contact never lets 
 through a wall."""
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from flowfem.errors import ParameterError
@@ -27,6 +27,9 @@ SETTINGS = dict(deadline=None, suppress_health_check=[HealthCheck.too_slow])
     rows=st.integers(1, 3),
 )
 def test_random_post_arrays_mesh_and_solve_or_refuse_clearly(gap, diameter, shift, rows):
+    """Four drawn arrays mesh and solve with their mass balanced; a drawn array that is refused
+    must name its parameter, and is not one of the four (``assume``): if hypothesis finds
+    hardly any array that is not refused, its filter health check fails the test."""
     try:
         layout = post_array(
             post_diameter=diameter * UM, gap=gap * UM, row_shift=shift, n_rows=rows, n_posts=2,
@@ -36,7 +39,7 @@ def test_random_post_arrays_mesh_and_solve_or_refuse_clearly(gap, diameter, shif
                         use_cache=False, write_msh=False)  # fmt: skip
     except ParameterError as e:  # a clear refusal names its parameter
         assert e.name and "must be" in str(e)
-        return
+        assume(False)
     _solves_with_mass_balance(dm)
 
 
@@ -53,7 +56,7 @@ def _solves_with_mass_balance(dm):
 
 
 def test_a_typical_post_array_is_not_refused_and_balances_its_mass():
-    """The property above passes if every example is refused; this one may not be."""
+    """A typical array, fixed rather than drawn, may not be refused and must balance its mass."""
     layout = post_array(
         post_diameter=8 * UM, gap=4 * UM, row_shift=0.1, n_rows=2, n_posts=2,
         inlet_length=10 * UM, outlet_length=10 * UM,
