@@ -2,10 +2,10 @@
 
 scikit-fem builds a mesh's entities (facets, edges, the facets' edges) on first use with
 ``numpy.unique(rows, axis=1)``, which sorts the rows of a structured view field by field. On
-the sieve's 2x finer mesh (922850 tets) those sorts took 32 s of the 78 s before its Stokes
-solve, and they ran again for every mesh object holding the same tets: ``with_boundaries``
-returns a ``dataclasses.replace`` copy without them, and the solver's rescaled copy starts
-empty.
+the sieve's 2x finer mesh (922850 tets) those sorts took 32 s of the 147 s its Stokes solve
+spent outside GMRES, and they ran again for every mesh object holding the same tets:
+``with_boundaries`` returns a ``dataclasses.replace`` copy without them, and the solver's
+rescaled copy starts empty.
 
 Here an entity with sorted vertex indices ``v0 < v1 (< v2)`` is the single ``int64`` key
 ``(v0 n + v1) n + v2`` (``n`` the number of vertices), so the unique is a one-dimensional
