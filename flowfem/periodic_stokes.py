@@ -49,7 +49,7 @@ from . import stokes_forms as forms
 from . import stokes_solvers as solvers
 from .errors import ParameterError, check_positive
 from .lattice_mesh import MATCH_RTOL, PAIRS, LatticeMesh, match_points
-from .stokes import L_SOLVER, MU_WATER
+from .stokes import L_SOLVER, MU_WATER, solver_mesh
 from .topology import share
 
 WALLS = ("post", "floor", "ceiling")
@@ -135,7 +135,7 @@ class PeriodicSystem:
 def periodic_system(lmesh: LatticeMesh) -> PeriodicSystem:
     """Assemble, tie and condense the periodic Stokes system of ``lmesh``."""
     mesh, cell = lmesh.mesh, lmesh.cell
-    smesh = share(mesh, skfem.MeshTet(mesh.p / L_SOLVER, mesh.t).with_boundaries(mesh.boundaries))
+    smesh = solver_mesh(mesh)
     blocks = forms.assemble(smesh)
     bu, bp = blocks.basis_u, blocks.basis_p
     lab_u, nu = tie_classes(bu, cell, smesh, L_SOLVER)
@@ -230,9 +230,7 @@ def face_fluxes(ps: PeriodicSystem, U: np.ndarray) -> dict:
     """Outward flux ``int u . n dS`` (m^3/s) through each boundary group."""
     out = {}
     for name, facets in ps.smesh.boundaries.items():
-        fb = skfem.FacetBasis(
-            ps.smesh, ps.basis_u.elem, facets=facets, intorder=forms.INTORDER, dofs=ps.basis_u.dofs
-        )
+        fb = forms.facet_basis(ps.basis_u, facets)
         out[name] = forms.facet_integral(fb, U, vector=True) * L_SOLVER**2
     return out
 

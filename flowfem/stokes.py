@@ -97,6 +97,12 @@ class StokesSolution:
         )
 
 
+def solver_mesh(mesh: skfem.MeshTet) -> skfem.MeshTet:
+    """``mesh`` in solver units (``L_SOLVER``), with its boundaries and, shared, its
+    facets and edges (:mod:`flowfem.topology`)."""
+    return share(mesh, skfem.MeshTet(mesh.p / L_SOLVER, mesh.t).with_boundaries(mesh.boundaries))
+
+
 def _port_rates(layout, flow_rate) -> dict:
     if isinstance(flow_rate, dict):
         unknown = set(flow_rate) - {p.name for p in layout.inlets}
@@ -167,7 +173,7 @@ def solve_stokes(
         if p.name not in mesh.boundaries or len(mesh.boundaries[p.name]) == 0:
             raise GeometryError(f"port {p.name!r}", "no facets", "a port with mesh facets")
     t0 = time.perf_counter()
-    smesh = share(mesh, skfem.MeshTet(mesh.p / L_SOLVER, mesh.t).with_boundaries(mesh.boundaries))
+    smesh = solver_mesh(mesh)
     blocks = forms.assemble(smesh)
     t_asm = time.perf_counter() - t0
     bu = blocks.basis_u
@@ -187,13 +193,7 @@ def solve_stokes(
         if not np.isfinite(dp) or dp == 0.0:
             raise ParameterError("pressure_drop", pressure_drop, "a finite non-zero pressure (Pa)")
         for port in layout.inlets:
-            fb = skfem.FacetBasis(
-                smesh,
-                bu.elem,
-                facets=smesh.boundaries[port.name],
-                intorder=forms.INTORDER,
-                dofs=bu.dofs,
-            )
+            fb = forms.facet_basis(bu, smesh.boundaries[port.name])
 
             for c in range(3):
                 # -p_in n (n outward) on the inlet: rhs = -p' int v n_c ds
@@ -252,8 +252,7 @@ def solve_stokes(
     # diagnostics (in solver units; fluxes converted to m^3/s)
     fluxes = {}
     for port in layout.ports:
-        facets = smesh.boundaries[port.name]
-        fb = skfem.FacetBasis(smesh, bu.elem, facets=facets, intorder=forms.INTORDER, dofs=bu.dofs)
+        fb = forms.facet_basis(bu, smesh.boundaries[port.name])
         fluxes[port.name] = forms.facet_integral(fb, U, vector=True) * L_SOLVER**2
     q_in = -sum(fluxes[p.name] for p in layout.inlets)
     q_out = sum(fluxes[p.name] for p in layout.outlets)

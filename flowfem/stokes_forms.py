@@ -79,6 +79,14 @@ def assemble(mesh: skfem.MeshTet) -> StokesBlocks:
     return StokesBlocks(A, B, Mp, bu, bp)
 
 
+def facet_basis(basis: skfem.CellBasis, facets) -> skfem.FacetBasis:
+    """A facet basis of ``basis``'s element and quadrature order on ``facets``, sharing its
+    DOF numbering (``Dofs``) instead of building it again."""
+    return skfem.FacetBasis(
+        basis.mesh, basis.elem, facets=facets, intorder=INTORDER, dofs=basis.dofs
+    )
+
+
 def interpolate(basis: skfem.AbstractBasis, w: np.ndarray) -> DiscreteField:
     """``basis.interpolate(w)`` for a basis of a scalar element: ``sum_i w[dofs_i] phi_i`` at the
     quadrature points, the same products summed in the same order, so the same numbers.

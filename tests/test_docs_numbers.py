@@ -120,6 +120,11 @@ def ms_all(f):
     return [f(r) for r in chart("model_selection")["rows"]]
 
 
+def _position_ratios():
+    """Measured over first-order predicted position difference, per group."""
+    return ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])
+
+
 def _sieve_choice(pattern):
     text = ms("sieve_trap", "E. coli")["choice"]
     return float(re.search(pattern, text).group(1))
@@ -565,22 +570,22 @@ NUMBERS = [
     (
         "to 0.98-1.17x in position",
         "0.98",
-        lambda: min(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+        lambda: min(_position_ratios()),
     ),
     (
         "to 0.98-1.17x in position",
         "1.17",
-        lambda: max(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+        lambda: max(_position_ratios()),
     ),
     (
         "(0.98-1.17x, read from",
         "0.98",
-        lambda: min(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+        lambda: min(_position_ratios()),
     ),
     (
         "(0.98-1.17x, read from",
         "1.17",
-        lambda: max(ms_all(lambda r: r["diff_um_before_contact"] / r["predicted_um"])),
+        lambda: max(_position_ratios()),
     ),
     (
         "to 0.18-4.4x in angle",

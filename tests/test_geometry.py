@@ -105,7 +105,7 @@ def test_sieve_stream_zones_cover_the_inlet_channel_its_jet_and_the_sieve_openin
     zones = lay.refine[len(plain.refine) :]
     assert [z.size for z in zones] == [2.5 * UM] * 3 and lay.params["stream_size"] == 2.5 * UM
     p = lay.params_of(SieveTrapParams)
-    ym = np.sqrt(p.chamber_radius**2 - (p.channel_width / 2) ** 2)
+    ym = p.mouth_y
     tips = p.sieve_center[1] - p.wall_thickness / 2 + p.sieve_depth
 
     def covered(x, y):

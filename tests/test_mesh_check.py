@@ -223,10 +223,9 @@ def _worst_channel_flux_error(layout=None):
     cf = case.field()
     p = cf.layout.params_of(SieveTrapParams)
     q = case.spec["flow"]["flow_rate_ul_min"] * 1e-9 / 60
-    ym = np.sqrt(p.chamber_radius**2 - (p.channel_width / 2) ** 2)
     port = cf.layout.inlets[0]
     dist = np.array([1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 15.0, 25.0, 35.0]) * UM
-    err = [abs(channel_flux(cf.field, port, ym + d, p.height, 160) / q - 1) for d in dist]
+    err = [abs(channel_flux(cf.field, port, p.mouth_y + d, p.height, 160) / q - 1) for d in dist]
     return max(err), mc.TARGET_UM * UM / (2 * p.chamber_radius)
 
 

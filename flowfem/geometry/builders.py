@@ -53,6 +53,15 @@ class SieveTrapParams(BuilderParams):
         """x of the aperture's centre (m)."""
         return self.sieve_center[0] + self.aperture_offset
 
+    @property
+    def mouth_y(self) -> float:
+        """|y| (m) of the vertical edges where the channels' side walls meet the chamber."""
+        return _mouth_y(self.chamber_radius, self.channel_width)
+
+
+def _mouth_y(R: float, w: float) -> float:
+    return math.sqrt(R**2 - (w / 2) ** 2)
+
 
 @dataclass(frozen=True)
 class PostArrayParams(BuilderParams):
@@ -253,7 +262,7 @@ def sieve_trap(
 def _sieve_zones(R, w, Lc, Ws, tips, mouth_size, stream_size) -> tuple[RefineZone, ...]:
     """The refinement zones of :func:`sieve_trap`'s ``mouth_size`` and ``stream_size``
     (``tips``: the sieve's centre x and the y of its arms' tips)."""
-    ym = math.sqrt(R**2 - (w / 2) ** 2)  # where the channels' side walls meet the chamber
+    ym = _mouth_y(R, w)  # where the channels' side walls meet the chamber
     zones = ()
     if mouth_size is not None:
         h = check_positive("mouth_size", mouth_size, unit="m")
