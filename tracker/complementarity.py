@@ -13,8 +13,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flowfem.numba_units import unit
 
-@njit(cache=True)
+
+@unit
 def min_norm(B, g, m, eta, act, G, lam, tol):
     """Least generalised displacement closing every overlap to first order: ``eta`` minimises
     ``|eta|^2`` subject to ``B_r . eta >= -g_r`` (rows ``0..m-1``), ``eta = B_A^T lam`` with

@@ -15,21 +15,23 @@ Brownian motion (eq. 8-9): after every accepted step, body-frame displacements w
 ``2 D_i dt`` and a body-frame rotation vector with variance ``2 D_r,i dt`` applied with the
 exact exponential map.
 
-Compilation units: numba compiles a function once per argument types; every function that is
-not inlined is linked, optimised and turned into machine code again inside each caller, and
+Compilation units: numba compiles a function once per argument types and links every
+compiled callee into its caller, where LLVM optimises and generates the callee's code again;
 an overload that is inlined is typed and generated once on its own and once more where it is
-inlined. So the large pieces are separate units called straight from the driver, each the
-implementation of an overload resolved at compile time with its piece inlined into it, with
-no unit between: :func:`trial_step` (the method's stepper with its RHS, one per method
-record and flow), :func:`rhs_call` (the driver's own RHS evaluations, one per flow) and the
-contacts (:func:`contact_step`, one per wall record and rule: the record class of
-``ContactData.rule`` picks the rule, so a run compiles its own rule only, shared by every
-method and flow of a wall record). :func:`integrate_cell` is inlined into :func:`integrate_batch`,
-its one caller: one unit where two each generated the whole program's code. The stepper
-stays inlined into the trial step: called, it cost ~15 % of the hot throughput of a cheap
-flow (``benchmarks/bench_hot_ratio.py`` measures the hot throughput side by side,
-``benchmarks/bench_cold_start.py`` the compilation). An inlined function's IR is copied at
-every call site; :mod:`flowfem.numba_inliner` makes that copy linear in the callee's size.
+inlined. So the large pieces are units (:mod:`flowfem.numba_units`), each compiled once, on
+its own, and called through a pointer: :func:`trial_step` (the method's stepper with its RHS
+inlined, one per method record and flow), :func:`rhs_call` (the RHS, one per flow),
+:func:`contact_step` (the wall rule inlined, one per wall record and rule: the record class
+of ``ContactData.rule`` picks the rule, so a run compiles its own rule only, shared by every
+method and flow of a wall record) and the post-step behaviours (:func:`brownian_kick`,
+:func:`deposition_step`). :func:`contact_step` declares its return type: a cold compile of it
+runs in a second process (:mod:`flowfem.numba_offload`), about half of a first run's
+compilation beside the other half. :func:`integrate_cell` is inlined into
+:func:`integrate_batch`, its one caller. The stepper stays inlined into the trial step:
+called, it cost ~15 % of the hot throughput of a cheap flow (``benchmarks/bench_hot_ratio.py``
+measures the hot throughput side by side, ``benchmarks/bench_cold_start.py`` the
+compilation). An inlined function's IR is copied at every call site;
+:mod:`flowfem.numba_inliner` makes that copy linear in the callee's size.
 
 Records passed between the pieces: :class:`StepControl`, :class:`tracker.methods.MethodProps`,
 the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
@@ -39,11 +41,14 @@ the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
 
 from __future__ import annotations
 
+import functools
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 from numba.extending import overload
+
+from flowfem.numba_units import Unit, unit
 
 from .contacts import (
     LYING,
@@ -111,7 +116,7 @@ class Deposited(NamedTuple):
     n: np.ndarray  # (1,) int64: how many
 
 
-@njit(cache=True)
+@unit(returns=types.none, lazy=True)  # compiled for a run with Brownian motion only
 def brownian_kick(model, y, h, D, P, fb):
     """Body-frame Brownian translation and rotation over ``h`` (D: Dt1..3, Dr1..3); near a
     wall (``P[SW_WALL]``) the displacement is ``C`` times the free one plus the Ito drift."""
@@ -240,7 +245,7 @@ def _bead_step(model, y, P, con, ib, cws, fb, D, h):
 _RULES = {ShapeRule: _spheroid_step, BeadRule: _bead_step, PaperRule: _paper_step}
 
 
-@njit(cache=True)
+@unit(returns=types.boolean, lazy=True)  # compiled for a run with deposition only
 def deposition_step(model, y, P, con, dep, window, mode, t, h, near):
     """The deposition rule after an accepted step of length ``h`` ending at ``t``: pushes by
     deposited cells (eq. 7 springs), then True if the cell is held: in contact (``mode``, a
@@ -292,23 +297,13 @@ def deposition_step(model, y, P, con, dep, window, mode, t, h, near):
     return held
 
 
-@njit(cache=True)
+@unit(returns=types.none, lazy=True)
 def _deposit(model, y, con, dep, t):
     """Record the cell in ``y`` as an obstacle for the cells after it."""
     if dep.n[0] < dep.beads.shape[0]:
         bead_world(model, y, con.beads, dep.beads[dep.n[0]])
         dep.t[dep.n[0]] = t
         dep.n[0] += 1
-
-
-def contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
-    """Wall contacts after an accepted step of length ``h`` ending at ``t`` (``INITIAL``:
-    before the first step, where a cell seeded overlapping a wall is moved out), by the rule
-    of ``con.rule``'s record class, then (after a step, with deposition on)
-    :func:`deposition_step`; returns ``(mode, held)``, mode 0 none, LYING or STANDING. None
-    (mode 0, not held) without walls. Resolved at compile time: a run without walls compiles
-    no contact code, a run with walls its own rule only."""
-    raise NotImplementedError  # pragma: no cover - compiled code only
 
 
 def _rule_of(con):
@@ -319,20 +314,17 @@ def _rule_of(con):
     return _RULES.get(getattr(con.types[fields.index("rule")], "instance_class", None))
 
 
-# Not inlined: the overload's implementation is the one compiled unit of its contacts, with
-# the rule inlined into it (an inlined overload is compiled once more for its typing, and
-# every unit between the driver and the rule links and generates the rule's code again).
-# ``h``, a float, is never a literal type: the initial call and the steps share the unit.
-@overload(contact_step, jit_options={"cache": True})
-def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
-    if getattr(walls, "instance_class", None) is NoWalls:
-        return lambda walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h: (
-            0,
-            False,
-        )
-    step = _rule_of(con)
-    if step is None:
-        return None
+def _no_contacts(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
+    return 0, False
+
+
+_no_contacts.compile_here = True  # trivial: not worth the second process (numba_offload)
+
+
+@functools.cache
+def _contacts_of(step):
+    """The compiled contacts of one wall rule: the rule inlined, then the statistics and
+    the deposition rule."""
 
     def impl(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
         mode = step(model, y, P, con, ib, cws, fb, D, h)
@@ -353,6 +345,44 @@ def _contact_step(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t
     return impl
 
 
+def _resolve_contacts(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
+    if getattr(walls, "instance_class", None) is NoWalls:
+        return _no_contacts
+    step = _rule_of(con)
+    return None if step is None else _contacts_of(step)
+
+
+# A unit (flowfem.numba_units): its contacts are compiled once, with the rule inlined, and
+# the driver calls them through a pointer instead of linking and generating their code again.
+# ``h``, a float, is never a literal type: the initial call and the steps share the unit.
+contact_step = Unit(
+    "contact_step",
+    __name__,
+    _resolve_contacts,
+    returns=types.Tuple((types.int64, types.boolean)),  # (mode, held)
+)
+contact_step.__doc__ = """Wall contacts after an accepted step of length ``h`` ending at
+``t`` (``INITIAL``: before the first step, where a cell seeded overlapping a wall is moved
+out), by the rule of ``con.rule``'s record class, then (after a step, with deposition on)
+:func:`deposition_step`; returns ``(mode, held)``, mode 0 none, LYING or STANDING. None (mode
+0, not held) without walls. Resolved at compile time: a run without walls compiles no contact
+code, a run with walls its own rule only."""
+
+
+def prepare_options(con, D, P) -> None:
+    """Compile the lazy units a run with these options calls, before it runs: the driver's
+    own tests of its options (deposition: ``con.params.dep_duration > 0``; Brownian motion:
+    a translational or rotational diffusivity above 0; near-wall factors: ``P[SW_WALL]``).
+    A unit left out by mistake stops the run with an error (:mod:`flowfem.numba_units`)."""
+    if con.params.dep_duration > 0.0:
+        deposition_step.prepare()
+        _deposit.prepare()
+    if D[0] > 0.0 or D[1] > 0.0 or D[3] > 0.0 or D[4] > 0.0:
+        brownian_kick.prepare()
+    if P[SW_WALL] != 0.0:
+        update_wall_factors_exact.prepare()
+
+
 def has_walls(walls):
     """False for :class:`tracker.walls.NoWalls` (a compile-time constant), else True."""
     raise NotImplementedError  # pragma: no cover - compiled code only
@@ -365,12 +395,14 @@ def _has_walls(walls):
     return lambda walls: True
 
 
-@njit(cache=True)
-def rhs_call(model, t, y, dy, P, flow, fb, ib):
-    """:func:`tracker.dynamics.rhs` as a function of its own: the driver's evaluations (at the
-    start, for constrained rates, after a step) share one compiled copy instead of inlining
-    the flow's evaluation at each."""
+def _rhs(model, t, y, dy, P, flow, fb, ib):
     return rhs(model, t, y, dy, P, flow, fb, ib)
+
+
+rhs_call = Unit("rhs_call", __name__, lambda *args: _rhs)
+rhs_call.__doc__ = """:func:`tracker.dynamics.rhs` as a unit: the driver's evaluations (at
+the start, for constrained rates, after a step) and the trial step's share one compiled copy
+instead of inlining the flow's evaluation at each."""
 
 
 @njit(cache=True, inline="always")
@@ -395,14 +427,6 @@ def step_motion_bound(y, y1, xo, qo, cp):
     return motion_bound(y, xo, qo, y1, xo, qo, cp.motion_arm)
 
 
-def trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
-    """One trial step of the method (its Jacobian first, for a method that has one, if
-    ``jac`` asks for it); returns the stages' status. Contact rows constraining the rates
-    (``fb[FB_C]``) depend on the step: the rates at the start are then evaluated for this
-    ``h``. Resolved at compile time from the class of ``tab`` (:mod:`tracker.methods`)."""
-    raise NotImplementedError  # pragma: no cover - compiled code only
-
-
 @njit(cache=True, inline="always")
 def _jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):
     """The finite-difference Jacobian into ``J`` if ``jac`` asks for a new one."""
@@ -417,16 +441,8 @@ def _no_jacobian(model, t, y, f0, J, ysc, P, flow, fb, ib, jac, st):
     """A method without a Jacobian computes none."""
 
 
-# One compiled unit per method record and flow, called from the driver: the stepper (and its
-# RHS) is inlined into the implementation, which numba types and generates once (an inlined
-# overload, or a stepper behind a wrapper, is typed, and generated, once more).
-@overload(trial_step, jit_options={"cache": True})
-def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
-    step = stepper_of(tab)
-    if step is None:
-        return None
-    prepare = _jacobian if uses_jacobian(tab) else _no_jacobian
-
+@functools.cache
+def _trial_step_of(step, prepare):
     def impl(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, ib, ysc, jac, st):
         if fb[FB_C] > 0.0:
             fb[FB_CH] = 1.0 / h
@@ -438,6 +454,23 @@ def _trial_step(meth, tab, model, t, y, f0, h, J, y1, yi, err, K, P, flow, fb, i
         return status
 
     return impl
+
+
+def _resolve_trial_step(meth, tab, *args):
+    step = stepper_of(tab)
+    if step is None:
+        return None
+    return _trial_step_of(step, _jacobian if uses_jacobian(tab) else _no_jacobian)
+
+
+# One unit per method record and flow: the stepper (and its RHS) is inlined into it, and it
+# is compiled once (an inlined overload, or a stepper behind a wrapper, is typed, and
+# generated, once more).
+trial_step = Unit("trial_step", __name__, _resolve_trial_step)
+trial_step.__doc__ = """One trial step of the method (its Jacobian first, for a method that
+has one, if ``jac`` asks for it); returns the stages' status. Contact rows constraining the
+rates (``fb[FB_C]``) depend on the step: the rates at the start are then evaluated for this
+``h``. Resolved at compile time from the class of ``tab`` (:mod:`tracker.methods`)."""
 
 
 @njit(cache=True, inline="always")

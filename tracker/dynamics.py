@@ -31,6 +31,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from flowfem.numba_units import unit
+
 from . import flows as _flows  # noqa: F401 - registers the built-in flow records
 from .complementarity import min_norm
 from .flow_protocol import flow_eval
@@ -131,7 +133,7 @@ def rhs(model, t, y, dy, P, flow, fb, ib):
     return OK
 
 
-@njit(cache=True)
+@unit
 def constrain_rates(y, dy, P, fb, ib, o0, o1, o2):
     """Overdamped rates held to the contact rows stored in ``fb`` (the true-shape rule's
     constrained integration, :func:`tracker.shape_projection.load_constraints`): the

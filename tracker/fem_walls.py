@@ -19,6 +19,7 @@ from flowfem.clearance import clearance_bound
 from flowfem.field import FemWalls
 from flowfem.lattice_field import LatticeWalls, wrap_point
 from flowfem.locate import locate_range
+from flowfem.numba_units import unit
 from flowfem.walls import triangle_dist2, wall_candidates, wall_kernel
 
 from .wall_protocol import register_walls
@@ -40,7 +41,7 @@ def _search(rec):
     )
 
 
-@njit(cache=True)
+@unit
 def fem_wall_point(rec, ib, x, y, z, reach, pts, d, n, tri, face, e):
     """Signed distance to the nearest FEM wall triangle and the normal into the fluid.
 

@@ -35,7 +35,9 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from numba import njit, types
+
+from flowfem.numba_units import unit
 
 from . import fem_walls as _fem_walls  # noqa: F401 - registers the FEM wall record
 from .dynamics import BETA, FB_W, K11, K22, A
@@ -106,7 +108,7 @@ def update_wall_factors(model, y, P, walls, ib, ws, fb, D):
     _store_factors(model, y, P, h, n0, n1, n2, fb, D, False, 0.0)
 
 
-@njit(cache=True)
+@unit(returns=types.none, lazy=True)  # compiled for a run with near-wall factors only
 def update_wall_factors_exact(model, y, P, walls, ib, ws, fb, D, gap, g0, g1, g2, exact):
     """As :func:`update_wall_factors` for the true-shape rule: the exact gap ``gap`` and
     normal ``g`` of the nearest contact row where ``exact`` (the cell is within the rows'

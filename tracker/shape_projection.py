@@ -38,6 +38,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from flowfem.numba_units import unit
+
 from . import spheroid_walls as _spheroid_walls  # noqa: F401 - registers the spheroid contacts
 from .contacts import LYING, NO_CONTACT, STANDING, body_mobilities
 from .dynamics import INERTIAL, OVERDAMPED, rotation4
@@ -290,7 +292,7 @@ def spheroid_gaps(centers, quaternions, walls, shape, reach=None):
     return out.reshape(lead)
 
 
-@njit(cache=True)
+@unit
 def load_constraints(P, ws, m, cdrag, fb):
     """Store the contact rows of ``ws.cb`` (``m`` rows within reach, as queried at the
     current pose: every wall the next step can reach) in ``fb`` for the constrained rates of
@@ -317,7 +319,7 @@ def load_constraints(P, ws, m, cdrag, fb):
     fb[FB_C] = float(k)
 
 
-@njit(cache=True)
+@unit
 def frozen_row_error(fb, cb, m, h, lever):
     """Local error estimate (m) of a step of the constrained rates, whose rows were frozen at
     the step's start (``fb``) while the contact moved (the rows ``cb[:m]`` queried at its
@@ -350,7 +352,7 @@ def frozen_row_error(fb, cb, m, h, lever):
     return 0.5 * h * worst * fb[FB_CV]
 
 
-@njit(cache=True)
+@unit
 def touch_mode(model, y, ws, row, tol, b):
     """The contact mode of a cell whose nearest contact row ``row`` (of ``ws.cb``, queried at
     the pose ``y``) is within ``tol`` of touching: STANDING when the contact point lies

@@ -18,7 +18,7 @@ from flowfem.errors import ParameterError, check_positive, check_range
 from . import dynamics as dyn
 from .cells import Cells
 from .contacts import SPHEROID, WALL_SHAPES, Deposition, contact_data
-from .driver import BatchOutput, StepControl, integrate_batch
+from .driver import BatchOutput, StepControl, integrate_batch, prepare_options
 from .flows import kernel_of
 from .methods import METHODS
 from .params import Physics, model_vector
@@ -374,9 +374,11 @@ def _run_compiled(meth, m, Y0, h0, ctl, t_save, P, flow_rec, D, con, seeds, t0, 
         np.zeros(N),
     )
     Y = Y0.copy()
-    integrate_batch(
-        meth.props(), meth.tableau(), m, Y, 0.0, h0, ctl, t_save, P, flow_rec, D, con, seeds, res
-    )
+    args = (meth.props(), meth.tableau(), m, Y, 0.0, h0, ctl, t_save, P, flow_rec, D, con, seeds)
+    # compiled (or loaded) first, then the lazy units these options call, then run
+    integrate_batch.compile(tuple(integrate_batch.typeof_pyval(a) for a in (*args, res)))
+    prepare_options(con, D, P)
+    integrate_batch(*args, res)
     return assemble_result(res, t_save, m, P, flow_rec, time.perf_counter() - t0, settings, Y)
 
 

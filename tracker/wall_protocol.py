@@ -39,7 +39,11 @@ with ``@njit(cache=True)`` and call :func:`register_walls`. A run without walls 
 
 from __future__ import annotations
 
+import functools
+
 from numba.extending import overload
+
+from flowfem.numba_units import Unit
 
 _IMPLS: dict[type, tuple] = {}
 
@@ -66,20 +70,22 @@ def has_spheroid(rec) -> bool:
     return type(rec) in _SPHEROID
 
 
-def spheroid_contacts(
-    rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb
-):  # pragma: no cover - compiled code only
-    raise NotImplementedError
-
-
-@overload(spheroid_contacts, jit_options={"cache": True})
-def _spheroid_contacts(rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb):
-    f = _SPHEROID.get(getattr(rec, "instance_class", None))
-    if f is None:
-        return None
+@functools.cache
+def _spheroid_call(f):
     return lambda rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb: f(
         rec, aux, ib, ws, c0, c1, c2, e0, e1, e2, a, b, reach, cb
     )
+
+
+def _resolve_spheroid(rec, *args):
+    f = _SPHEROID.get(getattr(rec, "instance_class", None))
+    return None if f is None else _spheroid_call(f)
+
+
+# a unit (flowfem.numba_units): compiled once per wall record, called through a pointer
+spheroid_contacts = Unit("spheroid_contacts", __name__, _resolve_spheroid)
+spheroid_contacts.__doc__ = """The registered exact spheroid contacts of the wall record
+``rec`` (module docstring), resolved at compile time from its class."""
 
 
 def is_wall_record(rec) -> bool:
