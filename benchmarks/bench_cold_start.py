@@ -5,7 +5,10 @@ nothing compiled before is reused (the field itself comes from the case cache: s
 compilation). The child process times, in order: importing the packages, loading the case,
 getting its field (solved once and cached, so later repeats only read it), the first
 ``case.run()`` (compilation plus tracking) and a second ``case.run()`` in the same process
-(tracking only). Compilation is the first run minus the second. A last child runs the same
+(tracking only). Compilation is the first run minus the second, in wall-clock seconds: part
+of it runs in a second process (:mod:`flowfem.numba_offload`), so the CPU time of both
+processes over the two runs is printed too (``--baseline-env BACTOSIM_NUMBA_OFFLOAD=0``
+compiles in one). A last child runs the same
 case on the cache the first child left behind: what a researcher's second session costs.
 
     python benchmarks/bench_cold_start.py [--rows 4] [--repeat 1] [--baseline DIR]
@@ -37,12 +40,22 @@ case = load_case("posts_circular", overrides={"layout": {"n_rows": ROWS}})
 t2 = time.perf_counter()
 case.field()
 t3 = time.perf_counter()
+c3 = time.process_time()
 case.run()
 t4 = time.perf_counter()
 case.run()
 t5 = time.perf_counter()
+c4 = time.process_time()
+import resource
+try:
+    from flowfem import numba_offload
+    numba_offload.shutdown()  # the compile worker's CPU time counts once it has ended
+except ImportError:  # a baseline from before the offload
+    pass
+ch = resource.getrusage(resource.RUSAGE_CHILDREN)
 json.dump({"import_s": t1 - t0, "load_s": t2 - t1, "field_s": t3 - t2,
-           "first_run_s": t4 - t3, "second_run_s": t5 - t4}, sys.stdout)
+           "first_run_s": t4 - t3, "second_run_s": t5 - t4, "cpu_s": c4 - c3,
+           "worker_cpu_s": ch.ru_utime + ch.ru_stime}, sys.stdout)
 """
 
 
@@ -123,8 +136,10 @@ def main(argv=None) -> int:
                 print(
                     f"{name} {i + 1}: import {c['import_s']:.1f} s, field {c['field_s']:.1f} s, "
                     f"first run {c['first_run_s']:.1f} s, second {c['second_run_s']:.2f} s, "
-                    f"compilation {c['compile_s']:.1f} s; next session (cached) first run "
-                    f"{w['first_run_s']:.2f} s",
+                    f"compilation {c['compile_s']:.1f} s (CPU: this process "
+                    f"{c.get('cpu_s', float('nan')):.1f} s, compile worker "
+                    f"{c.get('worker_cpu_s', float('nan')):.1f} s); next session (cached) "
+                    f"first run {w['first_run_s']:.2f} s",
                     flush=True,
                 )
                 row[name] = r

@@ -19,8 +19,8 @@ caller is typed with the declared return type. When the outermost compilation of
 process ends (numba's ``numba:compile`` event, before any compiled code can run), the worker's
 answer is awaited and the unit loaded from the cache; its declared return type is checked.
 If the worker failed, or left nothing in the cache, the unit compiles here: an offload can
-cost time, never a result. The worker starts on the first offload (its imports take a few
-seconds) and ends with this process.
+cost time, never a result. The worker starts with this process's first compilation (its
+imports, about a second, overlap it) and ends with this process.
 
 Off with ``BACTOSIM_NUMBA_OFFLOAD=0`` (the worker itself runs so); a unit whose dispatcher
 has no disk cache compiles here (nothing to hand over).
@@ -101,6 +101,15 @@ def _worker():
     return _state["worker"]
 
 
+def shutdown() -> None:
+    """End the worker now (it ends with this process otherwise); a later offload starts a
+    new one."""
+    w, _state["worker"] = _state["worker"], None
+    if w is not None:
+        atexit.unregister(w.close)
+        w.close()
+
+
 def submit(unit, dispatcher, argtypes) -> bool:
     """Send a cold compile of ``unit`` for ``argtypes`` to the worker (True also while it is
     there); False (compile here) when the unit declares no return type, offloading is off,
@@ -149,10 +158,13 @@ def finish() -> None:
 
 
 class _Outermost(event.Listener):
-    """Calls :func:`finish` when the outermost compilation of this process ends."""
+    """Starts the worker with the first compilation; calls :func:`finish` when the
+    outermost compilation ends."""
 
     def on_start(self, ev):
         _state["depth"] += 1
+        if _state["depth"] == 1 and enabled():
+            _worker()  # started with the first compile: its imports overlap this one
 
     def on_end(self, ev):
         _state["depth"] -= 1

@@ -314,7 +314,7 @@ def _rule_of(con):
     return _RULES.get(getattr(con.types[fields.index("rule")], "instance_class", None))
 
 
-def _no_contacts(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
+def _no_contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
     return 0, False
 
 
@@ -326,7 +326,7 @@ def _contacts_of(step):
     """The compiled contacts of one wall rule: the rule inlined, then the statistics and
     the deposition rule."""
 
-    def impl(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
+    def impl(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
         mode = step(model, y, P, con, ib, cws, fb, D, h)
         held = False
         if h >= 0.0:
@@ -345,7 +345,9 @@ def _contacts_of(step):
     return impl
 
 
-def _resolve_contacts(walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
+def _resolve_contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
+    fields = getattr(con, "fields", ())
+    walls = con.types[fields.index("walls")] if "walls" in fields else None
     if getattr(walls, "instance_class", None) is NoWalls:
         return _no_contacts
     step = _rule_of(con)
@@ -525,7 +527,7 @@ def integrate_cell(
     window = np.array([-1.0, 0.0, 0.0, 0.0])  # deposition window: elapsed, start position
     cws = contact_workspace(con.beads.shape[0])
     if contacts:  # a cell seeded overlapping a wall is moved out first
-        contact_step(con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, INITIAL)
+        contact_step(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, INITIAL)
     while k < ns and t_save[k] <= t0:
         _copy(out[k], y)
         k += 1
@@ -629,9 +631,7 @@ def integrate_cell(
         if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
             brownian_kick(model, y, hh, D, P, fb)
         if contacts:
-            mode, held = contact_step(
-                con.walls, model, y, P, con, ib, cws, fb, D, stats, dep, window, t, hh
-            )
+            mode, held = contact_step(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, hh)
             seg_mode = max(seg_mode, mode)
             if meth.adaptive and con.params.constrained and model != INERTIAL:
                 # the error norm's scale of a position (tracker.control.error_norm)
