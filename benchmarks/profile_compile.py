@@ -6,6 +6,8 @@ a tree (a callee is compiled while its caller is typed), with its own time ("sel
 lowering, and linking, optimising and generating the code of everything it calls that is not
 inlined) and its time with its callees ("incl"). A function above ``--min`` s of "incl" is
 shown. What the numbers taught the driver's layout is in ``tracker/driver.py``'s docstring.
+Everything compiles in this process (``BACTOSIM_NUMBA_OFFLOAD=0`` unless set otherwise): a
+unit compiled in :mod:`flowfem.numba_offload`'s worker would be missing from the tree.
 
     NUMBA_CACHE_DIR=$(mktemp -d) python benchmarks/profile_compile.py [--rows 4] [--min 0.5]
 """
@@ -13,6 +15,7 @@ shown. What the numbers taught the driver's layout is in ``tracker/driver.py``'s
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 from numba.core import event
@@ -51,6 +54,7 @@ def main(argv=None) -> int:
     ap.add_argument("--rows", type=int, default=4, help="post rows of the case (default 4)")
     ap.add_argument("--min", type=float, default=0.5, help="least 'incl' time shown (s)")
     args = ap.parse_args(argv)
+    os.environ.setdefault("BACTOSIM_NUMBA_OFFLOAD", "0")  # read when a compile starts
     from cases import load_case
 
     case = load_case("posts_circular", overrides={"layout": {"n_rows": args.rows}})

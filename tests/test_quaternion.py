@@ -141,7 +141,12 @@ def test_orientation_round_trip(p):
     assert abs(angle - math.atan2(math.hypot(n[0], n[2]), n[1])) < 4e-15
     img = Q.orientation(q)
     q2 = Q.quat_from_orientation(img)
-    if img[0] != 0.0 or img[2] != 0.0 or (n[0] == 0.0 and n[2] == 0.0):
+    # near -e2 the minimal rotation's axis is the direction of the transverse part (x, z):
+    # it is as precise as those components, and a subnormal one carries fewer than 53 bits
+    # (p = (1.1e-318, -1, 2.5e-323): an axis known to ~1e-5, found by hypothesis)
+    tiny = np.finfo(float).tiny
+    exact = all(c == 0.0 or abs(c) >= tiny for c in (n[0], n[2], img[0], img[2]))
+    if exact and (img[0] != 0.0 or img[2] != 0.0 or (n[0] == 0.0 and n[2] == 0.0)):
         assert same_rotation(q2, q, 4e-15)
     else:  # the image lost an underflowing transverse part: at -e2 exactly the minimal
         # rotation's axis (any _|_ e2) is a convention: p = (5e-324, -1, 0) turns about -z,

@@ -25,13 +25,13 @@ inlined, one per method record and flow), :func:`rhs_call` (the RHS, one per flo
 of ``ContactData.rule`` picks the rule, so a run compiles its own rule only, shared by every
 method and flow of a wall record) and the post-step behaviours (:func:`brownian_kick`,
 :func:`deposition_step`). :func:`contact_step` declares its return type: a cold compile of it
-runs in a second process (:mod:`flowfem.numba_offload`), about half of a first run's
-compilation beside the other half. :func:`integrate_cell` is inlined into
-:func:`integrate_batch`, its one caller. The stepper stays inlined into the trial step:
-called, it cost ~15 % of the hot throughput of a cheap flow (``benchmarks/bench_hot_ratio.py``
-measures the hot throughput side by side, ``benchmarks/bench_cold_start.py`` the
-compilation). An inlined function's IR is copied at every call site;
-:mod:`flowfem.numba_inliner` makes that copy linear in the callee's size.
+runs in a second process (:mod:`flowfem.numba_offload`): the largest unit (the rule with
+its wall queries and projection) beside the driver, its steppers and its RHS.
+:func:`integrate_cell` is inlined into :func:`integrate_batch`, its one caller. The stepper
+stays inlined into the trial step: called, it cost ~15 % of the hot throughput of a cheap
+flow (``benchmarks/bench_hot_ratio.py`` measures the hot throughput side by side,
+``benchmarks/bench_cold_start.py`` the compilation). An inlined function's IR is copied at
+every call site; :mod:`flowfem.numba_inliner` makes that copy linear in the callee's size.
 
 Records passed between the pieces: :class:`StepControl`, :class:`tracker.methods.MethodProps`,
 the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
