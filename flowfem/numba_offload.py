@@ -38,6 +38,7 @@ from numba.core import caching, event
 
 ENV = "BACTOSIM_NUMBA_OFFLOAD"
 _pending: dict[str, tuple] = {}  # symbol -> (unit, argument types) the worker compiles
+_deferred: dict[str, tuple] = {}  # symbol -> (unit, argument types) compiled at the end here
 _state = {"worker": None, "broken": False, "depth": 0, "finishing": False}
 
 
@@ -47,8 +48,20 @@ def enabled() -> bool:
 
 
 def pending(symbol: str) -> bool:
-    """True while the worker compiles the unit behind ``symbol``."""
-    return symbol in _pending
+    """True while the worker compiles the unit behind ``symbol``, or while it waits to be
+    compiled here at the end of the outermost compilation (a deferred unit)."""
+    return symbol in _pending or symbol in _deferred
+
+
+def defer(unit, argtypes) -> bool:
+    """Compile ``unit`` for ``argtypes`` when the outermost compilation ends (True), if a
+    compile is on its way in the worker or may be sent there; False: compile it now."""
+    from .numba_units import _symbol
+
+    if not enabled() or _state["finishing"] or _state["broken"]:
+        return False
+    _deferred[_symbol(unit, argtypes)] = (unit, argtypes)
+    return True
 
 
 def _in_cache(dispatcher, argtypes) -> bool:
@@ -137,14 +150,18 @@ def submit(unit, dispatcher, argtypes) -> bool:
 
 
 def finish() -> None:
-    """Await the worker's compiles and point their symbols at the units (loaded from the
-    disk cache, or compiled here if the worker left nothing there)."""
+    """Compile the deferred units, then await the worker's compiles and point their symbols
+    at the units (loaded from the disk cache, or compiled here if the worker left nothing
+    there)."""
     from .numba_units import point
 
     if _state["finishing"]:
         return
     _state["finishing"] = True
     try:
+        while _deferred:  # compiled here while the worker may still be busy
+            symbol, (unit, argtypes) = _deferred.popitem()
+            point(symbol, unit.module, unit.name, argtypes)
         while _pending:
             symbol, (unit, argtypes) = next(iter(_pending.items()))
             try:
@@ -168,7 +185,7 @@ class _Outermost(event.Listener):
 
     def on_end(self, ev):
         _state["depth"] -= 1
-        if _state["depth"] == 0 and _pending:
+        if _state["depth"] == 0 and (_pending or _deferred):
             finish()
 
 

@@ -89,15 +89,20 @@ class Unit:
         does, before a run that can call it (a unit behind an option that is off is never
         compiled). A call that was not prepared raises numba's ``RuntimeError`` for an
         unresolved symbol: an error, never a wrong result.
+    defer : bool
+        With ``returns``, and the second process on: the unit is compiled when this
+        process's outermost compilation ends, not while its caller is typed (a piece the
+        caller meets before the unit it offloads: the offload starts sooner, and the
+        deferred piece compiles while this process would wait for the worker).
     """
 
-    def __init__(self, name: str, module: str, resolve, returns=None, lazy=False):
+    def __init__(self, name: str, module: str, resolve, returns=None, lazy=False, defer=False):
         if (module, name) in _UNITS:
             raise ValueError(f"a unit {module}.{name} exists")
-        if lazy and returns is None:
-            raise ValueError(f"a lazy unit ({module}.{name}) declares its return type")
+        if (lazy or defer) and returns is None:
+            raise ValueError(f"a lazy or deferred unit ({module}.{name}) declares its type")
         self.name, self.module, self._resolve, self.returns = name, module, resolve, returns
-        self.lazy = lazy
+        self.lazy, self.defer = lazy, defer
         self._wanted: dict[str, tuple] = {}  # symbol -> argument types a caller holds
         _UNITS[(module, name)] = self
         self._dispatchers: dict[int, object] = {}  # id(function) -> its dispatcher
@@ -197,7 +202,11 @@ class UnitType(types.Callable):
             return None
         if argtypes in d.overloads:
             restype = d.overloads[argtypes].signature.return_type
-        elif self.unit.lazy or numba_offload.submit(self.unit, d, argtypes):
+        elif (
+            self.unit.lazy
+            or (self.unit.defer and numba_offload.defer(self.unit, argtypes))
+            or numba_offload.submit(self.unit, d, argtypes)
+        ):
             restype = self.unit.returns  # compiled later, or elsewhere: the type is enough
         else:
             restype = self.unit.compile(argtypes).signature.return_type

@@ -110,3 +110,16 @@ def lazy_caller(x, use):
     if use:
         return lazy_double(x)
     return x
+
+
+def _half(x):
+    return 0.5 * x
+
+
+# compiled when the outermost compilation ends (while the second process may be busy)
+deferred_half = Unit("deferred_half", __name__, lambda x: _half, returns=types.float64, defer=True)
+
+
+@njit(cache=True)
+def deferred_caller(x):
+    return deferred_half(x) + 1.0

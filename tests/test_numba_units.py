@@ -86,6 +86,11 @@ d = next(iter(case.mean._dispatchers.values()))
 out["hits"] = sum(d.stats.cache_hits.values())
 out["misses"] = sum(d.stats.cache_misses.values())
 out["worker"] = numba_offload._state["worker"] is not None
+seen = []
+defer = numba_offload.defer
+numba_offload.defer = lambda u, a: seen.append(u.name) or defer(u, a)
+out["deferred"] = case.deferred_caller(3.0)
+out["deferred_units"] = seen
 try:
     case.misdeclared_caller(np.arange(5.0))
 except TypeError as e:
@@ -106,6 +111,8 @@ def test_a_cold_unit_with_a_declared_type_compiles_in_the_second_process(tmp_pat
     # this process never compiled the unit: it loaded what the worker left in the cache
     assert run["hits"] == 1 and run["misses"] == 0
     assert "returns float64, declared int64" in run["misdeclared"]
+    # a deferred unit: typed by its declared type, compiled when the compilation ended
+    assert run["deferred"] == 2.5 and set(run["deferred_units"]) == {"deferred_half"}
 
 
 def test_a_lazy_unit_compiles_when_prepared_and_an_unprepared_call_is_an_error():

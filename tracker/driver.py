@@ -42,10 +42,11 @@ the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
 from __future__ import annotations
 
 import functools
+import types as pytypes
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, types
+from numba import njit, typeof, types
 from numba.extending import overload
 
 from flowfem.numba_units import Unit, unit
@@ -502,6 +503,27 @@ def _all_finite(v):
     return True
 
 
+def _renamed(f, name):
+    """A copy of the Python function of ``f`` under another name: a unit of it is cached in
+    a file of its own (the Python-callable ``f`` keeps its own file and wrappers)."""
+    py = f.py_func
+    g = pytypes.FunctionType(py.__code__, py.__globals__, name, py.__defaults__, py.__closure__)
+    g.__qualname__, g.__module__, g.__doc__ = name, py.__module__, py.__doc__
+    return g
+
+
+_CELL_WORKSPACE = _renamed(contact_workspace, "cell_workspace")
+# deferred (flowfem.numba_units): each cell's contact workspace is compiled after the driver
+# is typed, so the driver reaches the contact unit, and offloads it, sooner
+cell_workspace = Unit(
+    "cell_workspace",
+    __name__,
+    lambda nb: _CELL_WORKSPACE,
+    returns=typeof(contact_workspace.py_func(1)),
+    defer=True,
+)
+
+
 @njit(cache=True, inline="always")
 def integrate_cell(
     meth, tab, model, y, t0, h0, ctl, t_save, P, flow, D, con, dep, seed, out, cmode, stats
@@ -525,7 +547,7 @@ def integrate_cell(
     t = t0
     contacts = has_walls(con.walls)
     window = np.array([-1.0, 0.0, 0.0, 0.0])  # deposition window: elapsed, start position
-    cws = contact_workspace(con.beads.shape[0])
+    cws = cell_workspace(con.beads.shape[0])
     if contacts:  # a cell seeded overlapping a wall is moved out first
         contact_step(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, INITIAL)
     while k < ns and t_save[k] <= t0:
