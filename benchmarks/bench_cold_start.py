@@ -8,8 +8,8 @@ getting its field (solved once and cached, so later repeats only read it), the f
 (tracking only). Compilation is the first run minus the second, in wall-clock seconds: part
 of it runs in a second process (:mod:`flowfem.numba_offload`), so the CPU time of both
 processes over the two runs is printed too (``--baseline-env BACTOSIM_NUMBA_OFFLOAD=0``
-compiles in one). A last child runs the same
-case on the cache the first child left behind: what a researcher's second session costs.
+compiles in one). A last child runs the same case on the cache the first child left behind:
+what a researcher's second session costs.
 
     python benchmarks/bench_cold_start.py [--rows 4] [--repeat 1] [--baseline DIR]
 

@@ -45,7 +45,7 @@ import ctypes
 import functools
 import hashlib
 import importlib
-from types import MethodType
+from types import FunctionType, MethodType
 
 from llvmlite import binding as ll
 from llvmlite import ir as llvmir
@@ -149,6 +149,16 @@ class Unit:
 
     def __repr__(self):
         return f"Unit({self.module}.{self.name}, {len(self._dispatchers)} functions)"
+
+
+def renamed(f, name: str):
+    """A copy of the Python function of the compiled ``f`` under another name, for a unit of
+    it: numba caches it in a file of its own (one name, one file; the Python-callable ``f``
+    keeps its file, and its wrappers)."""
+    py = f.py_func
+    g = FunctionType(py.__code__, py.__globals__, name, py.__defaults__, py.__closure__)
+    g.__qualname__, g.__module__, g.__doc__ = name, py.__module__, py.__doc__
+    return g
 
 
 def _stable(x):

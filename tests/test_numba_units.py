@@ -30,11 +30,13 @@ print(json.dumps(out))
 """
 
 
-def _child(cache_dir):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+def _child(code, cache_dir, **env):
+    """Run ``code`` in a fresh interpreter on the numba cache ``cache_dir``; its last line
+    of output, as JSON."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir), **env)
     env["PYTHONPATH"] = os.pathsep.join([str(HERE), str(ROOT)])
     out = subprocess.run(
-        [sys.executable, "-c", CHILD], env=env, capture_output=True, text=True, check=False
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=False
     )
     assert out.returncode == 0, out.stderr[-3000:]
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -68,8 +70,8 @@ def test_a_unit_without_a_resolution_is_a_typing_error_and_python_calls_are_refu
 
 def test_a_cached_caller_loads_its_units_in_a_fresh_process(tmp_path, monkeypatch):
     monkeypatch.setenv("BACTOSIM_NUMBA_OFFLOAD", "0")  # compiled here: counted here
-    cold = _child(tmp_path)
-    warm = _child(tmp_path)
+    cold = _child(CHILD, tmp_path)
+    warm = _child(CHILD, tmp_path)
     for run in (cold, warm):
         assert run["caller"] == 16.0 and run["scales"] == 9.0 and run["closure"] == 10.0
         assert run["raised"] == "negative weighted sum"
@@ -100,13 +102,7 @@ print(json.dumps(out))
 
 
 def test_a_cold_unit_with_a_declared_type_compiles_in_the_second_process(tmp_path):
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), BACTOSIM_NUMBA_OFFLOAD="1")
-    env["PYTHONPATH"] = os.pathsep.join([str(HERE), str(ROOT)])
-    out = subprocess.run(
-        [sys.executable, "-c", OFFLOADED], env=env, capture_output=True, text=True, check=False
-    )
-    assert out.returncode == 0, out.stderr[-3000:]
-    run = json.loads(out.stdout.strip().splitlines()[-1])
+    run = _child(OFFLOADED, tmp_path, BACTOSIM_NUMBA_OFFLOAD="1")
     assert run["value"] == 4.0 and run["worker"]
     # this process never compiled the unit: it loaded what the worker left in the cache
     assert run["hits"] == 1 and run["misses"] == 0

@@ -42,14 +42,13 @@ the method's tableau record, a flow record (:mod:`tracker.flow_protocol`),
 from __future__ import annotations
 
 import functools
-import types as pytypes
 from typing import NamedTuple
 
 import numpy as np
 from numba import njit, typeof, types
 from numba.extending import overload
 
-from flowfem.numba_units import Unit, unit
+from flowfem.numba_units import Unit, renamed, unit
 
 from .contacts import (
     LYING,
@@ -115,6 +114,13 @@ class Deposited(NamedTuple):
     beads: np.ndarray  # (N, nb, 3)
     t: np.ndarray  # (N,)
     n: np.ndarray  # (1,) int64: how many
+
+
+@njit(cache=True, inline="always")
+def brownian_on(D):
+    """True if a translational or rotational diffusivity of ``D`` is above 0 (the test of
+    the driver, and of :func:`prepare_options` in Python)."""
+    return D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0
 
 
 @unit(returns=types.none, lazy=True)  # compiled for a run with Brownian motion only
@@ -307,12 +313,17 @@ def _deposit(model, y, con, dep, t):
         dep.n[0] += 1
 
 
+def _field_class(con, name):
+    """The record class of field ``name`` of a ContactData numba type (None if none)."""
+    fields = getattr(con, "fields", ())
+    if name not in fields:
+        return None
+    return getattr(con.types[fields.index(name)], "instance_class", None)
+
+
 def _rule_of(con):
     """The stepper of the wall rule of a ContactData type (None if it has no known rule)."""
-    fields = getattr(con, "fields", ())
-    if "rule" not in fields:
-        return None
-    return _RULES.get(getattr(con.types[fields.index("rule")], "instance_class", None))
+    return _RULES.get(_field_class(con, "rule"))
 
 
 def _no_contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
@@ -347,9 +358,7 @@ def _contacts_of(step):
 
 
 def _resolve_contacts(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, h):
-    fields = getattr(con, "fields", ())
-    walls = con.types[fields.index("walls")] if "walls" in fields else None
-    if getattr(walls, "instance_class", None) is NoWalls:
+    if _field_class(con, "walls") is NoWalls:
         return _no_contacts
     step = _rule_of(con)
     return None if step is None else _contacts_of(step)
@@ -375,12 +384,12 @@ code, a run with walls its own rule only."""
 def prepare_options(con, D, P) -> None:
     """Compile the lazy units a run with these options calls, before it runs: the driver's
     own tests of its options (deposition: ``con.params.dep_duration > 0``; Brownian motion:
-    a translational or rotational diffusivity above 0; near-wall factors: ``P[SW_WALL]``).
+    :func:`brownian_on`; near-wall factors: ``P[SW_WALL]``).
     A unit left out by mistake stops the run with an error (:mod:`flowfem.numba_units`)."""
     if con.params.dep_duration > 0.0:
         deposition_step.prepare()
         _deposit.prepare()
-    if D[0] > 0.0 or D[1] > 0.0 or D[3] > 0.0 or D[4] > 0.0:
+    if brownian_on.py_func(D):
         brownian_kick.prepare()
     if P[SW_WALL] != 0.0:
         update_wall_factors_exact.prepare()
@@ -503,16 +512,7 @@ def _all_finite(v):
     return True
 
 
-def _renamed(f, name):
-    """A copy of the Python function of ``f`` under another name: a unit of it is cached in
-    a file of its own (the Python-callable ``f`` keeps its own file and wrappers)."""
-    py = f.py_func
-    g = pytypes.FunctionType(py.__code__, py.__globals__, name, py.__defaults__, py.__closure__)
-    g.__qualname__, g.__module__, g.__doc__ = name, py.__module__, py.__doc__
-    return g
-
-
-_CELL_WORKSPACE = _renamed(contact_workspace, "cell_workspace")
+_CELL_WORKSPACE = renamed(contact_workspace, "cell_workspace")
 # deferred (flowfem.numba_units): each cell's contact workspace is compiled after the driver
 # is typed, so the driver reaches the contact unit, and offloads it, sooner
 cell_workspace = Unit(
@@ -650,7 +650,7 @@ def integrate_cell(
         _copy(y, y1)
         if not _renormalise(y, qo):
             return S_NONFINITE, t
-        if D[0] > 0.0 or D[3] > 0.0 or D[1] > 0.0 or D[4] > 0.0:
+        if brownian_on(D):
             brownian_kick(model, y, hh, D, P, fb)
         if contacts:
             mode, held = contact_step(model, y, P, con, ib, cws, fb, D, stats, dep, window, t, hh)
